@@ -1,0 +1,42 @@
+"""Shared fixtures: built robots (cached per session) and config composition."""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILTINS = ("worm", "biped", "tripod")
+
+# Never let a test open a window or write Mesa caches.
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+
+
+@functools.lru_cache(maxsize=None)
+def built(name: str):
+    """A Robot for a built-in morphology at the default physics and sim config (cached)."""
+    from vsr_mj import morphology
+    from vsr_mj.robot import Robot
+
+    return Robot(morphology.builtin(name))
+
+
+@pytest.fixture(params=BUILTINS)
+def robot(request):
+    return built(request.param)
+
+
+def run_cli(*args, cwd=None, timeout=300, env=None):
+    """Run `python -m ...` in a subprocess; return the CompletedProcess."""
+    import subprocess
+
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run(
+        [sys.executable, "-m", *args], cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=e
+    )

@@ -1,0 +1,58 @@
+"""MJCF export: the CLI, the file's contents, and a bit-identical reload."""
+
+import mujoco
+import numpy as np
+
+from vsr_mj.robot import voxel_name
+
+from conftest import built, run_cli
+
+
+def test_export_cli_writes_a_loadable_file(tmp_path):
+    out = tmp_path / "sub" / "tripod.xml"
+    res = run_cli("vsr_mj.export", "morph=tripod", f"out={out}")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == str(out.resolve())
+    m = mujoco.MjModel.from_xml_path(str(out))
+    r = built("tripod")
+    assert (m.nbody, m.ntendon, m.nu) == (r.model.nbody, r.model.ntendon, r.model.nu)
+    for v in r.morph.voxels:
+        assert m.body(voxel_name(v)).id >= 1
+    key = m.key("rest")
+    np.testing.assert_array_equal(key.ctrl, r.rest_ctrl())
+    np.testing.assert_allclose(key.ctrl, r.controls(np.full((1, r.n), r.s0))[0], rtol=5e-6)  # XML keeps 6 digits
+    np.testing.assert_array_equal(key.qpos, r.rest_qpos())
+    assert list(tmp_path.glob("sub/.*tmp")) == []  # nothing half-written left behind
+
+
+def test_exported_model_simulates_bit_for_bit(tmp_path):
+    r = built("biped")
+    path = r.export(tmp_path / "biped.xml")
+    loaded = mujoco.MjModel.from_xml_path(str(path))
+    rng = np.random.default_rng(3)
+    datas = [mujoco.MjData(r.model), mujoco.MjData(loaded)]
+    for m, d in zip((r.model, loaded), datas):
+        mujoco.mj_resetDataKeyframe(m, d, m.key("rest").id)
+    for _ in range(2000):
+        ctrl = r.controls(r.s0 + rng.uniform(-0.001, 0.001, (1, r.n)))[0]
+        for m, d in zip((r.model, loaded), datas):
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+    np.testing.assert_array_equal(datas[0].qpos, datas[1].qpos)
+    np.testing.assert_array_equal(datas[0].qvel, datas[1].qvel)
+
+
+def test_export_of_a_bad_morphology_fails_cleanly(tmp_path):
+    out = tmp_path / "bad.xml"
+    res = run_cli("vsr_mj.export", "morph.layers=[['#.#']]", f"out={out}")
+    assert res.returncode == 2
+    assert "morph.layers: the voxels are not face-connected" in res.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_export_rejects_a_typo_and_a_bad_value(tmp_path):
+    res = run_cli("vsr_mj.export", "physics.youngs_modulus=1", f"out={tmp_path / 'x.xml'}")
+    assert res.returncode != 0 and "physics.youngs_modulus" in res.stderr
+    res = run_cli("vsr_mj.export", "sim.timestep_s=-0.001", f"out={tmp_path / 'x.xml'}")
+    assert res.returncode == 2 and "sim.timestep_s: must be > 0" in res.stderr
+    assert list(tmp_path.iterdir()) == []

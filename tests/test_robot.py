@@ -1,0 +1,247 @@
+"""The robot model, tested on the simulation itself: structure, rest, scaling, robustness, sensing."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from vsr_mj import morphology
+from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
+from vsr_mj.robot import TENDONS_PER_BOND, Robot, bond_stiffness, voxel_name
+
+from conftest import BUILTINS, built
+
+S0 = 0.01
+DELTA_S = 0.001
+
+
+def rest_data(robot: Robot) -> mujoco.MjData:
+    d = mujoco.MjData(robot.model)
+    mujoco.mj_resetDataKeyframe(robot.model, d, robot.rest_key)
+    return d
+
+
+def hold(robot: Robot, d: mujoco.MjData, sides, seconds: float, record_every: int = 50):
+    """Hold constant target sides for `seconds`; return CoM samples (k, 3) every `record_every` steps."""
+    d.ctrl[:] = robot.controls(np.broadcast_to(sides, (1, robot.n)))[0]
+    nstep = int(round(seconds / robot.model.opt.timestep))
+    com = []
+    for _ in range(nstep // record_every):
+        mujoco.mj_step(robot.model, d, nstep=record_every)
+        com.append(robot.com(d.qpos[None])[0])
+    return np.array(com)
+
+
+def bond_distances(robot: Robot, d: mujoco.MjData) -> np.ndarray:
+    c = robot.centres(d.qpos[None])[0]
+    return np.linalg.norm(c[robot.bonds[:, 1]] - c[robot.bonds[:, 0]], axis=1)
+
+
+# ---------------------------------------------------------------------------- structure
+@pytest.mark.parametrize("name", BUILTINS)
+def test_model_matches_adjacency(name):
+    r = built(name)
+    m = r.model
+    nb = len(r.morph.bonds())
+    assert m.nbody == r.n + 1 and m.njnt == r.n  # world + one free body per voxel
+    assert m.ntendon == m.nu == TENDONS_PER_BOND * nb
+    for v in r.morph.voxels:
+        assert m.body(voxel_name(v)).id > 0
+    for b, (i, j, _) in enumerate(r.bonds):
+        for t in range(b * TENDONS_PER_BOND, (b + 1) * TENDONS_PER_BOND):
+            adr = m.tendon_adr[t]
+            sites = m.wrap_objid[adr : adr + m.tendon_num[t]]
+            bodies = {int(m.site_bodyid[s]) for s in sites}
+            assert bodies == {r.body_ids[i], r.body_ids[j]}
+            assert m.actuator_trnid[t, 0] == t and m.actuator_trntype[t] == mujoco.mjtTrn.mjTRN_TENDON
+
+
+def _contact_pairs(robot, qpos):
+    d = mujoco.MjData(robot.model)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(robot.model, d)
+    geom_body = robot.model.geom_bodyid
+    return {tuple(sorted((int(geom_body[c.geom[0]]), int(geom_body[c.geom[1]])))) for c in d.contact[: d.ncon]}
+
+
+def test_collision_filtering_on_the_simulation():
+    r = built("worm")
+    b = r.body_ids
+    q = r.rest_qpos()
+    # Push voxel 1 into voxel 0 and voxel 2 into voxel 0 (lifted off the floor).
+    q1 = q.copy()
+    q1[r.qpos_adr[1]] = q[r.qpos_adr[0]] + 0.5 * S0
+    q1[r.qpos_adr[2]] = q[r.qpos_adr[0]] - 0.5 * S0
+    q1[r.qpos_adr[:, None] + 2] += 0.05
+    pairs = _contact_pairs(r, q1)
+    assert tuple(sorted((b[0], b[2]))) in pairs  # non-adjacent voxels collide
+    assert tuple(sorted((b[0], b[1]))) not in pairs  # bonded voxels do not
+    pairs_rest = _contact_pairs(r, q)
+    assert {(0, int(b[k])) for k in range(r.n)} <= pairs_rest  # every voxel touches the floor
+
+
+def test_bond_stiffness_matches_the_beam():
+    k = bond_stiffness(PhysicsConfig())
+    e_s0 = 5e6 * S0
+    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
+    sub = k[np.ix_([2, 4], [2, 4])]  # (shear z, rotation about y) of the far voxel
+    cantilever = np.linalg.inv(sub)[0, 0]
+    assert cantilever == pytest.approx(4.0 / e_s0)  # L^3 / (3 E I) for a square section
+    off = k - np.diag(np.diag(k))
+    off[2, 4] = off[4, 2] = off[1, 5] = off[5, 1] = 0.0
+    assert np.abs(off).max() < 1e-9 * e_s0  # no other couplings
+    assert np.all(np.diag(k) > 0)  # every relative motion is resisted
+
+
+def test_stretch_stiffness_on_the_simulation():
+    """A free 2-voxel bar pulled apart by +-F in zero gravity stretches by F / (E s0)."""
+    bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
+    r = Robot(bar, gravity=(0.0, 0.0, 0.0))
+    d = rest_data(r)
+    d.qpos[r.qpos_adr[:, None] + 2] += 0.1  # off the floor
+    force = 5.0  # 1 % strain: small enough for the linear stiffness to hold
+    d.xfrc_applied[r.body_ids[0], 0] = -force
+    d.xfrc_applied[r.body_ids[1], 0] = force
+    hold(r, d, S0, 0.3)
+    stretch = bond_distances(r, d)[0] - S0
+    assert stretch == pytest.approx(force / (5e6 * S0), rel=0.01)
+
+
+# ---------------------------------------------------------------------------- rest and scaling
+@pytest.mark.parametrize("name", BUILTINS)
+def test_rest_settles_and_holds_its_shape(name):
+    r = built(name)
+    d = rest_data(r)
+    com = hold(r, d, S0, 1.4)
+    last = com[-int(0.5 / (r.model.opt.timestep * 50)) :]
+    drift = np.linalg.norm(last[-1, :2] - last[0, :2])
+    assert drift < 0.5e-3
+    c = r.centres(d.qpos[None])[0]
+    sag = np.linalg.norm((c - c.mean(axis=0)) - r.lattice_offsets(), axis=1).max()
+    assert sag < 0.10 * S0
+    sink = (S0 / 2 - c[:, 2]).max()  # a bottom voxel's centre under half a side
+    assert sink < 0.05 * S0
+    assert d.warning.number.sum() == 0
+
+
+@pytest.mark.parametrize("factor", [1.1, 0.9])
+@pytest.mark.parametrize("name", BUILTINS)
+def test_scaling_sets_bond_lengths(name, factor):
+    r = built(name)
+    rest = rest_data(r)
+    hold(r, rest, S0, 0.7)
+    d = rest_data(r)
+    hold(r, d, factor * S0, 0.7)
+    dist, dist_rest = bond_distances(r, d), bond_distances(r, rest)
+    # Every bond scales by the commanded factor relative to its loaded rest length ...
+    np.testing.assert_allclose(dist / dist_rest, factor, rtol=0.02)
+    # ... and bonds that carry no weight (horizontal ones) reach factor * s0 itself.
+    horizontal = r.bonds[:, 2] == 0
+    np.testing.assert_allclose(dist[horizontal], factor * S0, rtol=0.02)
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_random_targets_are_stable(name):
+    r = built(name)
+    d = rest_data(r)
+    rng = np.random.default_rng(1)
+    vmax = 0.0
+    for _ in range(int(round(1.4 / r.model.opt.timestep))):
+        sides = S0 + rng.uniform(-DELTA_S, DELTA_S, size=(1, r.n))
+        d.ctrl[:] = r.controls(sides)[0]
+        mujoco.mj_step(r.model, d)
+        vmax = max(vmax, float(np.abs(d.qvel[r._vel_cols]).max()))
+    assert np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
+    assert d.warning.number.sum() == 0
+    assert vmax < 2.0 / np.sqrt(3)  # every component, so every speed under 2 m/s
+
+
+# ---------------------------------------------------------------------------- sensing
+def test_sensed_side_follows_the_body_not_the_command():
+    """Command s0 everywhere but pull the worm's ends apart: the sensed sides grow."""
+    r = Robot(morphology.builtin("worm"), gravity=(0.0, 0.0, 0.0))
+    d = rest_data(r)
+    d.qpos[r.qpos_adr[:, None] + 2] += 0.1
+    force = 5.0
+    d.xfrc_applied[r.body_ids[0], 0] = -force
+    d.xfrc_applied[r.body_ids[-1], 0] = force
+    hold(r, d, S0, 0.3)
+    sensed = r.sensed_sides(d.qpos[None])[0]
+    expected = S0 + force / (5e6 * S0)  # each bond carries the whole pull
+    np.testing.assert_allclose(sensed, expected, rtol=2e-3)
+    assert sensed.min() > S0 * 1.009  # a 1 % stretch the command knows nothing of
+    assert np.all(r.controls(np.full((1, r.n), S0)) == d.ctrl)  # the command stayed at s0
+
+
+def test_sensed_side_tracks_commanded_expansion_when_free():
+    r = built("worm")
+    d = rest_data(r)
+    hold(r, d, 1.1 * S0, 0.5)
+    np.testing.assert_allclose(r.sensed_sides(d.qpos[None])[0], 1.1 * S0, rtol=0.01)
+
+
+def test_sensed_speed_and_acceleration():
+    r = Robot(morphology.builtin("biped"))
+    sensor = r.sensor(1)
+    d = rest_data(r)
+    hold(r, d, S0, 1.0)
+    s = sensor.read(d.qpos[None], d.qvel[None])
+    mujoco.mj_step(r.model, d)
+    s = sensor.read(d.qpos[None], d.qvel[None])
+    assert s[0, :, 1].max() < 1e-3 and s[0, :, 2].max() < 0.5  # at rest: ~0 speed, ~0 acceleration
+
+    # Pushed at a known velocity in the air (no viscous drag): every voxel senses that speed,
+    # then the velocity of free fall, and the acceleration g.
+    r = Robot(morphology.builtin("biped"), PhysicsConfig(global_damping_ratio=0.0))
+    d = rest_data(r)
+    d.qpos[r.qpos_adr[:, None] + 2] += 0.1
+    push = np.array([0.3, 0.0, 0.4])  # 0.5 m/s
+    d.qvel[r._vel_cols] = push
+    mujoco.mj_forward(r.model, d)
+    sensor.reset()
+    s0 = sensor.read(d.qpos[None], d.qvel[None])
+    np.testing.assert_allclose(s0[0, :, 1], 0.5, rtol=1e-9)
+    mujoco.mj_step(r.model, d, nstep=5)
+    s1 = sensor.read(d.qpos[None], d.qvel[None])
+    falling = push - [0.0, 0.0, 9.8 * 5 * r.model.opt.timestep]
+    np.testing.assert_allclose(s1[0, :, 1], np.linalg.norm(falling), rtol=1e-3)
+    sensor.period_s = 5 * r.model.opt.timestep
+    mujoco.mj_step(r.model, d, nstep=5)
+    s2 = sensor.read(d.qpos[None], d.qvel[None])
+    np.testing.assert_allclose(s2[0, :, 2], 9.8, rtol=1e-3)
+
+
+def test_sensing_is_vectorised_over_a_batch():
+    r = built("tripod")
+    rng = np.random.default_rng(0)
+    qpos = np.stack([r.rest_qpos() + rng.normal(0, 1e-4, r.model.nq) for _ in range(5)])
+    qvel = rng.normal(0, 0.1, (5, r.model.nv))
+    sensor = r.sensor(5)
+    batched = sensor.read(qpos, qvel)
+    for p in range(5):
+        one = r.sensor(1).read(qpos[p : p + 1], qvel[p : p + 1])
+        np.testing.assert_array_equal(one[0], batched[p])
+
+
+def test_controls_map_sides_to_bond_rest_lengths():
+    r = built("biped")
+    sides = np.linspace(0.009, 0.011, r.n)[None]
+    ctrl = r.controls(sides)[0].reshape(len(r.bonds), TENDONS_PER_BOND)
+    mean = 0.5 * (sides[0, r.bonds[:, 0]] + sides[0, r.bonds[:, 1]])
+    np.testing.assert_allclose(ctrl, np.sqrt(mean**2 + S0**2)[:, None] * np.ones(TENDONS_PER_BOND))
+    out = np.empty((1, r.model.nu))
+    assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
+
+
+# ---------------------------------------------------------------------------- bad physics
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [({"youngs_modulus_pa": -1.0}, "physics.youngs_modulus_pa"), ({"side_m": float("nan")}, "physics.side_m")],
+)
+def test_bad_physics_names_the_key(kwargs, key):
+    with pytest.raises(ConfigError, match=key):
+        Robot(morphology.builtin("worm"), PhysicsConfig(**kwargs))
+
+
+def test_bad_timestep_names_the_key():
+    with pytest.raises(ConfigError, match="sim.timestep_s: must be > 0"):
+        Robot(morphology.builtin("worm"), sim=SimConfig(timestep_s=-1e-4))

@@ -1,0 +1,39 @@
+"""`python -m vsr_mj.export morph=tripod [out=PATH]`: write a robot and its arena as MJCF XML.
+
+Any Hydra override of the `morph`, `physics` and `sim` groups applies. The file loads with
+`mujoco.MjModel.from_xml_path` and opens in MuJoCo's viewer (`python -m mujoco.viewer
+--mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+from vsr_mj import config, morphology
+from vsr_mj.cli import user_errors
+
+config.register()
+
+
+def export(cfg: DictConfig) -> Path:
+    """Build the robot of a composed export config and write its MJCF; return the path."""
+    from vsr_mj.robot import Robot
+
+    morph = morphology.from_config(cfg.morph)
+    robot = Robot(morph, cfg.physics, cfg.sim)
+    out = Path(cfg.out) if cfg.out else Path("outputs") / "export" / f"{morph.name}.xml"
+    return robot.export(out)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="export")
+def main(cfg: DictConfig) -> None:
+    with user_errors("vsr_mj.export"):
+        path = export(cfg)
+    print(path.resolve())
+
+
+if __name__ == "__main__":
+    main()

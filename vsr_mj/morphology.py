@@ -1,0 +1,251 @@
+"""Voxel morphologies: integer voxel sets, the built-ins, validation and adjacency.
+
+A morphology is a set of integer lattice coordinates (x, y, z), one per voxel. It knows nothing
+of MuJoCo. Voxels are stored sorted by (x, y, z) after shifting the set so that its minimum
+corner is the origin; that order is the voxel order everywhere else (controllers, sensing, the
+MJCF bodies `voxel_X_Y_Z`).
+
+Two ways to write one in config (`conf/morph/*.yaml`):
+
+* `layers`: ASCII side views. `layers` is a list of slices along y (front to back, y = 0, 1, ...);
+  each slice is a list of rows, the first row the *top* of the robot (highest z), each character
+  one voxel along x: `#` is a voxel, `.` (or a space) is empty.
+* `voxels`: a list of `[x, y, z]` integer triples.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from vsr_mj.config import ConfigError
+
+MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
+MAX_EXTENT = 32  # voxels along any axis
+
+# The six face directions of a cube, as lattice offsets.
+FACE_OFFSETS = np.array(
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.int64
+)
+
+_CONF_MORPH = Path(__file__).resolve().parent.parent / "conf" / "morph"
+
+
+class MorphologyError(ConfigError):
+    """A morphology is impossible; the message names the config key and what is wrong."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Morphology:
+    """A validated voxel set.
+
+    Attributes:
+        name: a label (the config's `morph.name`).
+        voxels: (n, 3) int64 lattice coordinates, sorted, minimum corner at the origin.
+    """
+
+    name: str
+    voxels: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of voxels."""
+        return len(self.voxels)
+
+    @property
+    def extent(self) -> tuple[int, int, int]:
+        """Voxels along x, y and z."""
+        return tuple(int(e) for e in self.voxels.max(axis=0) + 1)
+
+    def index(self) -> dict[tuple[int, int, int], int]:
+        """Map from lattice coordinate to voxel index."""
+        return {tuple(int(c) for c in v): i for i, v in enumerate(self.voxels)}
+
+    def bonds(self) -> np.ndarray:
+        """Face-adjacent voxel pairs.
+
+        Returns:
+            (n_bond, 3) int64 rows (i, j, axis): voxel j sits at voxel i + e_axis, so i < j.
+        """
+        where = self.index()
+        rows = []
+        for i, v in enumerate(self.voxels):
+            for axis in range(3):
+                nb = list(int(c) for c in v)
+                nb[axis] += 1
+                j = where.get(tuple(nb))
+                if j is not None:
+                    rows.append((i, j, axis))
+        return np.array(rows, dtype=np.int64).reshape(-1, 3)
+
+    def touching_pairs(self) -> set[tuple[int, int]]:
+        """Voxel pairs that share a face, an edge or a corner in the lattice (i < j).
+
+        These touch by construction, so the robot model excludes them from collision.
+        """
+        pairs = set()
+        v = self.voxels
+        for i in range(self.n):
+            d = np.abs(v[i + 1 :] - v[i]).max(axis=1)
+            for j in np.flatnonzero(d <= 1):
+                pairs.add((i, i + 1 + int(j)))
+        return pairs
+
+    def ascii(self) -> str:
+        """Side views (one per y slice, top row first), as `layers` would be written."""
+        ex, ey, ez = self.extent
+        where = self.index()
+        slices = []
+        for y in range(ey):
+            rows = [
+                "".join("#" if (x, y, z) in where else "." for x in range(ex))
+                for z in reversed(range(ez))
+            ]
+            slices.append("\n".join(rows))
+        return "\n\n".join(slices)
+
+
+def from_layers(layers: Sequence[Sequence[str]], *, name: str = "custom", key: str = "morph.layers") -> Morphology:
+    """Build a morphology from ASCII side views (see the module docstring).
+
+    Args:
+        layers: y slices, each a list of rows, top row first.
+        name: the morphology's label.
+        key: the config key named in errors.
+    """
+    if isinstance(layers, str):
+        raise MorphologyError(f"{key}: expected a list of slices (each a list of rows), got a string")
+    coords = []
+    for y, rows in enumerate(layers):
+        if isinstance(rows, str):
+            rows = rows.splitlines()
+        rows = list(rows)
+        for r, row in enumerate(rows):
+            if not isinstance(row, str):
+                raise MorphologyError(f"{key}[{y}][{r}]: a row must be a string of '#' and '.', got {row!r}")
+            z = len(rows) - 1 - r
+            for x, ch in enumerate(row):
+                if ch == "#":
+                    coords.append((x, y, z))
+                elif ch not in ". ":
+                    raise MorphologyError(
+                        f"{key}[{y}][{r}]: unexpected character {ch!r} at column {x} "
+                        f"(use '#' for a voxel and '.' for empty)"
+                    )
+    return from_voxels(coords, name=name, key=key)
+
+
+def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: str = "morph.voxels") -> Morphology:
+    """Build and validate a morphology from integer (x, y, z) triples.
+
+    Raises:
+        MorphologyError: naming `key`, if the set is empty, has duplicates, non-integer or
+            malformed entries, is not face-connected, or exceeds the size bound.
+    """
+    rows = []
+    for k, v in enumerate(voxels):
+        try:
+            t = tuple(v)
+        except TypeError:
+            raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple, got {v!r}") from None
+        if len(t) != 3 or not all(_is_int(c) for c in t):
+            raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple of integers, got {v!r}")
+        rows.append(tuple(int(c) for c in t))
+    if not rows:
+        raise MorphologyError(f"{key}: the morphology has no voxels")
+    seen: dict[tuple[int, int, int], int] = {}
+    dups = []
+    for k, t in enumerate(rows):
+        if t in seen:
+            dups.append(f"{list(t)} (entries {seen[t]} and {k})")
+        seen.setdefault(t, k)
+    if dups:
+        raise MorphologyError(f"{key}: duplicate voxels: {', '.join(dups)}")
+    arr = np.array(rows, dtype=np.int64)
+    arr -= arr.min(axis=0)
+    if len(arr) > MAX_VOXELS:
+        raise MorphologyError(f"{key}: {len(arr)} voxels, more than the bound of {MAX_VOXELS}")
+    ext = arr.max(axis=0) + 1
+    if (ext > MAX_EXTENT).any():
+        raise MorphologyError(
+            f"{key}: extent {tuple(int(e) for e in ext)} voxels exceeds the bound of {MAX_EXTENT} per axis"
+        )
+    if len(arr) < 2:
+        raise MorphologyError(
+            f"{key}: a single voxel has no neighbour to bond to, so nothing it commands can move it; "
+            "use at least 2 face-connected voxels"
+        )
+    order = np.lexsort((arr[:, 2], arr[:, 1], arr[:, 0]))
+    arr = arr[order]
+    comps = _components(arr)
+    if len(comps) > 1:
+        main = max(comps, key=len)
+        stray = sorted(tuple(int(c) for c in arr[i]) for comp in comps if comp is not main for i in comp)
+        raise MorphologyError(
+            f"{key}: the voxels are not face-connected: {len(comps)} separate parts; "
+            f"voxels {', '.join(str(list(s)) for s in stray)} are not connected by faces to "
+            f"the largest part (which holds {list(int(c) for c in arr[main[0]])})"
+        )
+    arr.flags.writeable = False
+    return Morphology(name=name, voxels=arr)
+
+
+def from_config(cfg) -> Morphology:
+    """Build a morphology from a `morph` config node (keys name, layers, voxels).
+
+    Exactly one of `layers` and `voxels` must be given.
+    """
+    name = cfg.get("name") or "custom"
+    layers, voxels = cfg.get("layers"), cfg.get("voxels")
+    if (layers is None) == (voxels is None):
+        raise MorphologyError(
+            f"morph: give exactly one of morph.layers and morph.voxels (morphology {name!r} has "
+            f"{'both' if layers is not None else 'neither'})"
+        )
+    if layers is not None:
+        return from_layers([list(s) if not isinstance(s, str) else s for s in layers], name=name)
+    return from_voxels([list(v) for v in voxels], name=name)
+
+
+def builtin(name: str) -> Morphology:
+    """Load a built-in morphology (`worm`, `biped`, `tripod`, ...) from `conf/morph/NAME.yaml`."""
+    from omegaconf import OmegaConf
+
+    path = _CONF_MORPH / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in _CONF_MORPH.glob("*.yaml"))
+        raise MorphologyError(f"morph: unknown morphology {name!r}; built-ins are {', '.join(known)}")
+    return from_config(OmegaConf.load(path))
+
+
+def _is_int(c) -> bool:
+    if isinstance(c, bool):
+        return False
+    if isinstance(c, (int, np.integer)):
+        return True
+    return isinstance(c, float) and c.is_integer()
+
+
+def _components(arr: np.ndarray) -> list[list[int]]:
+    """Face-connected components of a voxel array, as lists of row indices."""
+    where = {tuple(int(c) for c in v): i for i, v in enumerate(arr)}
+    comp = [-1] * len(arr)
+    comps: list[list[int]] = []
+    for start in range(len(arr)):
+        if comp[start] >= 0:
+            continue
+        comp[start] = len(comps)
+        members, stack = [start], [start]
+        while stack:
+            i = stack.pop()
+            for off in FACE_OFFSETS:
+                j = where.get(tuple(int(c) for c in arr[i] + off))
+                if j is not None and comp[j] < 0:
+                    comp[j] = len(comps)
+                    members.append(j)
+                    stack.append(j)
+        comps.append(members)
+    return comps
