@@ -40,3 +40,19 @@ def run_cli(*args, cwd=None, timeout=300, env=None):
     return subprocess.run(
         [sys.executable, "-m", *args], cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=e
     )
+
+
+def compose_main(overrides=(), config_name="config"):
+    """Compose `conf/config.yaml` (or another primary config) with overrides, as the CLI would."""
+    from hydra import compose, initialize_config_dir
+
+    from vsr_mj import config
+
+    config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name=config_name, overrides=list(overrides))
+
+
+def group_options(group: str) -> list[str]:
+    """The option names of a config group in conf/."""
+    return sorted(p.stem for p in (ROOT / "conf" / group).glob("*.yaml"))

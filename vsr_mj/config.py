@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, List, Optional
+from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import II, MISSING
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -58,6 +58,55 @@ class SimConfig:
 
 
 @dataclasses.dataclass
+class ControllerConfig:
+    """A controller: the class that implements it and its values (`conf/controller/*.yaml`)."""
+
+    name: str = MISSING
+    cls: str = MISSING  # import path of a vsr_mj.controllers.Controller subclass
+    s0_m: float = II("physics.side_m")  # rest side the controller works around
+    delta_s_m: float = 0.001
+    frequency_hz: float = 40.0
+    params: Dict[str, Any] = dataclasses.field(default_factory=dict)  # checked by the class
+
+
+@dataclasses.dataclass
+class EnvConfig:
+    """An environment: the scenario of evolution and those of validation (`conf/env/*.yaml`)."""
+
+    name: str = MISSING
+    evolution: str = MISSING  # a key of `scenarios`
+    validation: List[str] = dataclasses.field(default_factory=list)
+    gravity_norm: float = 9.8  # m/s^2
+
+
+@dataclasses.dataclass
+class EAConfig:
+    """Algorithm 1 (age-fitness Pareto, mutation only); defaults are the paper's Table 1."""
+
+    n_pop: int = 30
+    n_gen: int = 200
+    p_mut: Optional[float] = None  # per-parameter mutation probability; null: 1 / |theta|
+    sigma_mut: float = 1.0  # standard deviation of the Gaussian perturbation
+
+
+@dataclasses.dataclass
+class MainConfig:
+    """`python -m vsr_mj.main`: one evolutionary run (or, with -m, a sweep of them)."""
+
+    morph: MorphConfig = MISSING
+    physics: PhysicsConfig = MISSING
+    sim: SimConfig = MISSING
+    controller: ControllerConfig = MISSING
+    env: EnvConfig = MISSING
+    ea: EAConfig = MISSING
+    scenarios: Dict[str, Any] = MISSING  # name -> list of gravity terms (vsr_mj/environment.py)
+    seed: int = 0
+    resume: bool = False  # continue from the run folder's checkpoint
+    quiet: bool = False  # no progress bar (batch jobs)
+    record_trajectories: bool = True  # keep the best's CoM trajectories in the run record
+
+
+@dataclasses.dataclass
 class ExportConfig:
     """`python -m vsr_mj.export`: write a robot and its arena as MJCF."""
 
@@ -72,6 +121,7 @@ def register() -> None:
     cs = ConfigStore.instance()
     # Only whole-app schemas: a schema stored inside a group would show up in `group=glob(*)`.
     cs.store(name="export_schema", node=ExportConfig)
+    cs.store(name="main_schema", node=MainConfig)
 
 
 def to_object(node: Any, schema: type):

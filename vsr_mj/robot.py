@@ -217,6 +217,7 @@ class Robot:
         validate_sim(self.sim)
         self.params = bond_parameters(self.physics)
         self.s0 = self.physics.side_m
+        self._lateral2 = (2.0 * self.params.site_offset_m) ** 2  # squared lateral site spacing
         self.bonds = morph.bonds()  # (n_bond, 3): i, j, axis
         # Compile what the MJCF export writes (MuJoCo saves 6 significant digits), so that the
         # in-memory model and an exported file simulate bit for bit alike.
@@ -303,15 +304,18 @@ class Robot:
         self._pos_cols = self.qpos_adr[:, None] + np.arange(3)
         self._vel_cols = self.dof_adr[:, None] + np.arange(3)
         n, nb = self.morph.n, len(self.bonds)
-        # bond centre distance from voxel sides: L = sides @ mean_map.T, (nb, n)
-        self.mean_map = np.zeros((nb, n))
-        self.mean_map[np.arange(nb), self.bonds[:, 0]] = 0.5
-        self.mean_map[np.arange(nb), self.bonds[:, 1]] = 0.5
-        # voxel side from bond distances: sides = dist @ sense_map.T, (n, nb), rows average bonds
-        inc = np.zeros((n, nb))
-        inc[self.bonds[:, 0], np.arange(nb)] = 1.0
-        inc[self.bonds[:, 1], np.arange(nb)] = 1.0
-        self.sense_map = inc / inc.sum(axis=1, keepdims=True)
+        # Per tendon, the two voxels whose mean side sets its bond's rest distance. The maps below
+        # are gathers and elementwise sums, not matrix products: a BLAS product's blocking may
+        # depend on the batch size, and an individual's result must not.
+        self._tendon_i = np.repeat(self.bonds[:, 0], TENDONS_PER_BOND)
+        self._tendon_j = np.repeat(self.bonds[:, 1], TENDONS_PER_BOND)
+        # Per voxel, its incident bonds, padded with a bond index `nb` that reads a zero column.
+        incident = [np.flatnonzero((self.bonds[:, 0] == i) | (self.bonds[:, 1] == i)) for i in range(n)]
+        width = max(len(x) for x in incident)
+        self._incident = np.full((n, width), nb)
+        for i, x in enumerate(incident):
+            self._incident[i, : len(x)] = x
+        self._inv_degree = 1.0 / np.array([len(x) for x in incident], dtype=np.float64)
         self.mass = self.params.voxel_mass_kg
         assert m.nu == nb * TENDONS_PER_BOND
         self.rest_key = m.key("rest").id
@@ -324,7 +328,7 @@ class Robot:
 
     def _rest_length(self, distance: np.ndarray) -> np.ndarray:
         """Tendon rest length for bond centre distances (P, nb) -> (P, nb)."""
-        return np.sqrt(distance**2 + (2.0 * self.params.site_offset_m) ** 2)
+        return np.sqrt(distance**2 + self._lateral2)
 
     def controls(self, sides: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Actuator controls (tendon rest lengths) for target voxel sides.
@@ -334,13 +338,16 @@ class Robot:
             out: optional (P, nu) array to write into.
 
         Returns:
-            (P, nu) controls; the 8 tendons of bond b are columns 8b..8b+7.
+            (P, nu) controls; the 8 tendons of bond b are columns 8b..8b+7, each
+            sqrt(L^2 + s0^2) for the bond's rest distance L = (s_i + s_j) / 2.
         """
-        rest = self._rest_length(sides @ self.mean_map.T)  # (P, nb)
-        shape = (rest.shape[0], len(self.bonds), TENDONS_PER_BOND)
         if out is None:
-            return np.broadcast_to(rest[:, :, None], shape).reshape(shape[0], -1).copy()
-        out.reshape(shape)[...] = rest[:, :, None]
+            out = np.empty((sides.shape[0], self.model.nu))
+        np.add(sides[:, self._tendon_i], sides[:, self._tendon_j], out=out)
+        out *= 0.5
+        np.multiply(out, out, out=out)
+        out += self._lateral2
+        np.sqrt(out, out=out)
         return out
 
     # ------------------------------------------------------------------ sensing
@@ -366,8 +373,10 @@ class Robot:
             (P, n) sides, m.
         """
         c = self.centres(qpos)
-        d = np.linalg.norm(c[:, self.bonds[:, 1]] - c[:, self.bonds[:, 0]], axis=-1)  # (P, nb)
-        return d @ self.sense_map.T
+        diff = c[:, self.bonds[:, 1]] - c[:, self.bonds[:, 0]]  # (P, nb, 3)
+        d = np.zeros((len(c), len(self.bonds) + 1))
+        d[:, :-1] = np.sqrt((diff * diff).sum(axis=-1))
+        return d[:, self._incident].sum(axis=-1) * self._inv_degree
 
     def sensor(self, nsim: int, period_s: float | None = None) -> "VoxelSensor":
         """A stateful reader of (side, |v|, |a|) per voxel for `nsim` simulations."""
@@ -431,22 +440,24 @@ class VoxelSensor:
             self._fresh[ids] = True
 
     def read(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """Sense the current state.
+        """Sense the current state of the first P simulations.
 
         Args:
-            qpos: (P, nq); qvel: (P, nv).
+            qpos: (P, nq); qvel: (P, nv), P <= nsim.
 
         Returns:
             (P, n, 3): sensed side (m), speed (m/s), acceleration norm (m/s^2) per voxel.
         """
         r = self.robot
+        P = qpos.shape[0]
+        prev, fresh = self._prev[:P], self._fresh[:P]
         v = r.velocities(qvel)
-        out = np.empty((qpos.shape[0], r.n, 3))
+        out = np.empty((P, r.n, 3))
         out[:, :, 0] = r.sensed_sides(qpos)
         out[:, :, 1] = np.linalg.norm(v, axis=-1)
-        acc = (v - self._prev) / self.period_s
-        acc[self._fresh] = 0.0
+        acc = (v - prev) / self.period_s
+        acc[fresh] = 0.0
         out[:, :, 2] = np.linalg.norm(acc, axis=-1)
-        self._prev[...] = v
-        self._fresh[:] = False
+        prev[...] = v
+        fresh[:] = False
         return out

@@ -1,0 +1,26 @@
+# python -m vsr_mj.main [overrides]: one evolutionary run with the paper's parameters.
+defaults:
+  - main_schema           # the typed schema (vsr_mj/config.py): typos and wrong types are errors
+  - morph: worm           # body: worm, biped, tripod, or your own conf/morph/*.yaml
+  - physics: voxelyze     # material and contact parameters (Kriegman's Voxelyze set-up)
+  - sim: paper            # timestep, n_sim, substeps, integrator, Batch threads
+  - controller: sensing   # sensing (eq. 2-3) or nonsensing (eq. 1)
+  - env: even             # even or uneven surface (which gravity scenarios)
+  - scenarios: paper      # the gravity schedules eq. 4-7 that env names
+  - ea: afpo              # Algorithm 1's parameters
+  - _self_
+  - experiment: null      # a preset: smoke, paper_even, paper_uneven, ...
+
+seed: 0                   # seeds the EA's only random generator
+resume: false             # continue from the checkpoint in hydra.run.dir
+quiet: false              # true: no progress bar (batch jobs)
+record_trajectories: true # save the best's CoM trajectories (for behaviour analysis)
+
+hydra:
+  run:
+    dir: outputs/${morph.name}-${env.name}-${controller.name}/seed${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${morph.name}-${env.name}-${controller.name}/seed${seed}
+  job:
+    chdir: false

@@ -1,0 +1,113 @@
+"""Controllers: parameter counts, bounds, eq. 1, the MLP of eq. 2-3, bad parameters, plugins."""
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from vsr_mj import controllers
+from vsr_mj.config import ConfigError
+from vsr_mj.controllers import InvalidParameters
+from vsr_mj.controllers.nonsensing import NonSensing
+from vsr_mj.controllers.sensing import Sensing, hidden_units
+
+COMMON = dict(s0_m=0.01, delta_s_m=0.001, frequency_hz=40.0, control_period_s=1.4e-4)
+
+
+@pytest.mark.parametrize("n, h", [(4, 3), (6, 4), (8, 5)])
+def test_parameter_counts(n, h):
+    assert NonSensing(n, **COMMON).n_params == 2 * n
+    s = Sensing(n, **COMMON)
+    assert hidden_units(n) == s.h == h
+    assert s.n_params == (3 * n + 1) * h + h + n * h + n  # W1, b1, W2, b2
+    assert s.n_params == {4: 58, 6: 110, 8: 178}[n]
+
+
+def test_random_parameters_respect_bounds():
+    rng = np.random.default_rng(0)
+    ns = NonSensing(6, **COMMON)
+    th = ns.random(rng, 500)
+    lo, hi = ns.bounds()
+    assert np.all(th >= lo) and np.all(th <= hi)
+    assert th[:, 0::2].min() >= 0.009 and th[:, 0::2].max() <= 0.011
+    assert th[:, 1::2].min() >= 0 and th[:, 1::2].max() < 2 * np.pi
+    assert th[:, 0::2].std() > 0.0004  # really drawn over the range
+    s = Sensing(6, **COMMON)
+    w = s.random(rng, 100)
+    assert w.shape == (100, 110) and np.abs(w).max() <= 1.0 and w.std() > 0.5
+
+
+def test_mutated_rest_values_are_clipped_to_bounds():
+    rng = np.random.default_rng(1)
+    ns = NonSensing(4, **COMMON)
+    th = ns.clip(ns.random(rng, 200) + rng.normal(0.0, 1.0, (200, 8)))  # sigma_mut = 1
+    assert th[:, 0::2].min() == pytest.approx(0.009) and th[:, 0::2].max() == pytest.approx(0.011)
+    assert np.abs(th[:, 1::2]).max() > 2 * np.pi  # phases are not bounded
+
+
+def test_nonsensing_commands_are_eq_1():
+    ns = NonSensing(4, **COMMON)
+    th = ns.random(np.random.default_rng(2), 5)
+    policy = ns.bind(th)
+    out = np.empty((5, 4))
+    for k in (0, 1, 17, 9999):
+        policy.act(k, None, out)
+        expected = th[:, 0::2] + 0.001 * np.sin(2 * np.pi * 40.0 * k * 1.4e-4 + th[:, 1::2])
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-15)
+    assert ns.side_limits() == pytest.approx((0.008, 0.012))
+
+
+def test_sensing_outputs_are_eq_2_3():
+    s = Sensing(6, **COMMON)
+    rng = np.random.default_rng(3)
+    th = s.random(rng, 4)
+    senses = rng.normal(0, 1, (4, 6, 3))
+    out = np.empty((4, 6))
+    k = 123
+    s.bind(th).act(k, senses, out)
+    for p in range(4):
+        w1, b1, w2, b2 = (a[p] for a in s.unpack(th))
+        x = np.concatenate([senses[p].ravel(), [np.sin(2 * np.pi * 40.0 * k * 1.4e-4)]])
+        o = np.tanh(w2 @ np.maximum(w1 @ x + b1, 0) + b2)
+        np.testing.assert_allclose(out[p], 0.01 + 0.001 * o, rtol=1e-12)
+    assert s.side_limits() == pytest.approx((0.009, 0.011))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_parameters_are_rejected(bad):
+    s = Sensing(4, **COMMON)
+    th = s.random(np.random.default_rng(0), 3)
+    th[1, 7] = bad
+    with pytest.raises(InvalidParameters, match="parameter 7 of individual 1"):
+        s.bind(th)
+    with pytest.raises(InvalidParameters, match=r"shape \(P, 58\)"):
+        s.bind(th[:, :10])
+
+
+def _cfg(**kw):
+    base = dict(name="x", cls="vsr_mj.controllers.sensing.Sensing", s0_m=0.01, delta_s_m=0.001, frequency_hz=40.0, params={})
+    base.update(kw)
+    return OmegaConf.create(base)
+
+
+def test_load_errors_name_the_key():
+    with pytest.raises(ConfigError, match="controller.cls: cannot import 'vsr_mj.controllers.nope.X'"):
+        controllers.load(_cfg(cls="vsr_mj.controllers.nope.X"), 4, 1e-4)
+    with pytest.raises(ConfigError, match="controller.cls: 'numpy.ndarray' is not a vsr_mj.controllers.Controller"):
+        controllers.load(_cfg(cls="numpy.ndarray"), 4, 1e-4)
+    with pytest.raises(ConfigError, match=r"controller.params: Sensing rejects \['hidden_rato'\]"):
+        controllers.load(_cfg(params={"hidden_rato": 0.5}), 4, 1e-4)
+    with pytest.raises(ConfigError, match="controller.params.hidden_ratio: must be > 0"):
+        controllers.load(_cfg(params={"hidden_ratio": -1}), 4, 1e-4)
+    with pytest.raises(ConfigError, match="controller.delta_s_m"):
+        controllers.load(_cfg(delta_s_m=0.02), 4, 1e-4)
+
+
+def test_a_plugin_controller_needs_only_a_module_and_a_yaml():
+    from omegaconf import OmegaConf
+
+    from conftest import ROOT
+
+    node = OmegaConf.load(ROOT / "tests" / "conf" / "controller" / "constant.yaml")
+    node = OmegaConf.merge(_cfg(cls=None), node)
+    c = controllers.load(node, 4, 1e-4)
+    assert type(c).__name__ == "Constant" and c.n_params == 4 and c.spread == 0.5

@@ -1,0 +1,46 @@
+"""Wiring: from a composed config to the robot, controller, evaluator and gravity schedules."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from vsr_mj import controllers, environment, morphology
+from vsr_mj.evaluator import Evaluator
+from vsr_mj.robot import Robot
+
+
+@dataclasses.dataclass
+class Built:
+    """The parts of one experiment.
+
+    Attributes:
+        gravity: scenario name -> (n_sim, 3) schedule, for the evolution scenario and every
+            validation scenario of the environment.
+    """
+
+    robot: Robot
+    controller: controllers.Controller
+    evaluator: Evaluator
+    evolution: str
+    validation: list[str]
+    gravity: dict[str, np.ndarray]
+
+
+def build(cfg, capacity: int, nthread: int | None = None) -> Built:
+    """Build everything a run needs from a `MainConfig`-shaped node; nothing is simulated.
+
+    Raises:
+        ConfigError: naming the key of any impossible value.
+    """
+    morph = morphology.from_config(cfg.morph)
+    robot = Robot(morph, cfg.physics, cfg.sim, gravity=(0.0, 0.0, -float(cfg.env.gravity_norm)))
+    period = robot.sim.timestep_s * robot.sim.substeps
+    ctrl = controllers.load(cfg.controller, morph.n, period)
+    env = cfg.env
+    names = [env.evolution, *[v for v in env.validation if v != env.evolution]]
+    n_sim = robot.sim.n_sim
+    gravity = {name: environment.scenario(cfg.scenarios, name, n_sim, env.gravity_norm) for name in names}
+    evaluator = Evaluator(robot, ctrl, capacity, nthread)
+    return Built(robot, ctrl, evaluator, env.evolution, list(env.validation), gravity)

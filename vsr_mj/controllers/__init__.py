@@ -1,0 +1,136 @@
+"""Controllers: the parameterised maps from time and senses to target voxel sides.
+
+A controller is a subclass of `Controller` in any importable module, named by the `cls` key of its
+`conf/controller/*.yaml`; adding one is one module and one YAML file. All methods work on a
+population: parameter arrays are (P, n_params), senses (P, n, 3), sides (P, n).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, ClassVar
+
+import numpy as np
+
+from vsr_mj.config import ConfigError
+
+
+class InvalidParameters(ValueError):
+    """A parameter vector is NaN, infinite or of the wrong shape."""
+
+
+class Policy:
+    """A controller bound to a population's parameters; `act` is called once per control step."""
+
+    def act(self, k: int, senses: np.ndarray | None, out: np.ndarray) -> np.ndarray:
+        """Write the target sides of control step k.
+
+        Args:
+            k: control step, 0 .. n_sim - 1.
+            senses: (P, n, 3) sensed (side m, speed m/s, acceleration m/s^2) per voxel at step
+                k - 1, or None for a controller with `uses_sensing = False`.
+            out: (P, n) array to write the target sides (m) into.
+
+        Returns:
+            `out`.
+        """
+        raise NotImplementedError
+
+
+class Controller:
+    """Base class: parameter count, random draw, bounds, side limits and a vectorised policy.
+
+    Args:
+        n_voxels: number of voxels n.
+        s0_m: rest side s0.
+        delta_s_m: the controller's side range +- delta_s around s0.
+        frequency_hz: f, the frequency of the controller's sinusoid.
+        control_period_s: dt, the time between control steps.
+        **params: controller-specific values from the YAML's `params`.
+    """
+
+    uses_sensing: ClassVar[bool] = False
+
+    def __init__(self, n_voxels: int, *, s0_m: float, delta_s_m: float, frequency_hz: float, control_period_s: float):
+        self.n = int(n_voxels)
+        self.s0 = float(s0_m)
+        self.delta_s = float(delta_s_m)
+        self.frequency_hz = float(frequency_hz)
+        self.dt = float(control_period_s)
+        if not self.delta_s > 0 or not self.delta_s < self.s0:
+            raise ConfigError(f"controller.delta_s_m: must be in (0, s0 = {self.s0}), got {delta_s_m}")
+
+    @property
+    def n_params(self) -> int:
+        """|theta|."""
+        raise NotImplementedError
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-parameter (lower, upper), each (n_params,); +-inf where unbounded."""
+        return np.full(self.n_params, -np.inf), np.full(self.n_params, np.inf)
+
+    def clip(self, theta: np.ndarray) -> np.ndarray:
+        """Parameters clipped to `bounds`, (P, n_params) -> (P, n_params)."""
+        lo, hi = self.bounds()
+        return np.clip(theta, lo, hi)
+
+    def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """Draw `size` random parameter vectors, (size, n_params)."""
+        raise NotImplementedError
+
+    def side_limits(self) -> tuple[float, float]:
+        """Target sides are clipped to this range before they reach the robot (m)."""
+        return self.s0 - self.delta_s, self.s0 + self.delta_s
+
+    def bind(self, theta: np.ndarray) -> Policy:
+        """A policy for the population `theta` (P, n_params)."""
+        raise NotImplementedError
+
+    def check(self, theta: np.ndarray) -> np.ndarray:
+        """Return `theta` as a float (P, n_params) array, or raise InvalidParameters."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if theta.ndim != 2 or theta.shape[1] != self.n_params:
+            raise InvalidParameters(
+                f"{type(self).__name__}: expected parameters of shape (P, {self.n_params}), got {theta.shape}"
+            )
+        bad = ~np.isfinite(theta)
+        if bad.any():
+            p, j = np.argwhere(bad)[0]
+            raise InvalidParameters(
+                f"{type(self).__name__}: parameter {j} of individual {p} is {theta[p, j]}; "
+                f"{int(bad.any(axis=1).sum())} of {len(theta)} individuals have NaN or infinite parameters"
+            )
+        return theta
+
+    def describe(self) -> str:
+        """A one-line summary for logs."""
+        return f"{type(self).__name__}(n={self.n}, |theta|={self.n_params})"
+
+
+def load(cfg: Any, n_voxels: int, control_period_s: float) -> Controller:
+    """Instantiate the controller a `controller` config node names.
+
+    Raises:
+        ConfigError: naming `controller.cls` or `controller.params.*` when the class cannot be
+            found or rejects a parameter.
+    """
+    path = cfg.cls
+    module_name, _, cls_name = path.replace(":", ".").rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module_name), cls_name)
+    except (ImportError, AttributeError, ValueError) as e:
+        raise ConfigError(f"controller.cls: cannot import {path!r} ({e})") from None
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ConfigError(f"controller.cls: {path!r} is not a vsr_mj.controllers.Controller subclass")
+    params = dict(cfg.params or {})
+    try:
+        return cls(
+            n_voxels,
+            s0_m=cfg.s0_m,
+            delta_s_m=cfg.delta_s_m,
+            frequency_hz=cfg.frequency_hz,
+            control_period_s=control_period_s,
+            **params,
+        )
+    except TypeError as e:
+        raise ConfigError(f"controller.params: {cls_name} rejects {sorted(params)}: {e}") from None

@@ -1,0 +1,85 @@
+"""The sensing controller of eq. 2-3: an MLP from every voxel's senses and a sinusoid to sides."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsr_mj.config import ConfigError
+from vsr_mj.controllers import Controller, Policy
+
+
+def hidden_units(n_voxels: int, ratio: float = 0.65) -> int:
+    """h = round(ratio * n), rounding halves up (worm 3, biped 4, tripod 5 at 0.65)."""
+    return max(1, int(np.floor(ratio * n_voxels + 0.5)))
+
+
+class Sensing(Controller):
+    """o = tanh(W2 relu(W1 x + b1) + b2), s_i(k) = s0 + delta_s o_i.
+
+    x = (s_1, |v_1|, |v'_1|, ..., s_n, |v_n|, |v'_n|, sin(2 pi f k dt)) holds the senses of step
+    k - 1 (raw SI values, as in the paper). theta is W1 (h, 3n+1), b1 (h), W2 (n, h), b2 (n),
+    flattened in that order (row-major): |theta| = h(3n+1) + h + nh + n = h(4n+2) + n, i.e.
+    58, 110, 178 for the worm, biped, tripod (the paper's 3(n+1)h + hn, without its rounding, is
+    57, 108, 175). Weights and biases are drawn from U[-init, init] and unbounded.
+
+    Args:
+        hidden_ratio: h / n (the paper's 0.65).
+        init_range: half-width of the uniform initial weights (1).
+    """
+
+    uses_sensing = True
+
+    def __init__(self, n_voxels: int, *, hidden_ratio: float = 0.65, init_range: float = 1.0, **common):
+        super().__init__(n_voxels, **common)
+        if not hidden_ratio > 0:
+            raise ConfigError(f"controller.params.hidden_ratio: must be > 0, got {hidden_ratio}")
+        if not init_range > 0:
+            raise ConfigError(f"controller.params.init_range: must be > 0, got {init_range}")
+        self.h = hidden_units(self.n, hidden_ratio)
+        self.n_inputs = 3 * self.n + 1
+        self.init_range = float(init_range)
+
+    @property
+    def n_params(self) -> int:
+        h, n = self.h, self.n
+        return h * self.n_inputs + h + n * h + n
+
+    def random(self, rng, size):
+        return rng.uniform(-self.init_range, self.init_range, (size, self.n_params))
+
+    def unpack(self, theta: np.ndarray):
+        """Split (P, n_params) into W1 (P, h, 3n+1), b1 (P, h), W2 (P, n, h), b2 (P, n)."""
+        P, h, n, m = len(theta), self.h, self.n, self.n_inputs
+        cuts = np.cumsum([h * m, h, n * h])
+        w1, b1, w2, b2 = np.split(theta, cuts, axis=1)
+        return w1.reshape(P, h, m), b1, w2.reshape(P, n, h), b2
+
+    def bind(self, theta):
+        theta = self.check(theta)
+        w1, b1, w2, b2 = (np.ascontiguousarray(a) for a in self.unpack(theta))
+        return _MLPPolicy(w1, b1, w2, b2, self.s0, self.delta_s, 2.0 * np.pi * self.frequency_hz * self.dt)
+
+
+class _MLPPolicy(Policy):
+    def __init__(self, w1, b1, w2, b2, s0, delta_s, omega_dt):
+        self.w1, self.b1, self.w2, self.b2 = w1, b1, w2, b2
+        self.s0, self.delta_s, self.omega_dt = s0, delta_s, omega_dt
+        P, n = b2.shape
+        self.x = np.empty((P, 3 * n + 1))
+
+    def act(self, k, senses, out):
+        P = len(out)
+        x = self.x[:P]
+        x[:, :-1] = senses.reshape(P, -1)
+        x[:, -1] = np.sin(self.omega_dt * k)
+        # Products and sums along the last axis, per individual: no BLAS, whose blocking could
+        # make an individual's result depend on the population size.
+        hidden = (self.w1[:P] * x[:, None, :]).sum(axis=-1)
+        hidden += self.b1[:P]
+        np.maximum(hidden, 0.0, out=hidden)
+        o = (self.w2[:P] * hidden[:, None, :]).sum(axis=-1)
+        o += self.b2[:P]
+        np.tanh(o, out=o)
+        np.multiply(o, self.delta_s, out=out)
+        out += self.s0
+        return out

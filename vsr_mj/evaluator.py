@@ -1,0 +1,199 @@
+"""The batched evaluator: closed-loop simulation of a population on one `mujoco.batch.Batch`.
+
+Every control step: read senses (state after step k-1) -> controller -> target sides (clipped)
+-> tendon rest lengths -> `Batch.step`. Fitness is the centre of mass's displacement along +x
+over the n_sim control steps, in mm. A simulation that diverges (NaN, a MuJoCo warning or a
+`SimulationError`) gets fitness -inf and a flag, stops being stepped, and never disturbs the others.
+
+Uneven gravity is applied as a per-voxel external force m (g(k) - g_model) through
+`xfrc_applied`, a state field, rather than by rewriting the model's gravity per simulation each
+step: the same physics (gravity acts at each body's centre of mass), at no per-step model copy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from vsr_mj.controllers import Controller
+from vsr_mj.robot import Robot
+
+log = logging.getLogger(__name__)
+
+WORST_FITNESS = -np.inf
+
+
+def usable_cores() -> int:
+    """The number of cores this process may run on (its CPU affinity, else os.cpu_count())."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """What `Evaluator.evaluate` returns for P individuals.
+
+    Attributes:
+        fitness_mm: (P,) CoM displacement along +x (mm); -inf where diverged.
+        diverged: (P,) bool.
+        com: (P, n_sim + 1, 3) CoM positions (m), the initial one first, if recorded.
+        voxels: per-voxel records if requested: `centres` (P, n_sim + 1, n, 3) m,
+            `velocities` (P, n_sim + 1, n, 3) m/s (index 0 is the initial state, index k + 1 the
+            state after control step k), `sides` (P, n_sim, n) commanded target sides (m),
+            `senses` (P, n_sim, n, 3) the controller's inputs at each step (sensing controllers).
+        messages: index -> reason, for diverged individuals.
+    """
+
+    fitness_mm: np.ndarray
+    diverged: np.ndarray
+    com: np.ndarray | None = None
+    voxels: dict[str, np.ndarray] | None = None
+    messages: dict[int, str] = dataclasses.field(default_factory=dict)
+
+
+class Evaluator:
+    """Evaluates populations of one controller on one robot, reusing a single Batch.
+
+    Args:
+        robot: the robot (its model's timestep and the sim config's substeps, n_sim are used).
+        controller: the controller whose parameters are evaluated.
+        capacity: the largest population evaluated at once (the Batch's nsim).
+        nthread: Batch threads; None for the sim config's `nthread`, else all usable cores.
+    """
+
+    def __init__(self, robot: Robot, controller: Controller, capacity: int, nthread: int | None = None):
+        if controller.n != robot.n:
+            raise ValueError(f"controller is for {controller.n} voxels, robot has {robot.n}")
+        self.robot, self.controller = robot, controller
+        self.capacity = int(capacity)
+        self.n_sim = robot.sim.n_sim
+        self.substeps = robot.sim.substeps
+        nthread = nthread or robot.sim.nthread or usable_cores()
+        self.nthread = min(int(nthread), self.capacity)
+        self.batch = mjbatch.Batch(robot.model, self.capacity, self.nthread)
+        b = self.batch
+        self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self._xfrc = b.bind("xfrc_applied")
+        self._warning = b.warning
+        self._sides = np.empty((self.capacity, robot.n))
+        self._lo, self._hi = controller.side_limits()
+        self._sensor = robot.sensor(self.capacity)
+        self._g_model = np.array(robot.model.opt.gravity)
+        self._mass = robot.model.body_mass[robot.body_ids]  # (n,)
+        self.n_diverged = 0  # over this evaluator's life, for the run log
+
+    def evaluate(
+        self,
+        theta: np.ndarray,
+        gravity: np.ndarray | None = None,
+        *,
+        record_com: bool = False,
+        record_voxels: bool = False,
+    ) -> Evaluation:
+        """Simulate individuals `theta` for n_sim control steps.
+
+        Args:
+            theta: (P, n_params) parameters, P <= capacity. NaN or infinite values raise
+                `InvalidParameters` before anything is simulated.
+            gravity: (n_sim, 3) gravity per control step (m/s^2); None keeps the model's.
+            record_com: also return the CoM trajectory.
+            record_voxels: also return per-voxel records (memory: P * n_sim * n * 10 floats).
+
+        Returns:
+            An `Evaluation`.
+        """
+        r, c = self.robot, self.controller
+        theta = c.check(theta)
+        P = len(theta)
+        if not 1 <= P <= self.capacity:
+            raise ValueError(f"population of {P} does not fit this evaluator's capacity {self.capacity}")
+        dg = None
+        if gravity is not None:
+            gravity = np.asarray(gravity, dtype=np.float64)
+            if gravity.shape != (self.n_sim, 3):
+                raise ValueError(f"gravity schedule must be ({self.n_sim}, 3), got {gravity.shape}")
+            dg = gravity - self._g_model
+            if not dg.any():
+                dg = None
+        policy = c.bind(theta)
+        b = self.batch
+        ids = np.arange(P)
+        b.reset(ids, keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._xfrc[:P] = 0.0
+        self._sensor.reset()
+        qpos, qvel = self._qpos[:P], self._qvel[:P]
+        sides, ctrl = self._sides[:P], self._ctrl[:P]
+        active = np.ones(P, dtype=bool)
+        messages: dict[int, str] = {}
+        com0 = r.com(qpos)
+        com = np.empty((P, self.n_sim + 1, 3)) if record_com else None
+        if com is not None:
+            com[:, 0] = com0
+        rec = self._records(P) if record_voxels else None
+        if rec is not None:
+            rec["centres"][:, 0] = r.centres(qpos)
+            rec["velocities"][:, 0] = r.velocities(qvel)
+        body_cols = r.body_ids
+        step_ids = None if P == self.capacity else ids  # None: all, without an id list per call
+        for k in range(self.n_sim):
+            senses = self._sensor.read(qpos, qvel) if c.uses_sensing else None
+            policy.act(k, senses, sides)
+            np.clip(sides, self._lo, self._hi, out=sides)
+            r.controls(sides, out=ctrl)
+            if dg is not None:
+                self._xfrc[:P, body_cols, :3] = self._mass[:, None] * dg[k]
+            try:
+                b.step(step_ids, nstep=self.substeps)
+            except mjbatch.SimulationError as e:
+                for i in e.ids:
+                    messages[int(i)] = f"step {k}: {b.error(int(i))}"
+            if self._warning[:P, :, 1].any():
+                for i in np.flatnonzero(self._warning[:P, :, 1].any(axis=1) & active):
+                    w = np.flatnonzero(self._warning[i, :, 1])
+                    names = ", ".join(mujoco.mjtWarning(int(j)).name for j in w)
+                    messages.setdefault(int(i), f"step {k}: MuJoCo warning {names}")
+            if len(messages) and active[list(messages)].any():
+                active[list(messages)] = False
+                step_ids = np.flatnonzero(active)
+                if not len(step_ids):
+                    break
+            if com is not None:
+                com[:, k + 1] = r.com(qpos)
+            if rec is not None:
+                rec["centres"][:, k + 1] = r.centres(qpos)
+                rec["velocities"][:, k + 1] = r.velocities(qvel)
+                rec["sides"][:, k] = sides
+                if senses is not None:
+                    rec["senses"][:, k] = senses
+        final = r.com(qpos)
+        fitness = (final[:, 0] - com0[:, 0]) * 1e3
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        for i in np.flatnonzero(~finite & active):
+            messages[int(i)] = "non-finite state at the end"
+        diverged = np.zeros(P, dtype=bool)
+        diverged[list(messages)] = True
+        fitness[diverged] = WORST_FITNESS
+        if diverged.any():
+            self.n_diverged += int(diverged.sum())
+            for i, why in sorted(messages.items()):
+                log.warning("individual %d diverged (%s); fitness set to -inf", i, why)
+        self._warning[:P] = 0
+        return Evaluation(fitness, diverged, com, rec, messages)
+
+    def _records(self, P: int) -> dict[str, np.ndarray]:
+        n, T = self.robot.n, self.n_sim
+        rec = {
+            "centres": np.zeros((P, T + 1, n, 3)),
+            "velocities": np.zeros((P, T + 1, n, 3)),
+            "sides": np.zeros((P, T, n)),
+        }
+        if self.controller.uses_sensing:
+            rec["senses"] = np.zeros((P, T, n, 3))
+        return rec
