@@ -1,0 +1,305 @@
+"""`python -m vsr_mj.main [overrides]`: one evolutionary run (Algorithm 1), or a sweep with -m.
+
+Run records go to the Hydra run folder (`outputs/<morph>-<env>-<controller>/seed<seed>` by
+default; `hydra.run.dir=...` to choose): config.yaml, history.csv, checkpoint.json (every
+generation), best.json, trajectories.npz, validation.json (uneven) and, last, result.json. A run
+killed at any moment restarts from its last complete generation with the same command plus
+`resume=true`, and ends exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from vsr_mj import config, records
+from vsr_mj.cli import user_errors
+from vsr_mj.config import ConfigError
+
+config.register()
+log = logging.getLogger("vsr_mj")
+
+# Keys that do not change a run's results, so a checkpoint may be resumed with other values.
+VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread")
+CHECKPOINT_VERSION = 1
+
+
+def fingerprint(cfg: DictConfig) -> dict:
+    """The resolved config without the keys that do not change results."""
+    d = OmegaConf.to_container(cfg, resolve=True)
+    for key in VOLATILE:
+        node = d
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node.get(p, {})
+        node.pop(leaf, None)
+    return d
+
+
+def _digest(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _differences(a, b, prefix="") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _differences(a.get(k, "<absent>"), b.get(k, "<absent>"), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [f"{prefix[:-1]} ({a!r} in the checkpoint, {b!r} now)"]
+
+
+def default_nthread(cfg: DictConfig) -> int:
+    """Batch threads: `sim.nthread` if set, else the cores given to this job.
+
+    The cores given to a job: its Slurm allocation (SLURM_CPUS_PER_TASK, which
+    `hydra/launcher=submitit_slurm` sets from `hydra.launcher.cpus_per_task`); under
+    `hydra/launcher=joblib`, this machine's usable cores divided by `n_jobs` (all cores by
+    default, so one thread per job); under `submitit_local`, which starts every job at once,
+    `hydra.launcher.cpus_per_task` or 1; otherwise all usable cores.
+    """
+    from vsr_mj.evaluator import usable_cores
+
+    if cfg.sim.nthread:
+        return int(cfg.sim.nthread)
+    cores = usable_cores()
+    slurm = os.environ.get("SLURM_CPUS_PER_TASK")
+    if slurm and slurm.isdigit():
+        return max(1, min(int(slurm), cores))
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        launcher = HydraConfig.get().launcher
+        target = str(launcher.get("_target_", ""))
+    except ValueError:  # no Hydra app running (a library call)
+        return cores
+    if "joblib" in target:
+        n_jobs = int(launcher.get("n_jobs", -1))
+        n_jobs = cores if n_jobs <= 0 else min(n_jobs, cores)
+        return max(1, cores // n_jobs)
+    if "submitit" in target and "Local" in target:
+        return max(1, min(int(launcher.get("cpus_per_task") or 1), cores))
+    return cores
+
+
+class Progress:
+    """One status line per generation on stderr: generation, best, evaluations/s, time left."""
+
+    def __init__(self, total: int, quiet: bool, label: str):
+        self.total, self.quiet, self.label = total, quiet, label
+        self.tty = sys.stderr.isatty()
+        self.every = 1 if self.tty else max(1, total // 20)
+
+    def update(self, gen: int, best: float, evals_per_s: float, left_s: float) -> None:
+        if self.quiet or not (self.tty or gen % self.every == 0 or gen == self.total):
+            return
+        width = 24
+        done = int(width * gen / max(self.total, 1))
+        bar = "#" * done + "." * (width - done)
+        line = (
+            f"{self.label} [{bar}] gen {gen}/{self.total}  best {best:.1f} mm  "
+            f"{evals_per_s:.1f} evals/s  left {_duration(left_s)}"
+        )
+        end = "\r" if self.tty and gen < self.total else "\n"
+        print(line, end=end, file=sys.stderr, flush=True)
+
+
+def _duration(s: float) -> str:
+    if not np.isfinite(s):
+        return "?"
+    s = int(round(s))
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
+
+
+def _validate(cfg: DictConfig) -> None:
+    if cfg.ea.n_gen < 0:
+        raise ConfigError(f"ea.n_gen: must be >= 0, got {cfg.ea.n_gen}")
+    if cfg.ea.n_pop < 1:
+        raise ConfigError(f"ea.n_pop: must be >= 1, got {cfg.ea.n_pop}")
+
+
+def _load_checkpoint(out: Path, fp: dict) -> dict:
+    path = out / records.CHECKPOINT
+    try:
+        ck = records.read_json(path)
+    except records.RecordError as e:
+        raise ConfigError(f"corrupt checkpoint: {e}; delete it to start over") from None
+    needed = {"version", "fingerprint", "generation", "rng", "theta", "fitness", "age", "history"}
+    if not isinstance(ck, dict) or not needed <= set(ck):
+        raise ConfigError(f"corrupt checkpoint: {path} lacks {sorted(needed - set(ck or {}))}; delete it to start over")
+    if ck["version"] != CHECKPOINT_VERSION:
+        raise ConfigError(f"{path}: checkpoint version {ck['version']}, this vsr_mj writes {CHECKPOINT_VERSION}")
+    if ck["fingerprint"] != fp:
+        diffs = _differences(ck["fingerprint"], fp)
+        raise ConfigError(
+            f"{path} was written by another config; it differs in: {'; '.join(diffs[:5])}"
+            f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir"
+        )
+    return ck
+
+
+def run(cfg: DictConfig, out: Path) -> dict:
+    """Run (or resume) one evolutionary run into folder `out`; return the result record."""
+    from vsr_mj.build import build
+    from vsr_mj.evolution import AFPO, Population
+
+    out = Path(out)
+    _validate(cfg)
+    fp = fingerprint(cfg)
+    label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
+    if (out / records.RESULT).exists():
+        if not cfg.resume:
+            raise ConfigError(f"{out} already holds a finished run; choose another hydra.run.dir (or resume=true to report it)")
+        _load_checkpoint(out, fp)
+        result = records.read_json(out / records.RESULT)
+        log.info("%s: already complete: %s", label, result.get("summary", ""))
+        return result
+    has_checkpoint = (out / records.CHECKPOINT).exists()
+    if has_checkpoint and not cfg.resume:
+        raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
+    ck = _load_checkpoint(out, fp) if has_checkpoint else None
+
+    nthread = default_nthread(cfg)
+    parts = build(cfg, capacity=cfg.ea.n_pop + 1, nthread=nthread)
+    ctrl, evaluator = parts.controller, parts.evaluator
+    g_evo = parts.gravity[parts.evolution]
+
+    def evaluate(theta):
+        ev = evaluator.evaluate(theta, g_evo)
+        return ev.fitness_mm, ev.diverged
+
+    ea = AFPO(ctrl.n_params, cfg.ea.n_pop, cfg.ea.p_mut, cfg.ea.sigma_mut, ctrl.bounds(), ctrl.random, evaluate)
+    records.write_text(out / records.CONFIG, OmegaConf.to_yaml(cfg, resolve=True))
+    rng = np.random.default_rng(cfg.seed)
+    if ck is None:
+        log.info("%s: %s, |theta| = %d, %d Batch threads, into %s", label, ctrl.describe(), ctrl.n_params, evaluator.nthread, out)
+        t0 = time.perf_counter()
+        pop, stats = ea.initialise(rng)
+        history = [dict(vars(stats), wall_s=time.perf_counter() - t0)]
+        _checkpoint(out, fp, 0, rng, pop, history, ea)
+        wall_before, start_gen = history[-1]["wall_s"], 1
+    else:
+        rng.bit_generator.state = ck["rng"]
+        pop = Population(
+            np.array(ck["theta"], dtype=np.float64), records.floats(ck["fitness"]), np.array(ck["age"], dtype=np.int64)
+        )
+        history = ck["history"]
+        ea.evaluations, ea.simulations = ck["evaluations"], ck["simulations"]
+        wall_before, start_gen = history[-1]["wall_s"], ck["generation"] + 1
+        log.info("%s: resuming after generation %d from %s", label, ck["generation"], out / records.CHECKPOINT)
+    progress = Progress(cfg.ea.n_gen, cfg.quiet, label)
+    t0 = time.perf_counter()
+    evals_at_start = ea.evaluations
+    for gen in range(start_gen, cfg.ea.n_gen + 1):
+        pop, stats = ea.step(pop, gen, rng)
+        elapsed = time.perf_counter() - t0
+        history.append(dict(vars(stats), wall_s=wall_before + elapsed))
+        _checkpoint(out, fp, gen, rng, pop, history, ea)
+        rate = (ea.evaluations - evals_at_start) / max(elapsed, 1e-9)
+        left = elapsed / (gen - start_gen + 1) * (cfg.ea.n_gen - gen)
+        progress.update(gen, stats.best_fitness_mm, rate, left)
+    return _finish(cfg, out, parts, ea, pop, rng, history, label)
+
+
+def _checkpoint(out, fp, gen, rng, pop, history, ea) -> None:
+    records.write_csv(out / records.HISTORY, records.HISTORY_COLUMNS, history)
+    records.write_json(
+        out / records.CHECKPOINT,
+        {
+            "version": CHECKPOINT_VERSION,
+            "fingerprint": fp,
+            "generation": gen,
+            "rng": rng.bit_generator.state,
+            "theta": pop.theta,
+            "fitness": pop.fitness,
+            "age": pop.age,
+            "evaluations": ea.evaluations,
+            "simulations": ea.simulations,
+            "history": history,
+        },
+    )
+
+
+def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
+    b = ea.best(pop, rng)
+    theta = pop.theta[b : b + 1]
+    fitness, age = float(pop.fitness[b]), int(pop.age[b])
+    ev = parts.evaluator
+    trajectories, validation = {}, {}
+    replay = ev.evaluate(theta, parts.gravity[parts.evolution], record_com=cfg.record_trajectories)
+    if not (replay.fitness_mm[0] == fitness or (np.isinf(fitness) and replay.diverged[0])):
+        log.warning("replaying the best gave %r mm, not its recorded %r mm", replay.fitness_mm[0], fitness)
+    if replay.com is not None:
+        trajectories[f"com_{parts.evolution}"] = replay.com[0]
+    for name in parts.validation:
+        v = ev.evaluate(theta, parts.gravity[name], record_com=cfg.record_trajectories)
+        d = float(v.fitness_mm[0])
+        validation[name] = {"distance_mm": d, "rho": d / fitness if fitness not in (0.0,) and np.isfinite(fitness) else None}
+        if v.com is not None:
+            trajectories[f"com_{name}"] = v.com[0]
+    if trajectories:
+        records.write_npz(out / records.TRAJECTORIES, **trajectories)
+    if parts.validation:
+        records.write_json(out / records.VALIDATION, {"fitness_mm": fitness, "scenarios": validation})
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    records.write_json(
+        out / records.BEST,
+        {
+            "controller": cfg.controller.name,
+            "cls": cfg.controller.cls,
+            "morph": {"name": cfg.morph.name, "voxels": parts.robot.morph.voxels},
+            "n_params": parts.controller.n_params,
+            "theta": theta[0],
+            "fitness_mm": fitness,
+            "age": age,
+            "generation": cfg.ea.n_gen,
+            "seed": cfg.seed,
+            "evolution_scenario": parts.evolution,
+            "config": resolved,  # everything needed to rebuild the robot, controller and scenario
+        },
+    )
+    wall = history[-1]["wall_s"]
+    diverged = sum(h["diverged"] for h in history)
+    val = "".join(f"; {k} {v['distance_mm']:.1f} mm (rho {v['rho']:.2f})" if v["rho"] is not None else f"; {k} {v['distance_mm']:.1f} mm" for k, v in validation.items())
+    summary = (
+        f"{label}: best {fitness:.1f} mm (age {age}) after {cfg.ea.n_gen} generations, "
+        f"{ea.evaluations} evaluations ({ea.simulations} simulated, {diverged} diverged) in {_duration(wall)}{val}"
+    )
+    result = {
+        "status": "complete",
+        "summary": summary,
+        "fitness_mm": fitness,
+        "age": age,
+        "validation": validation,
+        "evaluations": ea.evaluations,
+        "simulations": ea.simulations,
+        "diverged": diverged,
+        "wall_s": wall,
+        "fingerprint": _digest(fingerprint(cfg)),
+    }
+    records.write_json(out / records.RESULT, result)
+    log.info("%s", summary)
+    return result
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    with user_errors("vsr_mj.main"):
+        run(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()
