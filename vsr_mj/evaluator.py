@@ -28,6 +28,12 @@ log = logging.getLogger(__name__)
 WORST_FITNESS = -np.inf
 
 
+def _route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to this module's logger instead of MUJOCO_LOG.TXT in the cwd."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg.strip()))
+
+
 def usable_cores() -> int:
     """The number of cores this process may run on (its CPU affinity, else os.cpu_count())."""
     try:
@@ -71,6 +77,7 @@ class Evaluator:
     def __init__(self, robot: Robot, controller: Controller, capacity: int, nthread: int | None = None):
         if controller.n != robot.n:
             raise ValueError(f"controller is for {controller.n} voxels, robot has {robot.n}")
+        _route_mujoco_warnings()
         self.robot, self.controller = robot, controller
         self.capacity = int(capacity)
         self.n_sim = robot.sim.n_sim
