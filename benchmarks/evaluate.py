@@ -1,6 +1,6 @@
 """Evaluation speed: the framework vs pure C stepping vs a naive Python loop, side by side.
 
-    python benchmarks/evaluate.py [--pop 31] [--n-sim N] [--naive-steps 1000] [--morph worm ...]
+    python benchmarks/evaluate.py [--sim paper fast] [--pop 31] [--morph worm ...] [--convergence]
 
 For each morphology and controller, on the same model in one run:
   * framework: `Evaluator.evaluate` of P random individuals (closed loop, every control step),
@@ -9,8 +9,10 @@ For each morphology and controller, on the same model in one run:
     limit of this model on this machine;
   * naive: one MjData per individual, `mj_step` and the controller called per individual per
     step from Python, on one core (timed over --naive-steps steps and scaled to n_sim).
-Reported: ms per evaluation per core, evaluations/s, simulated steps/s per core, the framework's
-time over pure C (its overhead), and the naive loop's time over the framework's.
+  * replay in C: the framework's own controls of that evaluation replayed by `Batch.rollout`, the
+    same dynamics without Python: the framework's true overhead.
+Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm), evaluations/s,
+simulated steps/s per core, microseconds per step per voxel (the scaling), and the ratios.
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
 """
 
@@ -97,56 +99,85 @@ def profile(b, nsteps: int = 2000) -> dict[str, float]:
     return us
 
 
+VOXELYZE_WORM_MS = 12.0  # Kriegman's Voxelyze, one 10,000-step worm evaluation, one core (issue 5)
+VOXELYZE_WORM_STEPS = 0.8e6  # its steps/s for the 4-voxel worm; 46 k steps/s for a 48-voxel body
+
+
+def time_replay(b, theta) -> float:
+    """The framework's own control sequence replayed in C (`Batch.rollout`): same dynamics, no Python."""
+    r = b.robot
+    ev = b.evaluator.evaluate(theta, record_voxels=True)
+    sides = ev.voxels["sides"]  # (P, n_sim, n)
+    P, T, n = sides.shape
+    ctrl = r.controls(sides.reshape(P * T, n)).reshape(P, T, -1)
+    ctrl = np.repeat(ctrl, r.sim.substeps, axis=1)
+    batch = mjbatch.Batch(r.model, P, b.evaluator.nthread)
+    batch.reset(keyframe=r.rest_key)
+    t = time.perf_counter()
+    batch.rollout(T * r.sim.substeps, control=ctrl, record=(mujoco.mjtState.mjSTATE_TIME,))
+    return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pop", type=int, default=31, help="population evaluated at once (P)")
-    ap.add_argument("--n-sim", type=int, default=None, help="control steps per evaluation (default: sim preset)")
-    ap.add_argument("--sim", default="paper", help="sim preset (conf/sim)")
-    ap.add_argument("--naive-steps", type=int, default=500, help="steps timed for the naive loop")
-    ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod"])
+    ap.add_argument("--sim", nargs="+", default=["paper", "fast"], help="sim presets (conf/sim)")
+    ap.add_argument("--naive-steps", type=int, default=300, help="steps timed for the naive loop")
+    ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442", "block444"])
     ap.add_argument("--controller", nargs="+", default=["nonsensing", "sensing"])
+    ap.add_argument("--convergence", action="store_true", help="also run benchmarks/convergence.py")
     args = ap.parse_args()
 
     cores = usable_cores()
-    print(f"mujoco {mujoco.__version__}, {cores} usable cores, P = {args.pop}, sim = {args.sim}")
-    header = (
-        "| morph | controller | ms / eval / core | evals / s | steps / s / core | pure C steps / s / core "
-        "| framework / pure C | naive / framework |"
+    print(f"mujoco {mujoco.__version__}, {cores} usable cores, P = {args.pop}; {time.strftime('%Y-%m-%d')}")
+    print(f"Voxelyze reference (worm, one core): {VOXELYZE_WORM_MS:.0f} ms per 1.4 s evaluation, "
+          f"{VOXELYZE_WORM_STEPS / 1e3:.0f} k steps/s")
+    print(
+        "| sim | morph | voxels | controller | ms / eval / core | x Voxelyze (worm) | evals / s | steps / s / core "
+        "| us / step / voxel | framework / pure C (fixed ctrl) | framework / replay in C | naive / framework |"
     )
-    print(header)
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     profiles = {}
-    for morph in args.morph:
-        for ctrl in args.controller:
-            over = [f"morph={morph}", f"controller={ctrl}", f"sim={args.sim}"]
-            if args.n_sim:
-                over.append(f"sim.n_sim={args.n_sim}")
-            b = build(compose(over), args.pop)
-            n_sim, P = b.robot.sim.n_sim, args.pop
-            theta = b.controller.random(np.random.default_rng(0), P)
-            b.evaluator.evaluate(theta[:1])  # warm-up
-            t_fw = time_framework(b, theta)
-            t_c = time_pure_c(b, P, b.evaluator.nthread)
-            t_naive = time_naive(b, theta, args.naive_steps) * n_sim / args.naive_steps
-            ms_eval_core = t_fw * b.evaluator.nthread / P * 1e3
-            steps_core = P * n_sim / (t_fw * b.evaluator.nthread)
-            c_steps_core = P * n_sim / (t_c * b.evaluator.nthread)
-            print(
-                f"| {morph} | {ctrl} | {ms_eval_core:.0f} | {P / t_fw:.1f} | {steps_core / 1e3:.1f} k "
-                f"| {c_steps_core / 1e3:.1f} k | {t_fw / t_c:.2f} | {t_naive / t_fw:.1f} |",
-                flush=True,
-            )
-            profiles[morph] = b
+    for sim in args.sim:
+        for morph in args.morph:
+            for ctrl in args.controller:
+                over = [f"morph={morph}", f"controller={ctrl}", f"sim={sim}"]
+                b = build(compose(over), args.pop)
+                n_sim, P, nth = b.robot.sim.n_sim, args.pop, b.evaluator.nthread
+                steps = n_sim * b.robot.sim.substeps
+                theta = b.controller.random(np.random.default_rng(0), P)
+                b.evaluator.evaluate(theta[:1])  # warm-up (compiles the kernels)
+                t_fw = time_framework(b, theta)
+                t_c = time_pure_c(b, P, nth)
+                t_replay = time_replay(b, theta)
+                t_naive = time_naive(b, theta, args.naive_steps) * n_sim / args.naive_steps
+                ms_eval_core = t_fw * nth / P * 1e3
+                steps_core = P * steps / (t_fw * nth)
+                us_voxel = 1e6 / steps_core / b.robot.n
+                xv = f"{ms_eval_core / VOXELYZE_WORM_MS:.1f}" if morph == "worm" else ""
+                print(
+                    f"| {sim} | {morph} | {b.robot.n} | {ctrl} | {ms_eval_core:.1f} | {xv} | {P / t_fw:.1f} "
+                    f"| {steps_core / 1e3:.1f} k | {us_voxel:.2f} | {t_fw / t_c:.2f} | {t_fw / t_replay:.2f} "
+                    f"| {t_naive / t_fw:.1f} |",
+                    flush=True,
+                )
+                profiles.setdefault(sim, {})[morph] = b
     print()
     print("MuJoCo step, microseconds (one MjData, data.timer):")
     keys = None
-    for morph, b in profiles.items():
-        us = profile(b)
-        if keys is None:
-            keys = list(us)
-            print("| morph | " + " | ".join(keys) + " |")
-            print("|---|" + "---|" * len(keys))
-        print(f"| {morph} | " + " | ".join(f"{us[k]:.1f}" for k in keys) + " |")
+    for sim, by_morph in profiles.items():
+        for morph, b in by_morph.items():
+            us = profile(b)
+            if keys is None:
+                keys = list(us)
+                print("| sim | morph | " + " | ".join(keys) + " |")
+                print("|---|---|" + "---|" * len(keys))
+            print(f"| {sim} | {morph} | " + " | ".join(f"{us[k]:.1f}" for k in keys) + " |")
+    if args.convergence:
+        import convergence
+
+        print()
+        convergence.main([])
 
 
 if __name__ == "__main__":

@@ -77,7 +77,7 @@ def test_bad_layers_name_the_problem():
         morphology.from_layers([["..", ".."]])
     with pytest.raises(MorphologyError, match="exactly one of morph.layers and morph.voxels"):
         morphology.from_config(OmegaConf.create({"name": "x", "layers": [["##"]], "voxels": [[0, 0, 0], [1, 0, 0]]}))
-    with pytest.raises(MorphologyError, match="unknown morphology 'snake'; built-ins are biped, tripod, worm"):
+    with pytest.raises(MorphologyError, match="unknown morphology 'snake'; built-ins are biped, .*tripod, worm"):
         morphology.builtin("snake")
 
 

@@ -43,6 +43,9 @@ class PhysicsConfig:
     global_damping_ratio: float = 0.01  # zeta of each voxel's motion against the world
     # The voxel-floor contact is as stiff, per voxel mass, as one bond in stretch, times this.
     contact_stiffness_ratio: float = 1.0
+    # Collision geometry of a voxel: a box of side s0, or a sphere of diameter s0 (one floor
+    # contact per voxel, as Voxelyze's point contact at the voxel's bottom).
+    collision_shape: str = "box"
 
 
 @dataclasses.dataclass
@@ -53,7 +56,11 @@ class SimConfig:
     n_sim: int = 10_000  # control steps per evaluation
     substeps: int = 1  # MuJoCo steps per control step
     integrator: str = "euler"
+    solver: str = "newton"  # newton, cg or pgs
     solver_iterations: int = 100
+    solver_tolerance: float = 1e-8
+    cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
+    jacobian: str = "auto"  # constraint Jacobian: auto, dense or sparse
     nthread: Optional[int] = None  # Batch threads; None: the cores this process may use
 
 
@@ -90,6 +97,17 @@ class EAConfig:
 
 
 @dataclasses.dataclass
+class RenderConfig:
+    """What a run renders at its end (`python -m vsr_mj.render` does the same afterwards)."""
+
+    plot: bool = True  # trajectory.png: the best's CoM x and z over time (no OpenGL needed)
+    video: bool = False  # video.mp4 and strip.png (off-screen OpenGL: EGL by default)
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+
+
+@dataclasses.dataclass
 class MainConfig:
     """`python -m vsr_mj.main`: one evolutionary run (or, with -m, a sweep of them)."""
 
@@ -104,6 +122,7 @@ class MainConfig:
     resume: bool = False  # continue from the run folder's checkpoint
     quiet: bool = False  # no progress bar (batch jobs)
     record_trajectories: bool = True  # keep the best's CoM trajectories in the run record
+    render: RenderConfig = dataclasses.field(default_factory=RenderConfig)
 
 
 @dataclasses.dataclass

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from vsr_mj import kernels
 from vsr_mj.controllers import Controller
 from vsr_mj.robot import Robot
 
@@ -50,7 +51,8 @@ class Evaluation:
         fitness_mm: (P,) CoM displacement along +x (mm); -inf where diverged.
         diverged: (P,) bool.
         com: (P, n_sim + 1, 3) CoM positions (m), the initial one first, if recorded.
-        voxels: per-voxel records if requested: `centres` (P, n_sim + 1, n, 3) m,
+        voxels: per-voxel records if requested: `qpos` (P, n_sim + 1, nq) the whole state's
+            positions (for rendering), `centres` (P, n_sim + 1, n, 3) m,
             `velocities` (P, n_sim + 1, n, 3) m/s (index 0 is the initial state, index k + 1 the
             state after control step k), `sides` (P, n_sim, n) commanded target sides (m),
             `senses` (P, n_sim, n, 3) the controller's inputs at each step (sensing controllers).
@@ -145,6 +147,7 @@ class Evaluator:
             com[:, 0] = com0
         rec = self._records(P) if record_voxels else None
         if rec is not None:
+            rec["qpos"][:, 0] = qpos
             rec["centres"][:, 0] = r.centres(qpos)
             rec["velocities"][:, 0] = r.velocities(qvel)
         body_cols = r.body_ids
@@ -152,7 +155,7 @@ class Evaluator:
         for k in range(self.n_sim):
             senses = self._sensor.read(qpos, qvel) if c.uses_sensing else None
             policy.act(k, senses, sides)
-            np.clip(sides, self._lo, self._hi, out=sides)
+            kernels.clip(sides, self._lo, self._hi)
             r.controls(sides, out=ctrl)
             if dg is not None:
                 self._xfrc[:P, body_cols, :3] = self._mass[:, None] * dg[k]
@@ -174,6 +177,7 @@ class Evaluator:
             if com is not None:
                 com[:, k + 1] = r.com(qpos)
             if rec is not None:
+                rec["qpos"][:, k + 1] = qpos
                 rec["centres"][:, k + 1] = r.centres(qpos)
                 rec["velocities"][:, k + 1] = r.velocities(qvel)
                 rec["sides"][:, k] = sides
@@ -197,6 +201,7 @@ class Evaluator:
     def _records(self, P: int) -> dict[str, np.ndarray]:
         n, T = self.robot.n, self.n_sim
         rec = {
+            "qpos": np.zeros((P, T + 1, self.robot.model.nq)),
             "centres": np.zeros((P, T + 1, n, 3)),
             "velocities": np.zeros((P, T + 1, n, 3)),
             "sides": np.zeros((P, T, n)),

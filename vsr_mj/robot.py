@@ -65,6 +65,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from vsr_mj import kernels
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig, to_object
 from vsr_mj.morphology import Morphology
 
@@ -81,6 +82,10 @@ _INTEGRATORS = {
 }
 if hasattr(mujoco.mjtIntegrator, "mjINT_DISCRETE"):
     _INTEGRATORS["discrete"] = mujoco.mjtIntegrator.mjINT_DISCRETE
+_SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG, "pgs": mujoco.mjtSolver.mjSOL_PGS}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+_JACOBIANS = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}
+_SHAPES = ("box", "sphere")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +132,8 @@ def validate_physics(physics: PhysicsConfig) -> None:
         _require(f"physics.{key}", getattr(physics, key), lambda v: v > 0, "must be > 0")
     for key in ("friction", "link_damping_ratio", "global_damping_ratio"):
         _require(f"physics.{key}", getattr(physics, key), lambda v: v >= 0, "must be >= 0")
+    if physics.collision_shape not in _SHAPES:
+        raise ConfigError(f"physics.collision_shape: {physics.collision_shape!r} is not one of {', '.join(_SHAPES)}")
 
 
 def validate_sim(sim: SimConfig) -> None:
@@ -137,6 +144,10 @@ def validate_sim(sim: SimConfig) -> None:
     _require("sim.solver_iterations", sim.solver_iterations, lambda v: v >= 1, "must be >= 1")
     if sim.integrator not in _INTEGRATORS:
         raise ConfigError(f"sim.integrator: unknown integrator {sim.integrator!r}; choose one of {', '.join(_INTEGRATORS)}")
+    for key, table in (("solver", _SOLVERS), ("cone", _CONES), ("jacobian", _JACOBIANS)):
+        if getattr(sim, key) not in table:
+            raise ConfigError(f"sim.{key}: {getattr(sim, key)!r} is not one of {', '.join(table)}")
+    _require("sim.solver_tolerance", sim.solver_tolerance, lambda v: v >= 0, "must be >= 0")
     if sim.nthread is not None and sim.nthread < 1:
         raise ConfigError(f"sim.nthread: must be >= 1 or null (all usable cores), got {sim.nthread}")
 
@@ -235,6 +246,10 @@ class Robot:
         opt.timestep = self.sim.timestep_s
         opt.integrator = _INTEGRATORS[self.sim.integrator]
         opt.iterations = self.sim.solver_iterations
+        opt.tolerance = self.sim.solver_tolerance
+        opt.solver = _SOLVERS[self.sim.solver]
+        opt.cone = _CONES[self.sim.cone]
+        opt.jacobian = _JACOBIANS[self.sim.jacobian]
         opt.gravity = list(gravity)
         opt.viscosity = p.viscosity_pa_s
         floor = spec.geom("floor")
@@ -244,25 +259,34 @@ class Robot:
         mids = _edge_midpoints(p.site_offset_m)
         ext = np.array(self.morph.extent)
         origin = -0.5 * (ext - 1) * s0  # centre the robot over x = 0, y = 0
-        density = self.physics.density_kg_m3
-        for v in self.morph.voxels:
+        mass = p.voxel_mass_kg
+        inertia = mass * s0**2 / 6.0  # a solid cube about its centre
+        used_axes = [set() for _ in range(self.morph.n)]
+        for i, j, axis in self.bonds:
+            used_axes[i].add(int(axis))
+            used_axes[j].add(int(axis))
+        for idx, v in enumerate(self.morph.voxels):
             name = voxel_name(v)
             pos = origin + v * s0
             pos[2] = (v[2] + 0.5) * s0  # bottom layer resting on the floor
             body = spec.worldbody.add_body(name=name, pos=pos.tolist())
+            body.explicitinertial = True
+            body.mass, body.inertia, body.ipos = mass, [inertia] * 3, [0.0, 0.0, 0.0]
             body.add_freejoint(name=f"{name}_free")
+            shape = self.physics.collision_shape
             body.add_geom(
-                name=f"{name}_box",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[s0 / 2] * 3,
-                density=density,
+                name=f"{name}_{shape}",
+                type=mujoco.mjtGeom.mjGEOM_BOX if shape == "box" else mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[s0 / 2] * 3 if shape == "box" else [s0 / 2, 0.0, 0.0],
                 friction=[self.physics.friction, 0.005, 0.0001],
                 solref=list(p.contact_solref),
                 material="voxel",
             )
-            for axis in range(3):
+            for axis in sorted(used_axes[idx]):  # only the sites its bonds use
                 for q in range(4):
-                    body.add_site(name=f"{name}_e{axis}{q}", pos=mids[axis, q].tolist(), size=[s0 * 0.04])
+                    body.add_site(  # group 4: not drawn by default
+                        name=f"{name}_e{axis}{q}", pos=mids[axis, q].tolist(), size=[s0 * 0.04], group=4
+                    )
         for i, j in sorted(self.morph.touching_pairs()):
             spec.add_exclude(
                 bodyname1=voxel_name(self.morph.voxels[i]), bodyname2=voxel_name(self.morph.voxels[j])
@@ -273,7 +297,7 @@ class Robot:
             ni, nj = voxel_name(self.morph.voxels[i]), voxel_name(self.morph.voxels[j])
             for t, (qi, qj) in enumerate(_bond_site_pairs()):
                 tname = f"bond_{ni[6:]}__{nj[6:]}_{t}"
-                tendon = spec.add_tendon(name=tname, damping=[kv, 0, 0])
+                tendon = spec.add_tendon(name=tname, damping=[kv, 0, 0], group=4, width=s0 * 0.02)
                 tendon.wrap_site(f"{ni}_e{axis}{qi}")
                 tendon.wrap_site(f"{nj}_e{axis}{qj}")
                 act = spec.add_actuator(name=tname, target=tname, trntype=mujoco.mjtTrn.mjTRN_TENDON)
@@ -303,10 +327,11 @@ class Robot:
         # (n, 3) column indices of each voxel's centre in qpos and linear velocity in qvel
         self._pos_cols = self.qpos_adr[:, None] + np.arange(3)
         self._vel_cols = self.dof_adr[:, None] + np.arange(3)
+        self._bond_cols_i = self._pos_cols[self.bonds[:, 0]]  # (nb, 3) qpos columns of bond ends
+        self._bond_cols_j = self._pos_cols[self.bonds[:, 1]]
         n, nb = self.morph.n, len(self.bonds)
-        # Per tendon, the two voxels whose mean side sets its bond's rest distance. The maps below
-        # are gathers and elementwise sums, not matrix products: a BLAS product's blocking may
-        # depend on the batch size, and an individual's result must not.
+        # Per tendon, the two voxels whose mean side sets its bond's rest distance (the per-step
+        # maps are loops in vsr_mj/kernels.py, in an order that does not depend on the batch).
         self._tendon_i = np.repeat(self.bonds[:, 0], TENDONS_PER_BOND)
         self._tendon_j = np.repeat(self.bonds[:, 1], TENDONS_PER_BOND)
         # Per voxel, its incident bonds, padded with a bond index `nb` that reads a zero column.
@@ -343,12 +368,7 @@ class Robot:
         """
         if out is None:
             out = np.empty((sides.shape[0], self.model.nu))
-        np.add(sides[:, self._tendon_i], sides[:, self._tendon_j], out=out)
-        out *= 0.5
-        np.multiply(out, out, out=out)
-        out += self._lateral2
-        np.sqrt(out, out=out)
-        return out
+        return kernels.controls(np.asarray(sides, dtype=np.float64), self._tendon_i, self._tendon_j, self._lateral2, out)
 
     # ------------------------------------------------------------------ sensing
     def centres(self, qpos: np.ndarray) -> np.ndarray:
@@ -372,11 +392,8 @@ class Robot:
         Returns:
             (P, n) sides, m.
         """
-        c = self.centres(qpos)
-        diff = c[:, self.bonds[:, 1]] - c[:, self.bonds[:, 0]]  # (P, nb, 3)
-        d = np.zeros((len(c), len(self.bonds) + 1))
-        d[:, :-1] = np.sqrt((diff * diff).sum(axis=-1))
-        return d[:, self._incident].sum(axis=-1) * self._inv_degree
+        out = np.empty((len(qpos), self.n))
+        return kernels.sensed_sides(qpos, self._bond_cols_i, self._bond_cols_j, self._incident, self._inv_degree, out)
 
     def sensor(self, nsim: int, period_s: float | None = None) -> "VoxelSensor":
         """A stateful reader of (side, |v|, |a|) per voxel for `nsim` simulations."""
@@ -430,6 +447,7 @@ class VoxelSensor:
         self.robot = robot
         self.period_s = period_s
         self._prev = np.zeros((nsim, robot.n, 3))
+        self._out = np.zeros((nsim, robot.n, 3))
         self._fresh = np.ones(nsim, dtype=bool)
 
     def reset(self, ids=None) -> None:
@@ -446,18 +464,12 @@ class VoxelSensor:
             qpos: (P, nq); qvel: (P, nv), P <= nsim.
 
         Returns:
-            (P, n, 3): sensed side (m), speed (m/s), acceleration norm (m/s^2) per voxel.
+            (P, n, 3): sensed side (m), speed (m/s), acceleration norm (m/s^2) per voxel; a view
+            of a buffer that the next call overwrites.
         """
         r = self.robot
         P = qpos.shape[0]
-        prev, fresh = self._prev[:P], self._fresh[:P]
-        v = r.velocities(qvel)
-        out = np.empty((P, r.n, 3))
-        out[:, :, 0] = r.sensed_sides(qpos)
-        out[:, :, 1] = np.linalg.norm(v, axis=-1)
-        acc = (v - prev) / self.period_s
-        acc[fresh] = 0.0
-        out[:, :, 2] = np.linalg.norm(acc, axis=-1)
-        prev[...] = v
-        fresh[:] = False
-        return out
+        return kernels.senses(
+            qpos, qvel, r._bond_cols_i, r._bond_cols_j, r._incident, r._inv_degree, r._vel_cols,
+            self._prev[:P], self._fresh[:P], 1.0 / self.period_s, self._out[:P],
+        )

@@ -7,3 +7,4 @@ link_damping_ratio: 1.0   # zeta of a bond's stretch mode
 floor_damping_ratio: 0.8  # zeta of the voxel-floor contact
 global_damping_ratio: 0.01  # zeta of each voxel against the world (viscosity)
 contact_stiffness_ratio: 1.0  # floor contact stiffness per voxel mass, relative to one bond
+collision_shape: box      # voxel collision geometry: box (side s0) or sphere (diameter s0)

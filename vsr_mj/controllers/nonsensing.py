@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vsr_mj import kernels
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import Controller, Policy
 
@@ -53,8 +54,4 @@ class _SinePolicy(Policy):
         self.rest, self.phase, self.amplitude, self.omega_dt = rest, phase, amplitude, omega_dt
 
     def act(self, k, senses, out):
-        np.add(self.phase, self.omega_dt * k, out=out)
-        np.sin(out, out=out)
-        out *= self.amplitude
-        out += self.rest
-        return out
+        return kernels.sines(self.rest, self.phase, self.amplitude, self.omega_dt * k, out)

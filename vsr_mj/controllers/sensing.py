@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from vsr_mj import kernels
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import Controller, Policy
 
@@ -64,22 +67,7 @@ class _MLPPolicy(Policy):
     def __init__(self, w1, b1, w2, b2, s0, delta_s, omega_dt):
         self.w1, self.b1, self.w2, self.b2 = w1, b1, w2, b2
         self.s0, self.delta_s, self.omega_dt = s0, delta_s, omega_dt
-        P, n = b2.shape
-        self.x = np.empty((P, 3 * n + 1))
 
     def act(self, k, senses, out):
-        P = len(out)
-        x = self.x[:P]
-        x[:, :-1] = senses.reshape(P, -1)
-        x[:, -1] = np.sin(self.omega_dt * k)
-        # Products and sums along the last axis, per individual: no BLAS, whose blocking could
-        # make an individual's result depend on the population size.
-        hidden = (self.w1[:P] * x[:, None, :]).sum(axis=-1)
-        hidden += self.b1[:P]
-        np.maximum(hidden, 0.0, out=hidden)
-        o = (self.w2[:P] * hidden[:, None, :]).sum(axis=-1)
-        o += self.b2[:P]
-        np.tanh(o, out=o)
-        np.multiply(o, self.delta_s, out=out)
-        out += self.s0
-        return out
+        drive = math.sin(self.omega_dt * k)
+        return kernels.mlp(self.w1, self.b1, self.w2, self.b2, senses, drive, self.s0, self.delta_s, out)
