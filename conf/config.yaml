@@ -15,6 +15,12 @@ seed: 0                   # seeds the EA's only random generator
 resume: false             # continue from the checkpoint in hydra.run.dir
 quiet: false              # true: no progress bar (batch jobs)
 record_trajectories: true # save the best's CoM trajectories (for behaviour analysis)
+render:
+  plot: true              # trajectory.png at the end of the run
+  video: false            # true: also video.mp4 and strip.png (off-screen, EGL by default)
+  width: 640
+  height: 480
+  fps: 30
 
 hydra:
   run:

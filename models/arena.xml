@@ -8,6 +8,7 @@
     <quality shadowsize="4096"/>
   </visual>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.75 0.88" rgb2="0.95 0.96 0.98" width="256" height="256"/>
     <!-- 2x2 checks per tile, 50 tiles per metre: each check is 1 cm, one voxel side. -->
     <texture name="checker" type="2d" builtin="checker" width="64" height="64"
              rgb1="0.82 0.82 0.80" rgb2="0.62 0.63 0.66" mark="none"/>
@@ -19,6 +20,6 @@
     <!-- 10 m to either side of the start along x; the paper's best robots travel about 3 m. -->
     <geom name="floor" type="plane" size="10 0.5 0.05" material="floor"/>
     <!-- Follows the centre of mass of the world's subtree, i.e. of the robot. -->
-    <camera name="track" mode="trackcom" pos="0 -0.18 0.05" xyaxes="1 0 0 0 0.25 1"/>
+    <camera name="track" mode="trackcom" pos="0 -0.13 0.045" xyaxes="1 0 0 0 0.3 1"/>
   </worldbody>
 </mujoco>

@@ -12,8 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 BUILTINS = ("worm", "biped", "tripod")
 
-# Never let a test open a window or write Mesa caches.
-os.environ.setdefault("MUJOCO_GL", "egl")
+# Never let a test write Mesa caches (vsr_mj chooses headless EGL by itself).
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 

@@ -29,7 +29,7 @@ config.register()
 log = logging.getLogger("vsr_mj")
 
 # Keys that do not change a run's results, so a checkpoint may be resumed with other values.
-VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread")
+VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
 CHECKPOINT_VERSION = 1
 
 
@@ -290,7 +290,23 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
     }
     records.write_json(out / records.RESULT, result)
     log.info("%s", summary)
+    _render(cfg, out, parts, replay)
     return result
+
+
+def _render(cfg, out: Path, parts, replay) -> None:
+    """The end-of-run plot and (with render.video=true) video and strip; failures only warn."""
+    from vsr_mj import gl, render
+
+    try:
+        if cfg.render.video:  # replays the best: video, strip and plot
+            done = render.render_run(out, width=cfg.render.width, height=cfg.render.height, fps=cfg.render.fps)
+            log.info("rendered %s", ", ".join(str(p) for p in done.values()))
+        elif cfg.render.plot and replay.com is not None:
+            dt = parts.robot.sim.timestep_s * parts.robot.sim.substeps
+            render.write_trajectory_plot(replay.com[0], dt, out / "trajectory.png", title=f"{cfg.morph.name}, {parts.evolution}")
+    except (gl.RenderBackendError, ConfigError) as e:
+        log.warning("rendering skipped (the run's records are complete): %s", e)
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")

@@ -1,0 +1,332 @@
+"""`python -m vsr_mj.render RUN_DIR|SWEEP_DIR`: videos, frame strips and trajectory plots, headless.
+
+The best individual of a finished run is replayed from its record (`best.json` rebuilds the
+robot, controller and scenario; the replay is deterministic, so its trajectory is the recorded
+one bit for bit) and rendered off-screen (EGL by default, see vsr_mj/gl.py):
+
+* `video.mp4` (H.264): a side camera that follows the centre of mass; a floor of 1 cm checks;
+  voxels coloured by their commanded side (red expanded, blue contracted, grey at rest); for
+  scenarios with tilted gravity, an arrow for the current gravity direction; and a text overlay
+  with time, distance travelled and g_x;
+* `strip.png`: a few frames side by side (the paper's Figure 3);
+* `trajectory.png`: the CoM's x and z over time in two panels (the paper's Figure 4).
+
+For another scenario than the evolution one (`--scenario sin`), the files are suffixed
+`_<scenario>`. Given a folder of runs (a sweep), every finished run under it is rendered, in
+parallel processes, skipping those whose video exists (`--force` to redo them).
+"""
+
+from __future__ import annotations
+
+import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
+
+import argparse
+import concurrent.futures
+import dataclasses
+import io
+import logging
+import multiprocessing
+import sys
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from vsr_mj import gl, records
+from vsr_mj.config import ConfigError
+
+log = logging.getLogger("vsr_mj.render")
+
+EXPANDED = np.array([0.86, 0.22, 0.18])  # rgb at s0 + delta_s
+CONTRACTED = np.array([0.18, 0.38, 0.86])  # rgb at s0 - delta_s
+REST = np.array([0.72, 0.72, 0.70])
+CHECK_M = 0.01  # floor check size (models/arena.xml: 2x2 checks per tile, 50 tiles per metre)
+
+
+@dataclasses.dataclass
+class Replay:
+    """The best individual of a run, re-simulated with full records.
+
+    Attributes:
+        com: (n_sim + 1, 3) CoM positions (m). qpos: (n_sim + 1, nq). sides: (n_sim, n)
+        commanded sides (m). gravity: (n_sim, 3). dt: control period (s).
+    """
+
+    run_dir: Path
+    scenario: str
+    parts: object
+    fitness_mm: float
+    com: np.ndarray
+    qpos: np.ndarray
+    sides: np.ndarray
+    gravity: np.ndarray
+    dt: float
+
+
+def replay(run_dir: Path, scenario: str | None = None) -> Replay:
+    """Re-simulate a run's best individual in `scenario` (default: its evolution scenario)."""
+    from omegaconf import OmegaConf
+
+    from vsr_mj.build import build
+
+    run_dir = Path(run_dir)
+    best = records.read_json(run_dir / records.BEST)
+    try:
+        cfg = OmegaConf.create(best["config"])
+        theta = np.array([best["theta"]], dtype=np.float64)
+    except (KeyError, TypeError, ValueError) as e:
+        raise records.RecordError(f"{run_dir / records.BEST}: not a best-individual record ({e})") from None
+    scenario = scenario or best.get("evolution_scenario") or cfg.env.evolution
+    if scenario not in (cfg.env.evolution, *cfg.env.validation):
+        cfg.env.validation = [*cfg.env.validation, scenario]
+    parts = build(cfg, capacity=1, nthread=1)
+    if scenario not in parts.gravity:
+        raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
+    g = parts.gravity[scenario]
+    ev = parts.evaluator.evaluate(theta, g, record_com=True, record_voxels=True)
+    dt = parts.robot.sim.timestep_s * parts.robot.sim.substeps
+    return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
+
+
+class FrameRenderer:
+    """Renders frames of a replay: camera tracking the CoM, actuation colours, gravity, overlay."""
+
+    def __init__(self, rep: Replay, width: int, height: int):
+        backend = gl.require()
+        self.rep = rep
+        robot = rep.parts.robot
+        self.model, self.data = robot.model, mujoco.MjData(robot.model)
+        self.geoms = np.array([self.model.body_geomadr[b] for b in robot.body_ids])
+        self.s0 = robot.s0
+        self.delta = max(float(np.abs(rep.sides - self.s0).max()), 1e-12)
+        try:
+            self.renderer = mujoco.Renderer(self.model, height, width)
+        except Exception as e:  # EGL or OSMesa present but no usable context
+            raise gl.RenderBackendError(
+                gl.failure_message(f"MUJOCO_GL={backend}: the library loads but creating a {width}x{height} context failed ({e})")
+            ) from None
+        self.width, self.height = width, height
+        self.tilted = bool(np.any(rep.gravity[:, 0] != 0))
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def frame(self, k: int, overlay: str = "full") -> np.ndarray:
+        """The image after control step k (k = 0: the initial state), (height, width, 3) uint8."""
+        rep, m, d = self.rep, self.model, self.data
+        d.qpos[:] = rep.qpos[k]
+        mujoco.mj_forward(m, d)
+        side = rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)]
+        u = np.clip((side - self.s0) / self.delta, -1.0, 1.0)[:, None]
+        rgb = np.where(u >= 0, REST + u * (EXPANDED - REST), REST - u * (CONTRACTED - REST))
+        m.geom_rgba[self.geoms, :3] = rgb
+        m.geom_rgba[self.geoms, 3] = 1.0
+        self.renderer.update_scene(d, camera="track")
+        g = rep.gravity[min(k, len(rep.gravity) - 1)]
+        if self.tilted:
+            self._arrow(rep.com[k] + np.array([0.0, 0.0, 0.045]), g)
+        img = self.renderer.render().copy()
+        if overlay:
+            img = self._overlay(img, k, g, short=overlay == "short")
+        return img
+
+    def _arrow(self, origin: np.ndarray, g: np.ndarray) -> None:
+        scene = self.renderer.scene
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        tip = origin + 0.03 * g / np.linalg.norm(g)
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.array([0.95, 0.6, 0.1, 1.0], dtype=np.float32))
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.0015, origin, tip)
+        scene.ngeom += 1
+
+    def _overlay(self, img: np.ndarray, k: int, g: np.ndarray, short: bool = False) -> np.ndarray:
+        from PIL import Image, ImageDraw
+
+        rep = self.rep
+        t = k * rep.dt
+        dx = (rep.com[k, 0] - rep.com[0, 0]) * 1e3
+        lines = [f"t = {t:.2f} s   distance = {dx:+.1f} mm"]
+        if not short:
+            lines.append(f"{rep.scenario}: g_x = {g[0]:+.2f} m/s^2   floor checks {CHECK_M * 100:.0f} cm")
+        im = Image.fromarray(img)
+        draw = ImageDraw.Draw(im)
+        y = 6
+        for line in lines:
+            box = draw.textbbox((8, y), line)
+            draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))
+            draw.text((8, y), line, fill=(0, 0, 0))
+            y = box[3] + 6
+        return np.asarray(im)
+
+
+def frame_steps(rep: Replay, fps: float, duration: float | None) -> np.ndarray:
+    """Control-step indices of the frames: one every 1/fps s over `duration` (default: all)."""
+    total = len(rep.sides) * rep.dt
+    duration = total if duration is None else min(duration, total)
+    n = max(1, int(round(duration * fps)))
+    return np.minimum(np.round(np.arange(n) / fps / rep.dt).astype(int), len(rep.sides))
+
+
+def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None) -> Path:
+    """Render the replay to an H.264 MP4 at `path` (atomically); return it."""
+    import imageio.v2 as imageio
+
+    if width % 2 or height % 2:
+        raise ConfigError(f"--width/--height: H.264 needs even sizes, got {width}x{height}")
+    steps = frame_steps(rep, fps, duration)
+    fr = FrameRenderer(rep, width, height)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
+    import os
+
+    os.close(fd)
+    try:
+        with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error") as w:
+            for k in steps:
+                w.append_data(fr.frame(int(k)))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        fr.close()
+    return path
+
+
+def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, height: int = 240) -> Path:
+    """`frames` frames evenly spaced over the replay, side by side: a (height, frames*width) PNG."""
+    from PIL import Image
+
+    fr = FrameRenderer(rep, width, height)
+    try:
+        ks = np.linspace(0, len(rep.sides), frames).round().astype(int)
+        strip = np.concatenate([fr.frame(int(k), overlay="short") for k in ks], axis=1)
+    finally:
+        fr.close()
+    buf = io.BytesIO()
+    Image.fromarray(strip).save(buf, format="PNG")
+    return records.write_bytes(Path(path), buf.getvalue())
+
+
+def trajectory_figure(com: np.ndarray, dt: float, width: int = 800, height: int = 500, title: str = ""):
+    """The CoM's x and z (mm) over time (s), two panels; a matplotlib Figure of width x height px."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(len(com)) * dt
+    fig, (ax_x, ax_z) = plt.subplots(2, 1, sharex=True, figsize=(width / 100, height / 100), dpi=100)
+    ax_x.plot(t, com[:, 0] * 1e3, color="tab:red")
+    ax_x.set_ylabel("x of the CoM (mm)")
+    ax_z.plot(t, com[:, 2] * 1e3, color="tab:blue")
+    ax_z.set_ylabel("z of the CoM (mm)")
+    ax_z.set_xlabel("time (s)")
+    for ax in (ax_x, ax_z):
+        ax.grid(alpha=0.3)
+    if title:
+        ax_x.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def write_trajectory_plot(com: np.ndarray, dt: float, path: Path, width: int = 800, height: int = 500, title: str = "") -> Path:
+    import matplotlib.pyplot as plt
+
+    fig = trajectory_figure(com, dt, width, height, title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return records.write_bytes(Path(path), buf.getvalue())
+
+
+def outputs(run_dir: Path, scenario: str | None, evolution: str) -> dict[str, Path]:
+    suffix = "" if scenario in (None, evolution) else f"_{scenario}"
+    return {k: Path(run_dir) / f"{k}{suffix}.{ext}" for k, ext in (("video", "mp4"), ("strip", "png"), ("trajectory", "png"))}
+
+
+def render_run(run_dir: Path, scenario: str | None = None, width: int = 640, height: int = 480, fps: float = 30.0,
+               duration: float | None = None, out: Path | None = None, video: bool = True, strip: bool = True) -> dict[str, Path]:
+    """Replay a run's best and write its video, strip and trajectory plot; return the paths."""
+    rep = replay(run_dir, scenario)
+    paths = outputs(run_dir, rep.scenario, rep.parts.evolution)
+    if out is not None:
+        paths["video"] = Path(out)
+    cfg = rep.parts.robot.morph.name
+    title = f"{cfg}, {rep.scenario}: {rep.fitness_mm:.1f} mm"
+    done = {"trajectory": write_trajectory_plot(rep.com, rep.dt, paths["trajectory"], title=title)}
+    if video:
+        done["video"] = write_video(rep, paths["video"], width, height, fps, duration)
+    if strip:
+        done["strip"] = write_strip(rep, paths["strip"], width=width // 2 // 2 * 2, height=height // 2 // 2 * 2)
+    return done
+
+
+def _runs_under(folder: Path) -> list[Path]:
+    return sorted(p.parent for p in Path(folder).rglob(records.RESULT))
+
+
+def _render_one(args: tuple) -> tuple[str, str]:
+    run_dir, kw = args
+    try:
+        render_run(Path(run_dir), **kw)
+        return str(run_dir), "ok"
+    except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
+        return str(run_dir), f"failed: {e}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m vsr_mj.render", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("path", type=Path, help="a run folder (with best.json) or a folder of runs")
+    ap.add_argument("--scenario", help="scenario to replay (default: the evolution scenario)")
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("--duration", type=float, default=None, help="seconds of the evaluation to show (default: all)")
+    ap.add_argument("--out", type=Path, default=None, help="video path (one run only)")
+    ap.add_argument("--no-video", action="store_true", help="only the strip and the plot")
+    ap.add_argument("--jobs", type=int, default=None, help="parallel processes for a folder of runs")
+    ap.add_argument("--force", action="store_true", help="re-render runs whose video exists")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    kw = dict(scenario=a.scenario, width=a.width, height=a.height, fps=a.fps, duration=a.duration, video=not a.no_video)
+    try:
+        if not a.path.is_dir():
+            raise records.RecordError(f"{a.path}: no such folder")
+        if (a.path / records.BEST).exists():
+            if not (a.path / records.RESULT).exists():
+                log.warning("%s: the run is not finished; rendering its current best", a.path)
+            done = render_run(a.path, out=a.out, **kw)
+            for name, p in done.items():
+                print(f"{name}: {p}")
+            return 0
+        runs = _runs_under(a.path)
+        if not runs:
+            raise records.RecordError(f"{a.path}: no finished runs (folders with {records.RESULT}) under it")
+        todo = []
+        for r in runs:
+            best = records.read_json(r / records.BEST)
+            if not a.force and outputs(r, a.scenario, best.get("evolution_scenario"))["video"].exists():
+                print(f"skip (rendered): {r}")
+                continue
+            todo.append((str(r), kw))
+        from vsr_mj.evaluator import usable_cores
+
+        jobs = a.jobs or usable_cores()
+        failed = 0
+        ctx = multiprocessing.get_context("spawn")  # a GL context does not survive fork
+        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            for run, status in pool.map(_render_one, todo):
+                print(f"{status}: {run}" if status != "ok" else f"rendered: {run}", flush=True)
+                failed += status != "ok"
+        return 1 if failed else 0
+    except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
+        print(f"vsr_mj.render: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
