@@ -175,31 +175,31 @@ def _ctrls_of(rows, key_suffix="_mean"):
     return [k[: -len(key_suffix)] for k in rows[0] if k.endswith(key_suffix)] if rows else []
 
 
-def table2_markdown(rows: list) -> str:
+def _table_markdown(rows: list, keys: list[str], fields: list[tuple[str, object]], empty: str) -> str:
+    """A Markdown table: the `keys` columns, then per controller the `fields` (label, cell(row, c)), then p."""
     if not rows:
-        return "_No even-environment runs._\n"
+        return f"_{empty}_\n"
     ctrls = _ctrls_of(rows)
-    head = "| morph | " + " | ".join(f"{c} mean (mm) | {c} sd | {c} n" for c in ctrls) + " | p-value |"
-    lines = [head, "|---|" + "---|" * (3 * len(ctrls) + 1)]
+    head = "| " + " | ".join(keys) + " | " + " | ".join(f"{c} {label}" for c in ctrls for label, _ in fields) + " | p-value |"
+    lines = [head, "|" + "---|" * (len(keys) + len(ctrls) * len(fields) + 1)]
     for r in rows:
-        cells = " | ".join(f"{fmt(r[f'{c}_mean'])} | {fmt(r[f'{c}_sd'])} | {r[f'{c}_n']}" for c in ctrls)
-        lines.append(f"| {r['morph']} | {cells} | {fmt_p(r['p_value'])} |")
+        cells = [str(r[k]) for k in keys] + [cell(r, c) for c in ctrls for _, cell in fields] + [fmt_p(r["p_value"])]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+_MEAN = ("mean (mm)", lambda r, c: fmt(r[f"{c}_mean"]))
+_SD = ("sd", lambda r, c: fmt(r[f"{c}_sd"]))
+_N = ("n", lambda r, c: str(r[f"{c}_n"]))
+_RHO = ("rho", lambda r, c: fmt(r.get(f"{c}_rho"), 2) if r["measure"] != "fitness" else "")
+
+
+def table2_markdown(rows: list) -> str:
+    return _table_markdown(rows, ["morph"], [_MEAN, _SD, _N], "No even-environment runs.")
 
 
 def table3_markdown(rows: list) -> str:
-    if not rows:
-        return "_No uneven-environment runs._\n"
-    ctrls = _ctrls_of(rows)
-    head = "| measure | morph | " + " | ".join(f"{c} mean (mm) | {c} sd | {c} rho | {c} n" for c in ctrls) + " | p-value |"
-    lines = [head, "|---|---|" + "---|" * (4 * len(ctrls) + 1)]
-    for r in rows:
-        cells = " | ".join(
-            f"{fmt(r[f'{c}_mean'])} | {fmt(r[f'{c}_sd'])} | {fmt(r.get(f'{c}_rho'), 2) if r['measure'] != 'fitness' else ''} | {r[f'{c}_n']}"
-            for c in ctrls
-        )
-        lines.append(f"| {r['measure']} | {r['morph']} | {cells} | {fmt_p(r['p_value'])} |")
-    return "\n".join(lines) + "\n"
+    return _table_markdown(rows, ["measure", "morph"], [_MEAN, _SD, _RHO, _N], "No uneven-environment runs.")
 
 
 def write_table_csv(path: Path, rows: list) -> None:
