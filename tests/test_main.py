@@ -41,6 +41,8 @@ def test_a_run_writes_complete_records(tmp_path):
     hist = list(csv.DictReader(open(tmp_path / records.HISTORY)))
     assert list(hist[0]) == records.HISTORY_COLUMNS and [int(h["generation"]) for h in hist] == [0, 1, 2]
     assert [int(h["evaluations"]) for h in hist] == [4, 9, 14]
+    best_so_far = [float(h["best_fitness_mm"]) for h in hist]
+    assert best_so_far == sorted(best_so_far)  # the best never gets worse
     best = records.read_json(tmp_path / records.BEST)
     assert len(best["theta"]) == best["n_params"] == 110 and best["config"]["morph"]["name"] == "biped"
     val = records.read_json(tmp_path / records.VALIDATION)
@@ -107,6 +109,8 @@ def test_sigkill_and_resume_equals_an_uninterrupted_run(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "resuming after generation" in res.stdout
     assert history_without_wall(killed) == history_without_wall(whole)
+    best_so_far = [h["best_fitness_mm"] for h in history_without_wall(whole)]
+    assert best_so_far == sorted(best_so_far) and len(best_so_far) == 15
     assert best_theta(killed) == best_theta(whole)
     w, k = (records.read_json(d / records.RESULT) for d in (whole, killed))
     assert (w["fitness_mm"], w["evaluations"], w["simulations"]) == (k["fitness_mm"], k["evaluations"], k["simulations"])
