@@ -16,13 +16,20 @@ BUILTINS = ("worm", "biped", "tripod")
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 
+SIM_PRESETS = ("paper", "fast")
+
+
 @functools.lru_cache(maxsize=None)
-def built(name: str):
-    """A Robot for a built-in morphology at the default physics and sim config (cached)."""
+def built(name: str, sim: str = "paper"):
+    """A Robot for a built-in morphology at the default physics and a `conf/sim` preset (cached)."""
+    from omegaconf import OmegaConf
+
     from vsr_mj import morphology
+    from vsr_mj.config import SimConfig
     from vsr_mj.robot import Robot
 
-    return Robot(morphology.builtin(name))
+    preset = OmegaConf.merge(OmegaConf.structured(SimConfig), OmegaConf.load(ROOT / "conf" / "sim" / f"{sim}.yaml"))
+    return Robot(morphology.builtin(name), sim=preset)
 
 
 @pytest.fixture(params=BUILTINS)

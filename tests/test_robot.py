@@ -8,7 +8,7 @@ from vsr_mj import morphology
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
 from vsr_mj.robot import TENDONS_PER_BOND, Robot, bond_stiffness, voxel_name
 
-from conftest import BUILTINS, built
+from conftest import BUILTINS, SIM_PRESETS, built
 
 S0 = 0.01
 DELTA_S = 0.001
@@ -107,9 +107,10 @@ def test_stretch_stiffness_on_the_simulation():
 
 
 # ---------------------------------------------------------------------------- rest and scaling
+@pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("name", BUILTINS)
-def test_rest_settles_and_holds_its_shape(name):
-    r = built(name)
+def test_rest_settles_and_holds_its_shape(name, sim):
+    r = built(name, sim)
     d = rest_data(r)
     com = hold(r, d, S0, 1.4)
     last = com[-int(0.5 / (r.model.opt.timestep * 50)) :]
@@ -123,10 +124,11 @@ def test_rest_settles_and_holds_its_shape(name):
     assert d.warning.number.sum() == 0
 
 
+@pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("factor", [1.1, 0.9])
 @pytest.mark.parametrize("name", BUILTINS)
-def test_scaling_sets_bond_lengths(name, factor):
-    r = built(name)
+def test_scaling_sets_bond_lengths(name, factor, sim):
+    r = built(name, sim)
     rest = rest_data(r)
     hold(r, rest, S0, 0.7)
     d = rest_data(r)
@@ -139,9 +141,10 @@ def test_scaling_sets_bond_lengths(name, factor):
     np.testing.assert_allclose(dist[horizontal], factor * S0, rtol=0.02)
 
 
+@pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("name", BUILTINS)
-def test_random_targets_are_stable(name):
-    r = built(name)
+def test_random_targets_are_stable(name, sim):
+    r = built(name, sim)
     d = rest_data(r)
     rng = np.random.default_rng(1)
     vmax = 0.0
