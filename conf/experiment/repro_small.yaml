@@ -10,7 +10,7 @@ defaults:
 
 ea:
   n_pop: 20
-  n_gen: 40
+  n_gen: 80
 quiet: true
 
 hydra:
