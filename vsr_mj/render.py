@@ -26,6 +26,7 @@ import dataclasses
 import io
 import logging
 import multiprocessing
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -180,8 +181,6 @@ def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fp
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
-    import os
-
     os.close(fd)
     try:
         with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error") as w:
@@ -255,13 +254,13 @@ def render_run(run_dir: Path, scenario: str | None = None, width: int = 640, hei
     paths = outputs(run_dir, rep.scenario, rep.parts.evolution)
     if out is not None:
         paths["video"] = Path(out)
-    cfg = rep.parts.robot.morph.name
-    title = f"{cfg}, {rep.scenario}: {rep.fitness_mm:.1f} mm"
+    title = f"{rep.parts.robot.morph.name}, {rep.scenario}: {rep.fitness_mm:.1f} mm"
     done = {"trajectory": write_trajectory_plot(rep.com, rep.dt, paths["trajectory"], title=title)}
     if video:
         done["video"] = write_video(rep, paths["video"], width, height, fps, duration)
     if strip:
-        done["strip"] = write_strip(rep, paths["strip"], width=width // 2 // 2 * 2, height=height // 2 // 2 * 2)
+        # strip panels at half the video's size (rounded down to even pixels)
+        done["strip"] = write_strip(rep, paths["strip"], width=(width // 4) * 2, height=(height // 4) * 2)
     return done
 
 
