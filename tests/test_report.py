@@ -79,6 +79,12 @@ def test_table3_rho_and_p_values(synthetic):
         a = [v[sc] for _, v in unev["nonsensing"]]
         b = [v[sc] for _, v in unev["sensing"]]
         assert r["p_value"] == pytest.approx(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+    import csv
+
+    report.write_table_csv(root / "t3.csv", list(rows.values()))
+    got = {(r["measure"], r["morph"]): r for r in csv.DictReader(open(root / "t3.csv"))}
+    assert float(got[("sin", "tripod")]["sensing_rho"]) == pytest.approx(rows[("sin", "tripod")]["sensing_rho"])
+    assert got[("fitness", "tripod")]["sensing_rho"] == ""  # fitness rows have no rho
     fit = rows[("fitness", "tripod")]
     assert fit["sensing_mean"] == pytest.approx(45.0) and fit["nonsensing_sd"] == pytest.approx(np.std([20, 24], ddof=1))
 

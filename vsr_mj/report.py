@@ -203,8 +203,8 @@ def table3_markdown(rows: list) -> str:
 
 
 def write_table_csv(path: Path, rows: list) -> None:
-    cols = list(rows[0]) if rows else ["morph"]
-    records.write_csv(path, cols, [{k: ("" if isinstance(v, float) and not np.isfinite(v) else v) for k, v in r.items()} for r in rows])
+    cols = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["morph"]  # every row's keys
+    records.write_csv(path, cols, [{k: ("" if isinstance(v, float) and not np.isfinite(v) else v) for k, v in ((k, r.get(k, "")) for k in cols)} for r in rows])
 
 
 # ---------------------------------------------------------------------------- behaviours
