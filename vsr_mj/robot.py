@@ -341,7 +341,6 @@ class Robot:
         for i, x in enumerate(incident):
             self._incident[i, : len(x)] = x
         self._inv_degree = 1.0 / np.array([len(x) for x in incident], dtype=np.float64)
-        self.mass = self.params.voxel_mass_kg
         assert m.nu == nb * TENDONS_PER_BOND
         self.rest_key = m.key("rest").id
 
