@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from vsr_mj import controllers, environment, morphology
+from vsr_mj import controllers, environment, morphology, stability
 from vsr_mj.evaluator import Evaluator
 from vsr_mj.robot import Robot
 
@@ -31,11 +31,14 @@ class Built:
 def build(cfg, capacity: int, nthread: int | None = None) -> Built:
     """Build everything a run needs from a `MainConfig`-shaped node; nothing is simulated.
 
+    Warns (`vsr_mj.stability`) if the timestep is above the robot's linear stability limit.
+
     Raises:
         ConfigError: naming the key of any impossible value.
     """
     morph = morphology.from_config(cfg.morph)
     robot = Robot(morph, cfg.physics, cfg.sim, gravity=(0.0, 0.0, -float(cfg.env.gravity_norm)))
+    stability.warn_if_unstable(robot)
     period = robot.sim.timestep_s * robot.sim.substeps
     ctrl = controllers.load(cfg.controller, morph.n, period)
     env = cfg.env

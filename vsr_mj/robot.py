@@ -34,11 +34,16 @@ bond's stiffness.
 
 Integrator
 ----------
-The default is MuJoCo's `euler` (semi-implicit; the tendon damping is explicit, stable by a wide
-margin at the paper's 0.14 ms: the stiffest bond mode has omega * dt < 0.1). `implicitfast` and
-`implicit` are not used: in MuJoCo 4.0.1 their implicit tendon-damping update does not conserve
-uniform motion for bodies on free joints (a falling 2-voxel bar accelerates at 9.59 m/s^2 and
-spins), while `euler` and `discrete` give exactly g; `test_sensed_speed_and_acceleration` checks.
+The default is MuJoCo's `euler` (semi-implicit; the tendon damping is explicit). Its stability
+limit is set by that explicit damping of the stiffest bond modes: about 1 ms for the built-ins
+(0.9-1.1 ms from the linearised step, 1.0-1.4 ms in closed loop; 3.5-3.9 ms without damping),
+7x the paper's 0.14 ms; `benchmarks/stability.py` measures it. `implicitfast` and `implicit` are
+not used: they restrict the implicit damping matrix to the sparsity of the mass matrix (MuJoCo's
+documentation says so), which keeps each voxel's own block of a bond's damping and drops the
+coupling between the two voxels, since every voxel is its own kinematic tree. The bond then
+damps each voxel's absolute motion, like a drag against the world: a falling 2-voxel bar
+accelerates at 9.59 m/s^2 instead of g and spins, while `euler` and `discrete` give exactly g;
+`test_sensed_speed_and_acceleration` checks.
 
 Control and sensing
 -------------------

@@ -1,0 +1,85 @@
+"""How large a timestep the model takes, and what a 12 ms worm evaluation would need.
+
+    python benchmarks/stability.py [--morph worm biped tripod block442] [--dt 0.5 0.7 1.0 1.2 1.4 1.7 2.0]
+
+Two measures per morphology:
+  * closed loop: random non-sensing and sensing controllers (--pop each, the same seeds at every
+    timestep) evaluated for the paper's 1.4 s with `euler` at each timestep in ms (control at every
+    step); printed is how many diverged, and the largest timestep at which none did;
+  * linear: `vsr_mj.stability.stable_timestep`, the largest timestep at which the one-step
+    transition matrix (`mjd_transitionFD`) of the robot floating at rest (contacts off, no
+    gravity) has no growing mode, with and without the bonds' tendon damping. "damped" is what
+    `euler` integrates (explicit tendon damping); "undamped" is the bonds' stiffness alone, the
+    limit an integrator that treated the damping implicitly at no extra cost would reach.
+Then the timestep that a 12 ms worm evaluation (Voxelyze's) would need at the measured cost of
+one MuJoCo step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+import mujoco
+import numpy as np
+
+from vsr_mj import morphology, stability
+from vsr_mj.build import build
+from vsr_mj.config import PhysicsConfig, SimConfig
+from vsr_mj.robot import Robot
+
+from evaluate import VOXELYZE_WORM_MS, compose  # benchmarks/evaluate.py
+
+DURATION_S = 1.4
+
+
+def diverged(morph: str, controller: str, dt: float, pop: int) -> tuple[int, float]:
+    """(number diverged out of `pop` random controllers, µs per step per simulation per core)."""
+    n_sim = int(round(DURATION_S / dt))
+    b = build(compose([f"morph={morph}", f"controller={controller}", f"sim.timestep_s={dt}", f"sim.n_sim={n_sim}"]), pop)
+    theta = b.controller.random(np.random.default_rng(11), pop)
+    b.evaluator.evaluate(theta[:1])  # warm-up
+    t = time.perf_counter()
+    ev = b.evaluator.evaluate(theta)
+    us = (time.perf_counter() - t) * b.evaluator.nthread / pop / n_sim * 1e6
+    return int(ev.diverged.sum()), us
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442"])
+    ap.add_argument("--dt", nargs="+", type=float, default=[0.5, 0.7, 1.0, 1.2, 1.4, 1.7, 2.0], help="ms")
+    ap.add_argument("--pop", type=int, default=31, help="random controllers per controller type")
+    args = ap.parse_args(argv)
+    logging.disable(logging.WARNING)  # every divergence would be logged
+    print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; euler; {args.pop} random non-sensing + "
+          f"{args.pop} random sensing controllers per cell, 1.4 s each")
+    print("| morph | " + " | ".join(f"{dt:g} ms" for dt in args.dt) + " | largest stable (closed loop) "
+          "| linear limit, damped | linear limit, undamped | us / step (at 0.5 ms) |")
+    print("|---|" + "---|" * (len(args.dt) + 4))
+    worm_us = None
+    for morph in args.morph:
+        cells, best, us_ref = [], None, None
+        for dt in args.dt:
+            nd, us = zip(*(diverged(morph, c, dt * 1e-3, args.pop) for c in ("nonsensing", "sensing")))
+            if us_ref is None:
+                us_ref = float(np.mean(us))
+            cells.append(f"{sum(nd)}/{2 * args.pop}")
+            if sum(nd) == 0 and (best is None or dt > best):
+                best = dt
+        robot = Robot(morphology.builtin(morph), PhysicsConfig(), SimConfig())
+        damped = stability.stable_timestep(robot) * 1e3
+        undamped = stability.stable_timestep(robot, damped=False) * 1e3
+        if morph == "worm":
+            worm_us = us_ref
+        print(f"| {morph} | " + " | ".join(cells) + f" | {best if best is not None else '-'} ms | {damped:.2f} ms "
+              f"| {undamped:.2f} ms | {us_ref:.1f} |", flush=True)
+    if worm_us is not None:
+        need = DURATION_S * worm_us * 1e-6 / (VOXELYZE_WORM_MS * 1e-3) * 1e3
+        print(f"\nA {VOXELYZE_WORM_MS:.0f} ms worm evaluation at {worm_us:.1f} us per step (closed loop, first timestep) "
+              f"needs {DURATION_S / need * 1e3:.0f} steps, i.e. dt >= {need:.2f} ms.")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+"""The linear stability limit: it predicts where the simulation itself starts to diverge."""
+
+from __future__ import annotations
+
+import logging
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import built, compose_main
+
+from vsr_mj import stability
+from vsr_mj.build import build
+
+
+def _floating_growth(robot, timestep_s: float, seconds: float = 0.2) -> float:
+    """Bond deformation rate after `seconds` over its initial value, the robot floating from a kick.
+
+    The deformation rate is the norm of the tendon velocities: zero for any rigid motion, so
+    only the bond modes count.
+    """
+    m = mujoco.MjModel.from_xml_string(robot.xml)
+    m.opt.timestep = timestep_s
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    m.opt.gravity[:] = 0.0
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, robot.rest_key)
+    d.qvel[:] = np.random.default_rng(0).normal(0.0, 1e-3, m.nv)
+    mujoco.mj_forward(m, d)
+    rate0 = np.linalg.norm(d.ten_velocity)
+    mujoco.mj_step(m, d, nstep=int(round(seconds / timestep_s)))
+    mujoco.mj_forward(m, d)
+    rate = np.linalg.norm(d.ten_velocity)
+    return float(rate / rate0) if np.isfinite(rate) else np.inf
+
+
+@pytest.mark.parametrize("name", ["worm", "tripod"])
+def test_limit_separates_decay_from_growth_on_the_simulation(name):
+    robot = built(name)
+    limit = stability.stable_timestep(robot)
+    assert 0.5e-3 < limit < 2e-3  # about 1 ms for the built-ins with euler
+    assert _floating_growth(robot, 0.9 * limit) < 1e-2  # the bond modes decay
+    assert _floating_growth(robot, 1.1 * limit) > 1e2  # and a little above, they grow
+
+
+def test_the_explicit_damping_is_what_limits_the_timestep():
+    robot = built("worm")
+    damped = stability.stable_timestep(robot)
+    undamped = stability.stable_timestep(robot, damped=False)
+    assert undamped > 2.5 * damped
+
+
+def test_analysis_does_not_alter_the_robot():
+    robot = built("biped")
+    before = (robot.model.opt.timestep, robot.model.opt.disableflags, robot.model.tendon_damping.copy())
+    stability.stable_timestep(robot, damped=False)
+    assert (robot.model.opt.timestep, robot.model.opt.disableflags) == before[:2]
+    np.testing.assert_array_equal(robot.model.tendon_damping, before[2])
+
+
+def test_build_warns_and_the_warning_comes_true(caplog):
+    cfg = compose_main(["morph=tripod", "controller=nonsensing", "sim.timestep_s=1.4e-3", "sim.n_sim=300"])
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+        parts = build(cfg, 4)
+    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.stability"]
+    assert len(warned) == 1 and "sim.timestep_s = 1.4 ms" in warned[0]
+    theta = parts.controller.random(np.random.default_rng(0), 4)
+    with caplog.at_level(logging.ERROR, logger="vsr_mj.evaluator"):
+        assert parts.evaluator.evaluate(theta).diverged.all()
+
+
+def test_build_is_silent_at_the_presets(caplog):
+    for sim in ("paper", "fast"):
+        with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+            build(compose_main(["morph=tripod", f"sim={sim}"]), 2)
+    assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]

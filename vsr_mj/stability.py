@@ -1,0 +1,91 @@
+"""Linear stability of a robot's MuJoCo step: will this timestep diverge?
+
+The bonds are stiff and damped; `euler` integrates the tendon damping explicitly, so above a
+timestep of about 1 ms for the built-ins (0.5 ms for 4x4x2 blocks) the stiffest bond modes grow
+instead of decaying. That limit is a property of the linearised step map: the robot floating at
+rest (contacts off, no gravity), its one-step transition matrix (`mjd_transitionFD`, the
+configured integrator) and that matrix's spectral radius, which exceeds 1 exactly when some mode
+grows. Rigid-body modes have eigenvalue 1. Contacts and gravity shift the closed-loop limit
+somewhat (`benchmarks/stability.py` compares both); the linear figure is the quick, model-only
+warning.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+
+import mujoco
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+# Tolerance on the spectral radius: the rigid-body modes' eigenvalue 1 is defective (a Jordan
+# block), so finite differences spread it by about sqrt(eps); a growing bond mode crosses it fast.
+_TOLERANCE = 1e-4
+# The check costs a finite-difference Jacobian and a dense eigen-decomposition of size 2 nv:
+# 1.3 s for a 4x4x4 block (nv = 384); above this size `warn_if_unstable` skips it.
+MAX_CHECKED_DOFS = 600
+
+
+def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = True) -> float:
+    """Largest |eigenvalue| of the step map of `robot` floating at rest.
+
+    Args:
+        robot: a `vsr_mj.robot.Robot`.
+        timestep_s: the MuJoCo timestep to analyse (default: the robot's).
+        damped: False zeroes the tendon damping (the bonds' stiffness alone).
+    """
+    m = copy.copy(robot.model)
+    if timestep_s is not None:
+        m.opt.timestep = timestep_s
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    m.opt.gravity[:] = 0.0
+    if not damped:
+        m.tendon_damping[:] = 0.0
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, robot.rest_key)
+    mujoco.mj_forward(m, d)
+    A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
+    mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
+    return float(np.abs(np.linalg.eigvals(A)).max())
+
+
+def is_stable(robot, timestep_s: float | None = None, *, damped: bool = True) -> bool:
+    """Whether no mode of the linearised step grows (spectral radius <= 1)."""
+    return spectral_radius(robot, timestep_s, damped=damped) <= 1.0 + _TOLERANCE
+
+
+def stable_timestep(robot, *, damped: bool = True, lo: float = 1e-5, hi: float = 5e-2, rel: float = 0.01) -> float:
+    """The largest linearly stable timestep (s), bisected to `rel`; nan if even `lo` is unstable."""
+    if not is_stable(robot, lo, damped=damped):
+        return float("nan")
+    if is_stable(robot, hi, damped=damped):
+        return hi
+    while hi / lo > 1.0 + rel:
+        mid = float(np.sqrt(lo * hi))
+        lo, hi = (mid, hi) if is_stable(robot, mid, damped=damped) else (lo, mid)
+    return lo
+
+
+def warn_if_unstable(robot) -> bool:
+    """Log a warning naming `sim.timestep_s` if the robot's timestep is linearly unstable.
+
+    Robots with more than `MAX_CHECKED_DOFS` degrees of freedom (100 voxels) are not checked.
+
+    Returns:
+        True if it warned.
+    """
+    if robot.model.nv > MAX_CHECKED_DOFS:
+        log.debug("%d dofs: timestep stability not checked (limit %d)", robot.model.nv, MAX_CHECKED_DOFS)
+        return False
+    if is_stable(robot):
+        return False
+    limit = stable_timestep(robot, hi=robot.sim.timestep_s, rel=0.05)
+    log.warning(
+        "sim.timestep_s = %.3g ms is above this robot's stability limit of about %.3g ms "
+        "(integrator %s; %d voxels): its bond modes grow, so expect diverged individuals "
+        "(fitness -inf). Lower sim.timestep_s (sim=paper: 0.14 ms).",
+        robot.sim.timestep_s * 1e3, limit * 1e3, robot.sim.integrator, robot.n,
+    )
+    return True
