@@ -1,6 +1,7 @@
 """Convergence study: do the `fast` and `paper` sim presets give the same distances?
 
-    python benchmarks/convergence.py [--fast fast] [--random 30] [--evolved 5] [--gens 15]
+    python benchmarks/convergence.py [--fast fast | --fast sim.timestep_s=3.5e-4,sim.n_sim=4000]
+                                     [--random 30] [--evolved 5] [--gens 15]
 
 Per morphology and controller: 30 random controllers and 5 evolved ones (the bests of 5 short
 evolutions run at the fast preset, n_pop 10) are evaluated at `paper`, at the fast preset, and at
@@ -50,7 +51,9 @@ def distances(overrides, theta) -> np.ndarray:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fast", default="fast", help="the sim preset compared with paper")
+    ap.add_argument("--fast", default="fast",
+                    help="the sim preset compared with paper, or comma-separated overrides "
+                         "(e.g. sim.timestep_s=3.5e-4,sim.n_sim=4000)")
     ap.add_argument("--random", type=int, default=30)
     ap.add_argument("--evolved", type=int, default=5)
     ap.add_argument("--gens", type=int, default=15)
@@ -58,8 +61,10 @@ def main(argv=None) -> None:
     ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod"])
     ap.add_argument("--controller", nargs="+", default=["nonsensing", "sensing"])
     args = ap.parse_args(argv)
-    print(f"fast preset: sim={args.fast}; {args.random} random + {args.evolved} evolved controllers "
-          f"({args.gens} generations of {args.pop} at sim={args.fast}) per row; distances in mm")
+    fast_over = args.fast.split(",") if "=" in args.fast else [f"sim={args.fast}"]
+    label = " ".join(fast_over)
+    print(f"fast preset: {label}; {args.random} random + {args.evolved} evolved controllers "
+          f"({args.gens} generations of {args.pop} at {label}) per row; distances in mm")
     print("| morph | controller | set | mean at paper | mean abs(fast - paper) | Spearman fast vs paper "
           "| mean abs(perturbed - paper) | Spearman perturbed vs paper | evolved: mean rel. diff. fast | evolved: sd across seeds |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -67,12 +72,12 @@ def main(argv=None) -> None:
     for morph in args.morph:
         for ctrl in args.controller:
             base = [f"morph={morph}", f"controller={ctrl}"]
-            fast_parts = build(compose(base + [f"sim={args.fast}"]), max(args.pop + 1, args.random))
+            fast_parts = build(compose(base + fast_over), max(args.pop + 1, args.random))
             rand = fast_parts.controller.random(np.random.default_rng(7), args.random)
             evo = evolved(fast_parts, args.evolved, args.pop, args.gens)
             theta = np.vstack([rand, evo])
             paper = distances(base + ["sim=paper"], theta)
-            fast = distances(base + [f"sim={args.fast}"], theta)
+            fast = distances(base + fast_over, theta)
             perturbed = distances(base + ["sim=paper", "env.gravity_norm=9.80000098"], theta)
             for name, sl in (("random", slice(0, args.random)), ("evolved", slice(args.random, None))):
                 p, f, q = paper[sl], fast[sl], perturbed[sl]
