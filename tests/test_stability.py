@@ -69,8 +69,14 @@ def test_build_warns_and_the_warning_comes_true(caplog):
         assert parts.evaluator.evaluate(theta).diverged.all()
 
 
-def test_build_is_silent_at_the_presets(caplog):
-    for sim in ("paper", "fast"):
+def test_build_is_silent_at_the_presets_and_for_other_integrators(caplog):
+    for over in ("sim=paper", "sim=fast", "sim.integrator=discrete", "sim.integrator=rk4"):
         with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
-            build(compose_main(["morph=tripod", f"sim={sim}"]), 2)
+            build(compose_main(["morph=tripod", over]), 2)
     assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]
+
+
+def test_integrators_that_cannot_be_linearised_still_build_and_run():
+    parts = build(compose_main(["morph=worm", "controller=nonsensing", "sim.integrator=rk4", "sim.n_sim=50"]), 2)
+    ev = parts.evaluator.evaluate(parts.controller.random(np.random.default_rng(0), 2))
+    assert np.isfinite(ev.fitness_mm).all() and not ev.diverged.any()

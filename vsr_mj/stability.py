@@ -26,6 +26,10 @@ _TOLERANCE = 1e-4
 # The check costs a finite-difference Jacobian and a dense eigen-decomposition of size 2 nv:
 # 1.3 s for a 4x4x4 block (nv = 384); above this size `warn_if_unstable` skips it.
 MAX_CHECKED_DOFS = 600
+# Integrators explicit in position, whose limit the linearised step shows. `discrete` is implicit
+# in position (and its finite-difference linearisation through the solver is too noisy to judge);
+# MuJoCo cannot linearise `rk4`.
+CHECKED_INTEGRATORS = ("euler", "implicit", "implicitfast")
 
 
 def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = True) -> float:
@@ -71,17 +75,25 @@ def stable_timestep(robot, *, damped: bool = True, lo: float = 1e-5, hi: float =
 def warn_if_unstable(robot) -> bool:
     """Log a warning naming `sim.timestep_s` if the robot's timestep is linearly unstable.
 
-    Robots with more than `MAX_CHECKED_DOFS` degrees of freedom (100 voxels) are not checked.
+    Only `CHECKED_INTEGRATORS` are checked, and robots of at most `MAX_CHECKED_DOFS` degrees of
+    freedom (100 voxels).
 
     Returns:
         True if it warned.
     """
+    if robot.sim.integrator not in CHECKED_INTEGRATORS:
+        log.debug("integrator %s: timestep stability not checked", robot.sim.integrator)
+        return False
     if robot.model.nv > MAX_CHECKED_DOFS:
         log.debug("%d dofs: timestep stability not checked (limit %d)", robot.model.nv, MAX_CHECKED_DOFS)
         return False
-    if is_stable(robot):
+    try:
+        if is_stable(robot):
+            return False
+        limit = stable_timestep(robot, hi=robot.sim.timestep_s, rel=0.05)
+    except mujoco.FatalError as e:  # a model MuJoCo cannot linearise
+        log.debug("timestep stability not checked: %s", e)
         return False
-    limit = stable_timestep(robot, hi=robot.sim.timestep_s, rel=0.05)
     log.warning(
         "sim.timestep_s = %.3g ms is above this robot's stability limit of about %.3g ms "
         "(integrator %s; %d voxels): its bond modes grow, so expect diverged individuals "
