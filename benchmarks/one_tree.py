@@ -91,7 +91,7 @@ def compiled(xml: str, integrator: str, dt: float, rest_ctrl: np.ndarray) -> typ
         spec.add_key(name="rest", qpos=list(m.qpos0))
         m = spec.compile()
         m.key_ctrl[0] = rest_ctrl
-    return types.SimpleNamespace(model=m, rest_key=0, sim=types.SimpleNamespace(timestep_s=dt))
+    return types.SimpleNamespace(model=m, rest_key=0)  # what vsr_mj.stability needs of a robot
 
 
 def free_fall_acceleration(h) -> float:
