@@ -12,10 +12,11 @@ For each morphology and controller, on the same model in one run:
   * replay in C: the framework's own controls of that evaluation replayed by `Batch.rollout`, the
     same dynamics without Python: the framework's true overhead.
 Framework, pure C and replay are timed --repeat times, interleaved, and the fastest of each counts
-(this machine's timings vary by about 15 % run to run; the minimum is the least disturbed).
+(this machine's timings vary by 15-50 % run to run; the minimum is the least disturbed).
 "outside MuJoCo" is the share of the framework's time spent outside `Batch.step`: the Python
-loop and the compiled kernels. Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm), evaluations/s,
-simulated steps/s per core, microseconds per step per voxel (the scaling), and the ratios.
+loop and the compiled kernels. Reported: ms per evaluation per core (and against Voxelyze's 12 ms
+for the worm), evaluations/s, simulated steps/s per core, microseconds per step per voxel (the
+scaling), and the ratios.
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
 """
 

@@ -37,24 +37,36 @@ VARIANTS = [
 ]
 
 
+HOLD_S = 5e-3  # how long each random command is held
+
+
+def jiggle(batch, robot: Robot, steps: int, timestep_s: float, rng, moving: bool = True) -> np.ndarray:
+    """Step `batch` (of timestep `timestep_s`) for `steps` steps, with random target sides in
+    [0.9, 1.1] s0 of `robot` drawn every HOLD_S (or the controls left as they are if not
+    `moving`). Returns which simulations raised an error."""
+    ctrl = batch.bind("ctrl")
+    P = ctrl.shape[0]
+    hold = max(1, int(round(HOLD_S / timestep_s)))
+    failed = np.zeros(P, dtype=bool)
+    for k in range(0, steps, hold):
+        if moving:
+            robot.controls(rng.uniform(0.9 * robot.s0, 1.1 * robot.s0, (P, robot.n)), out=ctrl)
+        try:
+            batch.step(nstep=min(hold, steps - k))
+        except mjbatch.SimulationError as e:
+            failed[list(e.ids)] = True
+    return failed
+
+
 def us_per_step(name: str, phys: dict, sim: dict, moving: bool, P: int = 31, n: int = 2000) -> float:
     r = Robot(morphology.builtin(name), PhysicsConfig(**phys), SimConfig(**sim))
     b = mjbatch.Batch(r.model, P, 1)
     b.reset(keyframe=r.rest_key)
-    ctrl = b.bind("ctrl")
     rng = np.random.default_rng(0)
-    hold = int(round(5e-3 / r.model.opt.timestep))
-    s0 = r.s0
-
-    def run(steps: int) -> None:
-        for k in range(0, steps, hold):
-            if moving:
-                r.controls(rng.uniform(0.9 * s0, 1.1 * s0, (P, r.n)), out=ctrl)
-            b.step(nstep=min(hold, steps - k))
-
-    run(200)
+    dt = r.model.opt.timestep
+    jiggle(b, r, 200, dt, rng, moving)
     t = time.perf_counter()
-    run(n)
+    jiggle(b, r, n, dt, rng, moving)
     return (time.perf_counter() - t) / n / P * 1e6
 
 

@@ -36,7 +36,8 @@ from vsr_mj import morphology, stability
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot, voxel_name
 
-DURATION_S = 1.4
+from levers import jiggle  # benchmarks/levers.py
+from stability import DURATION_S  # benchmarks/stability.py
 
 
 def one_tree_xml(robot: Robot) -> str:
@@ -116,24 +117,14 @@ def _com_velocity(m, d) -> np.ndarray:
 
 def moving(h, robot: Robot, P: int = 31) -> tuple[float, int]:
     """(µs per step per simulation, diverged of P) over 1.4 s of random commands held 5 ms."""
-    m = h.model
-    b = mjbatch.Batch(m, P, 1)
+    b = mjbatch.Batch(h.model, P, 1)
     b.reset(keyframe=h.rest_key)
-    ctrl, qpos = b.bind("ctrl"), b.bind("qpos")
-    rng = np.random.default_rng(0)
-    dt = m.opt.timestep
-    hold = max(1, int(round(5e-3 / dt)))
+    dt = h.model.opt.timestep
     steps = int(round(DURATION_S / dt))
-    bad = np.zeros(P, dtype=bool)
     t = time.perf_counter()
-    for k in range(0, steps, hold):
-        robot.controls(rng.uniform(0.9 * robot.s0, 1.1 * robot.s0, (P, robot.n)), out=ctrl)
-        try:
-            b.step(nstep=min(hold, steps - k))
-        except mjbatch.SimulationError as e:
-            bad[list(e.ids)] = True
+    bad = jiggle(b, robot, steps, dt, np.random.default_rng(0))
     el = time.perf_counter() - t
-    bad |= ~np.isfinite(qpos).all(axis=1) | b.warning[:, :, 1].any(axis=1)
+    bad |= ~np.isfinite(b.bind("qpos")).all(axis=1) | b.warning[:, :, 1].any(axis=1)
     return el / steps / P * 1e6, int(bad.sum())
 
 
