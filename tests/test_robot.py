@@ -6,7 +6,8 @@ import pytest
 
 from vsr_mj import morphology
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
-from vsr_mj.robot import TENDONS_PER_BOND, Robot, bond_stiffness, voxel_name
+from vsr_mj.robot import Robot, bond_stiffness, voxel_name
+from vsr_mj.simulation import Simulation
 
 from conftest import BUILTINS, SIM_PRESETS, built
 
@@ -14,25 +15,28 @@ S0 = 0.01
 DELTA_S = 0.001
 
 
-def rest_data(robot: Robot) -> mujoco.MjData:
-    d = mujoco.MjData(robot.model)
-    mujoco.mj_resetDataKeyframe(robot.model, d, robot.rest_key)
-    return d
+def rest_data(robot: Robot) -> Simulation:
+    """One simulation of `robot` at its rest keyframe, stepped with the floor (vsr_mj.simulation)."""
+    sim = Simulation(robot, 1, 1)
+    sim.reset(1)
+    return sim
 
 
-def hold(robot: Robot, d: mujoco.MjData, sides, seconds: float, record_every: int = 50):
+def hold(robot: Robot, sim: Simulation, sides, seconds: float, record_every: int = 50):
     """Hold constant target sides for `seconds`; return CoM samples (k, 3) every `record_every` steps."""
-    d.ctrl[:] = robot.controls(np.broadcast_to(sides, (1, robot.n)))[0]
-    nstep = int(round(seconds / robot.model.opt.timestep))
+    nstep = int(round(seconds / (robot.model.opt.timestep * robot.sim.substeps)))
+    target = np.broadcast_to(np.asarray(sides, dtype=float), (1, robot.n)).copy()
     com = []
-    for _ in range(nstep // record_every):
-        mujoco.mj_step(robot.model, d, nstep=record_every)
-        com.append(robot.com(d.qpos[None])[0])
+    for k in range(nstep):
+        sim.set_sides(target)
+        assert not sim.step()
+        if (k + 1) % record_every == 0:
+            com.append(robot.com(sim.qpos)[0])
     return np.array(com)
 
 
-def bond_distances(robot: Robot, d: mujoco.MjData) -> np.ndarray:
-    c = robot.centres(d.qpos[None])[0]
+def bond_distances(robot: Robot, sim: Simulation) -> np.ndarray:
+    c = robot.centres(sim.qpos)[0]
     return np.linalg.norm(c[robot.bonds[:, 1]] - c[robot.bonds[:, 0]], axis=1)
 
 
@@ -43,11 +47,11 @@ def test_model_matches_adjacency(name):
     m = r.model
     nb = len(r.morph.bonds())
     assert m.nbody == r.n + 1 and m.njnt == r.n  # world + one free body per voxel
-    assert m.ntendon == m.nu == TENDONS_PER_BOND * nb
+    assert m.ntendon == m.nu == r.tendons_per_bond * nb
     for v in r.morph.voxels:
         assert m.body(voxel_name(v)).id > 0
     for b, (i, j, _) in enumerate(r.bonds):
-        for t in range(b * TENDONS_PER_BOND, (b + 1) * TENDONS_PER_BOND):
+        for t in range(b * r.tendons_per_bond, (b + 1) * r.tendons_per_bond):
             adr = m.tendon_adr[t]
             sites = m.wrap_objid[adr : adr + m.tendon_num[t]]
             bodies = {int(m.site_bodyid[s]) for s in sites}
@@ -75,8 +79,10 @@ def test_collision_filtering_on_the_simulation():
     pairs = _contact_pairs(r, q1)
     assert tuple(sorted((b[0], b[2]))) in pairs  # non-adjacent voxels collide
     assert tuple(sorted((b[0], b[1]))) not in pairs  # bonded voxels do not
-    pairs_rest = _contact_pairs(r, q)
-    assert {(0, int(b[k])) for k in range(r.n)} <= pairs_rest  # every voxel touches the floor
+    # The default floor is vsr_mj's force law, not a MuJoCo contact; at floor=mujoco it collides.
+    assert not any(0 in pair for pair in _contact_pairs(r, q))
+    rm = Robot(morphology.builtin("worm"), PhysicsConfig(floor="mujoco"))
+    assert {(0, int(b[k])) for k in range(r.n)} <= _contact_pairs(rm, q)  # every voxel touches it
 
 
 def test_bond_stiffness_matches_the_beam():
@@ -97,10 +103,10 @@ def test_stretch_stiffness_on_the_simulation():
     bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
     r = Robot(bar, gravity=(0.0, 0.0, 0.0))
     d = rest_data(r)
-    d.qpos[r.qpos_adr[:, None] + 2] += 0.1  # off the floor
+    d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # off the floor
     force = 5.0  # 1 % strain: small enough for the linear stiffness to hold
-    d.xfrc_applied[r.body_ids[0], 0] = -force
-    d.xfrc_applied[r.body_ids[1], 0] = force
+    d.external[0, 0] = -force
+    d.external[1, 0] = force
     hold(r, d, S0, 0.3)
     stretch = bond_distances(r, d)[0] - S0
     assert stretch == pytest.approx(force / (5e6 * S0), rel=0.01)
@@ -116,29 +122,32 @@ def test_rest_settles_and_holds_its_shape(name, sim):
     last = com[-int(0.5 / (r.model.opt.timestep * 50)) :]
     drift = np.linalg.norm(last[-1, :2] - last[0, :2])
     assert drift < 0.5e-3
-    c = r.centres(d.qpos[None])[0]
+    c = r.centres(d.qpos)[0]
     sag = np.linalg.norm((c - c.mean(axis=0)) - r.lattice_offsets(), axis=1).max()
     assert sag < 0.10 * S0
     sink = (S0 / 2 - c[:, 2]).max()  # a bottom voxel's centre under half a side
     assert sink < 0.05 * S0
-    assert d.warning.number.sum() == 0
+    assert d.batch.warning[..., 1].sum() == 0
 
 
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("factor", [1.1, 0.9])
 @pytest.mark.parametrize("name", BUILTINS)
 def test_scaling_sets_bond_lengths(name, factor, sim):
+    # Floating (no gravity, no floor): every bond reaches the commanded factor * s0.
+    free = Robot(morphology.builtin(name), sim=built(name, sim).sim, gravity=(0.0, 0.0, 0.0))
+    d = rest_data(free)
+    d.qpos[0, free.qpos_adr[:, None] + 2] += 0.1
+    hold(free, d, factor * S0, 0.7)
+    np.testing.assert_allclose(bond_distances(free, d), factor * S0, rtol=0.002)
+    # On the floor, relative to the loaded rest shape: feet that stick (static friction) hold
+    # the body back a little, as in Voxelyze, but no bond misses the factor by more than 3 %.
     r = built(name, sim)
     rest = rest_data(r)
     hold(r, rest, S0, 0.7)
     d = rest_data(r)
     hold(r, d, factor * S0, 0.7)
-    dist, dist_rest = bond_distances(r, d), bond_distances(r, rest)
-    # Every bond scales by the commanded factor relative to its loaded rest length ...
-    np.testing.assert_allclose(dist / dist_rest, factor, rtol=0.02)
-    # ... and bonds that carry no weight (horizontal ones) reach factor * s0 itself.
-    horizontal = r.bonds[:, 2] == 0
-    np.testing.assert_allclose(dist[horizontal], factor * S0, rtol=0.02)
+    np.testing.assert_allclose(bond_distances(r, d) / bond_distances(r, rest), factor, rtol=0.03)
 
 
 @pytest.mark.parametrize("sim", SIM_PRESETS)
@@ -150,11 +159,11 @@ def test_random_targets_are_stable(name, sim):
     vmax = 0.0
     for _ in range(int(round(1.4 / r.model.opt.timestep))):
         sides = S0 + rng.uniform(-DELTA_S, DELTA_S, size=(1, r.n))
-        d.ctrl[:] = r.controls(sides)[0]
-        mujoco.mj_step(r.model, d)
-        vmax = max(vmax, float(np.abs(d.qvel[r._vel_cols]).max()))
+        d.set_sides(sides)
+        assert not d.step()
+        vmax = max(vmax, float(np.abs(d.qvel[0, r._vel_cols]).max()))
     assert np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
-    assert d.warning.number.sum() == 0
+    assert d.batch.warning[..., 1].sum() == 0
     assert vmax < 2.0 / np.sqrt(3)  # every component, so every speed under 2 m/s
 
 
@@ -163,23 +172,23 @@ def test_sensed_side_follows_the_body_not_the_command():
     """Command s0 everywhere but pull the worm's ends apart: the sensed sides grow."""
     r = Robot(morphology.builtin("worm"), gravity=(0.0, 0.0, 0.0))
     d = rest_data(r)
-    d.qpos[r.qpos_adr[:, None] + 2] += 0.1
+    d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     force = 5.0
-    d.xfrc_applied[r.body_ids[0], 0] = -force
-    d.xfrc_applied[r.body_ids[-1], 0] = force
+    d.external[0, 0] = -force
+    d.external[-1, 0] = force
     hold(r, d, S0, 0.3)
-    sensed = r.sensed_sides(d.qpos[None])[0]
+    sensed = r.sensed_sides(d.qpos)[0]
     expected = S0 + force / (5e6 * S0)  # each bond carries the whole pull
     np.testing.assert_allclose(sensed, expected, rtol=2e-3)
     assert sensed.min() > S0 * 1.009  # a 1 % stretch the command knows nothing of
-    assert np.all(r.controls(np.full((1, r.n), S0)) == d.ctrl)  # the command stayed at s0
+    assert np.all(r.controls(np.full((1, r.n), S0)) == d.ctrl[:1])  # the command stayed at s0
 
 
 def test_sensed_side_tracks_commanded_expansion_when_free():
     r = built("worm")
     d = rest_data(r)
     hold(r, d, 1.1 * S0, 0.5)
-    np.testing.assert_allclose(r.sensed_sides(d.qpos[None])[0], 1.1 * S0, rtol=0.01)
+    np.testing.assert_allclose(r.sensed_sides(d.qpos)[0], 1.1 * S0, rtol=0.01)
 
 
 def test_sensed_speed_and_acceleration():
@@ -187,29 +196,30 @@ def test_sensed_speed_and_acceleration():
     sensor = r.sensor(1)
     d = rest_data(r)
     hold(r, d, S0, 1.0)
-    s = sensor.read(d.qpos[None], d.qvel[None])
-    mujoco.mj_step(r.model, d)
-    s = sensor.read(d.qpos[None], d.qvel[None])
+    s = sensor.read(d.qpos, d.qvel)
+    d.step()
+    s = sensor.read(d.qpos, d.qvel)
     assert s[0, :, 1].max() < 1e-3 and s[0, :, 2].max() < 0.5  # at rest: ~0 speed, ~0 acceleration
 
     # Pushed at a known velocity in the air (no viscous drag): every voxel senses that speed,
     # then the velocity of free fall, and the acceleration g.
     r = Robot(morphology.builtin("biped"), PhysicsConfig(global_damping_ratio=0.0))
     d = rest_data(r)
-    d.qpos[r.qpos_adr[:, None] + 2] += 0.1
+    d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     push = np.array([0.3, 0.0, 0.4])  # 0.5 m/s
-    d.qvel[r._vel_cols] = push
-    mujoco.mj_forward(r.model, d)
+    d.qvel[0, r._vel_cols] = push
     sensor.reset()
-    s0 = sensor.read(d.qpos[None], d.qvel[None])
+    s0 = sensor.read(d.qpos, d.qvel)
     np.testing.assert_allclose(s0[0, :, 1], 0.5, rtol=1e-9)
-    mujoco.mj_step(r.model, d, nstep=5)
-    s1 = sensor.read(d.qpos[None], d.qvel[None])
+    for _ in range(5):
+        d.step()
+    s1 = sensor.read(d.qpos, d.qvel)
     falling = push - [0.0, 0.0, 9.8 * 5 * r.model.opt.timestep]
     np.testing.assert_allclose(s1[0, :, 1], np.linalg.norm(falling), rtol=1e-3)
     sensor.period_s = 5 * r.model.opt.timestep
-    mujoco.mj_step(r.model, d, nstep=5)
-    s2 = sensor.read(d.qpos[None], d.qvel[None])
+    for _ in range(5):
+        d.step()
+    s2 = sensor.read(d.qpos, d.qvel)
     np.testing.assert_allclose(s2[0, :, 2], 9.8, rtol=1e-3)
 
 
@@ -228,9 +238,9 @@ def test_sensing_is_vectorised_over_a_batch():
 def test_controls_map_sides_to_bond_rest_lengths():
     r = built("biped")
     sides = np.linspace(0.009, 0.011, r.n)[None]
-    ctrl = r.controls(sides)[0].reshape(len(r.bonds), TENDONS_PER_BOND)
+    ctrl = r.controls(sides)[0].reshape(len(r.bonds), r.tendons_per_bond)
     mean = 0.5 * (sides[0, r.bonds[:, 0]] + sides[0, r.bonds[:, 1]])
-    np.testing.assert_allclose(ctrl, np.sqrt(mean**2 + S0**2)[:, None] * np.ones(TENDONS_PER_BOND))
+    np.testing.assert_allclose(ctrl, np.sqrt(mean**2 + S0**2)[:, None] * np.ones(r.tendons_per_bond))
     out = np.empty((1, r.model.nu))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
 

@@ -32,19 +32,41 @@ class MorphConfig:
 
 @dataclasses.dataclass
 class PhysicsConfig:
-    """Material and contact parameters (defaults: Kriegman's Voxelyze set-up, DESIGN.md §3)."""
+    """Material, bond and floor parameters (defaults: the `voxelyze` preset, the paper's engine).
+
+    How each value enters the model: `vsr_mj/robot.py` (bonds) and `vsr_mj/simulation.py` (floor).
+    """
 
     side_m: float = 0.01  # rest side s0 of a voxel
     density_kg_m3: float = 1.0e6  # 1 kg per 1 cm voxel
     youngs_modulus_pa: float = 5.0e6
-    friction: float = 1.0  # MuJoCo has one sliding coefficient; Voxelyze's static value
-    link_damping_ratio: float = 1.0  # zeta of a bond's axial mode
-    floor_damping_ratio: float = 0.8  # zeta of the voxel-floor contact
-    global_damping_ratio: float = 0.01  # zeta of each voxel's motion against the world
-    # The voxel-floor contact is as stiff, per voxel mass, as one bond in stretch, times this.
-    contact_stiffness_ratio: float = 1.0
-    # Collision geometry of a voxel: a box of side s0, or a sphere of diameter s0 (one floor
-    # contact per voxel, as Voxelyze's point contact at the voxel's bottom).
+    poisson_ratio: float = 0.35  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
+    # The tendons of a bond (vsr_mj/robot.py): `x8`, 8 face diagonals (stretch and cantilever
+    # of the beam; shear 50 %, bending 75 %), or `beam`, 16 tendons matching Voxelyze's beam in
+    # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it).
+    bond_layout: str = "beam"
+    # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
+    link_damping_ratio: float = 1.0
+    # What a bond's damper resists: `strain_rate`, the rate of (length - rest length), so a
+    # change of a voxel's commanded side kicks its neighbours (Voxelyze), or `length_rate`, the
+    # rate of the bond's actual length only (a physical dashpot).
+    bond_damper: str = "strain_rate"
+    global_damping_ratio: float = 0.01  # each voxel against the world: zeta * 2 sqrt(m E s0)
+    # The floor: `centre`, Voxelyze's force law at each voxel's centre (a penalty on
+    # 0.5 side - z, Coulomb friction with sticking, no moment), or `mujoco`, MuJoCo's contact.
+    floor: str = "centre"
+    # Which side sets a voxel's floor depth 0.5 side - z (centre floor): `commanded` (the
+    # target side, Voxelyze), `measured` (from the bond lengths, as sensed) or `rest` (s0).
+    floor_depth: str = "commanded"
+    # Floor stiffness per voxel, relative to one bond's E s0 (Voxelyze: 2 E s0).
+    contact_stiffness_ratio: float = 2.0
+    floor_damping_ratio: float = 0.8  # the floor's normal damper: zeta * 2 sqrt(m E s0)
+    static_friction: float = 1.0  # centre floor: a voxel at rest sticks below mu_s N
+    dynamic_friction: float = 0.5  # centre floor: a sliding voxel feels mu_d N
+    # MuJoCo's single sliding coefficient: voxel-voxel contacts, and the floor at floor=mujoco.
+    friction: float = 1.0
+    # Collision geometry of a voxel against other voxels (and the floor at floor=mujoco): a box
+    # of side s0, or a sphere of diameter s0.
     collision_shape: str = "box"
 
 

@@ -5,9 +5,10 @@ Every control step: read senses (state after step k-1) -> controller -> target s
 over the n_sim control steps, in mm. A simulation that diverges (NaN, a MuJoCo warning or a
 `SimulationError`) gets fitness -inf and a flag, stops being stepped, and never disturbs the others.
 
-Uneven gravity is applied as a per-voxel external force m (g(k) - g_model) through
-`xfrc_applied`, a state field, rather than by rewriting the model's gravity per simulation each
-step: the same physics (gravity acts at each body's centre of mass), at no per-step model copy.
+Stepping, the floor and the bond damper's rest-length term are `vsr_mj.simulation`'s. Uneven
+gravity is applied as a per-voxel external force m (g(k) - g_model) at each voxel's centre
+(`Simulation.external`), rather than by rewriting the model's gravity per simulation each step:
+the same physics (gravity acts at each body's centre of mass), at no per-step model copy.
 """
 
 from __future__ import annotations
@@ -18,11 +19,11 @@ import os
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
 from vsr_mj import kernels
 from vsr_mj.controllers import Controller
 from vsr_mj.robot import Robot
+from vsr_mj.simulation import Simulation
 
 log = logging.getLogger(__name__)
 
@@ -86,11 +87,9 @@ class Evaluator:
         self.substeps = robot.sim.substeps
         nthread = nthread or robot.sim.nthread or usable_cores()
         self.nthread = min(int(nthread), self.capacity)
-        self.batch = mjbatch.Batch(robot.model, self.capacity, self.nthread)
-        b = self.batch
-        self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self._xfrc = b.bind("xfrc_applied")
-        self._warning = b.warning
+        self.simulation = Simulation(robot, self.capacity, self.nthread)
+        self.batch = self.simulation.batch
+        self._warning = self.batch.warning
         self._sides = np.empty((self.capacity, robot.n))
         self._lo, self._hi = controller.side_limits()
         self._sensor = robot.sensor(self.capacity)
@@ -132,13 +131,11 @@ class Evaluator:
             if not dg.any():
                 dg = None
         policy = c.bind(theta)
-        b = self.batch
-        ids = np.arange(P)
-        b.reset(ids, keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self._xfrc[:P] = 0.0
+        sim = self.simulation
+        sim.reset(P)
         self._sensor.reset()
-        qpos, qvel = self._qpos[:P], self._qvel[:P]
-        sides, ctrl = self._sides[:P], self._ctrl[:P]
+        qpos, qvel = sim.qpos[:P], sim.qvel[:P]
+        sides = self._sides[:P]
         active = np.ones(P, dtype=bool)
         messages: dict[int, str] = {}
         com0 = r.com(qpos)
@@ -150,20 +147,16 @@ class Evaluator:
             rec["qpos"][:, 0] = qpos
             rec["centres"][:, 0] = r.centres(qpos)
             rec["velocities"][:, 0] = r.velocities(qvel)
-        body_cols = r.body_ids
-        step_ids = None if P == self.capacity else ids  # None: all, without an id list per call
+        step_ids = None  # None: all P, without an id list per call
         for k in range(self.n_sim):
             senses = self._sensor.read(qpos, qvel) if c.uses_sensing else None
             policy.act(k, senses, sides)
             kernels.clip(sides, self._lo, self._hi)
-            r.controls(sides, out=ctrl)
+            sim.set_sides(sides)
             if dg is not None:
-                self._xfrc[:P, body_cols, :3] = self._mass[:, None] * dg[k]
-            try:
-                b.step(step_ids, nstep=self.substeps)
-            except mjbatch.SimulationError as e:
-                for i in e.ids:
-                    messages[int(i)] = f"step {k}: {b.error(int(i))}"
+                sim.external[:] = self._mass[:, None] * dg[k]
+            for i, why in sim.step(step_ids).items():
+                messages[int(i)] = f"step {k}: {why}"
             if self._warning[:P, :, 1].any():
                 for i in np.flatnonzero(self._warning[:P, :, 1].any(axis=1) & active):
                     w = np.flatnonzero(self._warning[i, :, 1])

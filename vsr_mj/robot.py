@@ -18,19 +18,24 @@ Choosing k = E s0 / 4 matches the stretch exactly and the cantilever compliance 
 under a tip load, the mode a leg or an overhang loads) exactly; bending alone is 75 %, shear alone
 50 % of the beam's and torsion is stiffer (`bond_stiffness` computes the matrix; a test checks it).
 
-Damping is stiffness-proportional (Rayleigh): every tendon has damping c = tau * k with
-tau = 2 zeta / omega, omega = sqrt(K_stretch / m_red) the stretch frequency of a bonded pair
-(reduced mass m/2), so the bond's stretch mode has exactly the link damping ratio zeta (1 by
-default) and stiffer modes are damped more.
+Damping is stiffness-proportional (Rayleigh): every tendon has damping c = tau * k, with tau
+chosen so that the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
+zeta = 1; Voxelyze's convention: it is 0.71 of critical for a bonded pair of reduced mass m/2).
+Stiffer modes are damped more. With `bond_damper: strain_rate` the damper resists the rate of
+(length - rest length), as Voxelyze's does: MuJoCo damps the tendon's actual velocity, so the
+controls add tau times the rate of change of the rest length (`kernels.controls`), which gives
+the force k (rest - length) - c (d length/dt - d rest/dt). A one-step side change then kicks the
+neighbours by about c_axial * delta / m whatever the timestep.
 
-The floor contact has MuJoCo's solref (timeconst, dampratio) with dampratio the floor damping
-ratio and timeconst = 1 / (dampratio * omega_c), omega_c = sqrt(ratio * E s0 / m): a voxel rests on
-the floor as on one bond (penetration about g / omega_c^2, 2 % of a side by default).
+The floor (`physics.floor: centre`, the default) is not a MuJoCo contact: it is Voxelyze's floor
+rule written as a force at each voxel's centre, applied every step by `vsr_mj.simulation`; the
+floor geom only draws. With `floor: mujoco` the voxel geoms collide with the floor, with
+MuJoCo's solref (timeconst, dampratio): dampratio the floor damping ratio and
+timeconst = 1 / (dampratio * omega_c), omega_c = sqrt(ratio * E s0 / m).
 
 Global damping (Voxelyze's damping of each voxel against the world) is MuJoCo's viscosity:
 a box moving in a medium of viscosity mu feels -3 pi mu s0 v (and -pi mu s0^3 omega), so
-mu = 2 zeta_g sqrt(E s0 m) / (3 pi s0) gives each voxel's translation the ratio zeta_g against a
-bond's stiffness.
+mu = 2 zeta_g sqrt(E s0 m) / (3 pi s0) gives each voxel Voxelyze's -zeta_g 2 sqrt(m E s0) v.
 
 Integrator
 ----------
@@ -76,7 +81,6 @@ from vsr_mj.morphology import Morphology
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 ARENA_XML = MODELS_DIR / "arena.xml"
-TENDONS_PER_BOND = 8
 DEFAULT_GRAVITY = (0.0, 0.0, -9.8)  # m/s^2, the paper's norm
 
 _INTEGRATORS = {
@@ -91,18 +95,21 @@ _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSO
 _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
 _JACOBIANS = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}
 _SHAPES = ("box", "sphere")
+FLOORS = ("centre", "mujoco")
+FLOOR_DEPTHS = ("commanded", "measured", "rest")
+BOND_DAMPERS = ("strain_rate", "length_rate")
+BOND_LAYOUTS = ("x8", "beam")
 
 
 @dataclasses.dataclass(frozen=True)
 class BondParameters:
     """Per-tendon constants derived from the physics config (SI units)."""
 
-    stiffness_n_m: float  # k of one tendon
-    damping_n_s_m: float  # c = tau k of one tendon
-    site_offset_m: float  # lateral offset of the sites from the bond axis (s0 / 2)
-    contact_solref: tuple[float, float]  # (timeconst s, dampratio) of voxel contacts
+    contact_solref: tuple[float, float]  # (timeconst s, dampratio) of MuJoCo voxel contacts
     viscosity_pa_s: float  # MuJoCo opt.viscosity for global damping
     voxel_mass_kg: float
+    floor_stiffness_n_m: float  # centre floor: normal force per metre of penetration
+    floor_damping_n_s_m: float  # centre floor: normal damper
 
 
 def bond_parameters(physics: PhysicsConfig) -> BondParameters:
@@ -115,19 +122,18 @@ def bond_parameters(physics: PhysicsConfig) -> BondParameters:
     s0 = physics.side_m
     mass = physics.density_kg_m3 * s0**3
     k_stretch = physics.youngs_modulus_pa * s0  # E A / L with A = s0^2, L = s0
-    k_tendon = k_stretch / 4.0  # 8 tendons at 45 degrees: stretch stiffness 8 k cos^2 45 = 4 k
-    omega = math.sqrt(k_stretch / (mass / 2.0))
-    tau = 2.0 * physics.link_damping_ratio / omega
-    omega_c = math.sqrt(physics.contact_stiffness_ratio * k_stretch / mass)
+    critical = math.sqrt(mass * k_stretch)  # Voxelyze's sqrt(m E s0)
+    k_floor = physics.contact_stiffness_ratio * k_stretch
+    omega_c = math.sqrt(k_floor / mass)
     timeconst = 1.0 / (physics.floor_damping_ratio * omega_c)
-    viscosity = 2.0 * physics.global_damping_ratio * math.sqrt(k_stretch * mass) / (3.0 * math.pi * s0)
+    viscosity = 2.0 * physics.global_damping_ratio * critical / (3.0 * math.pi * s0)
     return BondParameters(
-        stiffness_n_m=k_tendon,
-        damping_n_s_m=tau * k_tendon,
-        site_offset_m=s0 / 2.0,
+
         contact_solref=(timeconst, physics.floor_damping_ratio),
         viscosity_pa_s=viscosity,
         voxel_mass_kg=mass,
+        floor_stiffness_n_m=k_floor,
+        floor_damping_n_s_m=physics.floor_damping_ratio * 2.0 * critical,
     )
 
 
@@ -135,10 +141,14 @@ def validate_physics(physics: PhysicsConfig) -> None:
     """Raise ConfigError naming the `physics.*` key whose value is impossible."""
     for key in ("side_m", "density_kg_m3", "youngs_modulus_pa", "floor_damping_ratio", "contact_stiffness_ratio"):
         _require(f"physics.{key}", getattr(physics, key), lambda v: v > 0, "must be > 0")
-    for key in ("friction", "link_damping_ratio", "global_damping_ratio"):
+    _require("physics.poisson_ratio", physics.poisson_ratio, lambda v: -1.0 < v < 0.5, "must be in (-1, 0.5)")
+    for key in ("friction", "link_damping_ratio", "global_damping_ratio", "static_friction", "dynamic_friction"):
         _require(f"physics.{key}", getattr(physics, key), lambda v: v >= 0, "must be >= 0")
-    if physics.collision_shape not in _SHAPES:
-        raise ConfigError(f"physics.collision_shape: {physics.collision_shape!r} is not one of {', '.join(_SHAPES)}")
+    for key, choices in (
+        ("collision_shape", _SHAPES), ("bond_layout", BOND_LAYOUTS), ("floor", FLOORS), ("floor_depth", FLOOR_DEPTHS), ("bond_damper", BOND_DAMPERS)
+    ):
+        if getattr(physics, key) not in choices:
+            raise ConfigError(f"physics.{key}: {getattr(physics, key)!r} is not one of {', '.join(choices)}")
 
 
 def validate_sim(sim: SimConfig) -> None:
@@ -179,14 +189,22 @@ def _edge_midpoints(h: float) -> np.ndarray:
     return out
 
 
-def _bond_site_pairs() -> list[tuple[int, int]]:
-    """The 8 (site on i, site on j) pairs of a bond, as indices into `_edge_midpoints`' 4 corners.
+_CORNERS = [(1, 1), (1, -1), (-1, 1), (-1, -1)]  # lateral signs (sb, sc) of corner q
 
-    Corner q has lateral signs (sb, sc) = [(+,+), (+,-), (-,+), (-,-)][q]. On the side face
-    b = +h the X joins (+,+)-(+,-) both ways, and likewise on the faces b = -h, c = +h, c = -h.
+
+def _bond_site_pairs(family: str = "face") -> list[tuple[int, int]]:
+    """(site on i, site on j) pairs of a bond, as indices into `_edge_midpoints`' 4 corners.
+
+    Corner q has lateral signs (sb, sc) = [(+,+), (+,-), (-,+), (-,-)][q].
+    `face`: the 8 face diagonals: on the side face b = +h the X joins (+,+)-(+,-) both ways, and
+    likewise on the faces b = -h, c = +h, c = -h. `space`: the 4 diagonals through the bond's
+    axis, each corner to the opposite one. `edge`: the 4 straight tendons, each corner to itself.
     """
-    signs = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
-    idx = {s: q for q, s in enumerate(signs)}
+    idx = {s: q for q, s in enumerate(_CORNERS)}
+    if family == "space":
+        return [(q, idx[(-sb, -sc)]) for q, (sb, sc) in enumerate(_CORNERS)]
+    if family == "edge":
+        return [(q, q) for q in range(4)]
     pairs = []
     for sb in (1, -1):  # faces b = +-h: the diagonals change c
         pairs += [(idx[(sb, 1)], idx[(sb, -1)]), (idx[(sb, -1)], idx[(sb, 1)])]
@@ -195,23 +213,105 @@ def _bond_site_pairs() -> list[tuple[int, int]]:
     return pairs
 
 
-def bond_stiffness(physics: PhysicsConfig) -> np.ndarray:
-    """The 6x6 stiffness of a rest bond along x, for the far voxel's (u, omega) about its centre.
+def _family_stiffness(family: str, h: float, s0: float) -> np.ndarray:
+    """(6, 6) stiffness of a rest bond along x from a family's tendons, each of stiffness 1.
 
-    Returns:
-        (6, 6) array in SI units (N/m, N, N m/rad), rows/cols (ux, uy, uz, wx, wy, wz).
+    `axis` is the one tendon between the two voxels' centres (stretch only).
     """
-    p = bond_parameters(physics)
-    s0 = to_object(physics, PhysicsConfig).side_m
-    mids = _edge_midpoints(p.site_offset_m)[0]
+    if family == "axis":
+        k = np.zeros((6, 6))
+        k[0, 0] = 1.0
+        return k
+    mids = _edge_midpoints(h)[0]
     k = np.zeros((6, 6))
-    for qi, qj in _bond_site_pairs():
+    for qi, qj in _bond_site_pairs(family):
         a, r = mids[qi], mids[qj]
         b = r + np.array([s0, 0.0, 0.0])
         n = (b - a) / np.linalg.norm(b - a)
         g = np.concatenate([n, np.cross(r, n)])
-        k += p.stiffness_n_m * np.outer(g, g)
+        k += np.outer(g, g)
     return k
+
+
+@dataclasses.dataclass(frozen=True)
+class BondTendon:
+    """One tendon of a bond's layout: its sites on the two voxels, in the bond frame."""
+
+    family: str  # face, space, edge or axis
+    qi: int  # corner index of its site on voxel i (`_edge_midpoints`); -1: the voxel's centre
+    qj: int
+    lateral2_m2: float  # squared lateral distance between its two sites
+    stiffness_n_m: float
+    damping_n_s_m: float
+
+
+# Stretch stiffness of the `beam` layout's axis tendon, per E s0: small, it carries damping.
+_AXIS_STIFFNESS = 0.05
+
+
+def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
+    """The tendons of one bond: (lateral site offset h in m, the tendons).
+
+    `x8`: the 8 face diagonals at h = s0/2, k = E s0/4 each, damping c = tau k with the axial
+    damper zeta sqrt(m E s0) (module docstring).
+
+    `beam`: sites at h = s0/sqrt 3, where every offset tendon's bending stiffness is a third of
+    its stretch, as the beam's is. Stiffness: a weak axis tendon between the centres (0.05 E s0)
+    and the face, space and edge families solve stretch = E s0, shear = 12 E I / L^3 = E s0 and
+    torsion = G J / L (G = E / 2(1 + nu), J = s0^4/6, Voxelyze's); bending 4EI/L and the
+    coupling 6EI/L^2 then match to 5 %. Damping follows Voxelyze's bond damper mode by mode
+    (axial and shear zeta sqrt(m E s0), torsion zeta sqrt(G J/L I)/2) as far as tendons can: the
+    space diagonals carry the shear damping, the face diagonals the torsion's, the axis tendon
+    the rest of the axial damping, the edges none; bending is then damped 1.5x Voxelyze's
+    (a tendon at offset h damps bending h^2 times its axial share), not 2x as with c = tau k.
+    """
+    physics = to_object(physics, PhysicsConfig)
+    s0, e = physics.side_m, physics.youngs_modulus_pa
+    mass = physics.density_kg_m3 * s0**3
+    c_axial = physics.link_damping_ratio * math.sqrt(mass * e * s0)  # Voxelyze's sqrt(m E s0)
+    if physics.bond_layout == "x8":
+        h = s0 / 2.0
+        stiff, damp = {"face": e * s0 / 4.0}, {"face": c_axial / 4.0}
+    else:
+        h = s0 / math.sqrt(3.0)
+        fams = ("face", "space", "edge")
+        unit = {f: _family_stiffness(f, h, s0) for f in (*fams, "axis")}
+        a = np.array([[unit[f][0, 0], unit[f][2, 2], unit[f][3, 3]] for f in fams]).T
+        g_j_l = e / (2.0 * (1.0 + physics.poisson_ratio)) * s0**4 / 6.0 / s0
+        k_axis = _AXIS_STIFFNESS * e * s0
+        stiff = dict(zip(fams, np.linalg.solve(a, [e * s0 - k_axis, e * s0, g_j_l])))
+        stiff["axis"] = k_axis
+        inertia = mass * s0**2 / 6.0
+        c_torsion = 0.5 * physics.link_damping_ratio * math.sqrt(g_j_l * inertia)
+        b = np.array([[unit[f][2, 2], unit[f][3, 3]] for f in ("face", "space")]).T
+        c_face, c_space = np.linalg.solve(b, [c_axial, c_torsion])
+        c_rest = c_axial - c_face * unit["face"][0, 0] - c_space * unit["space"][0, 0]
+        damp = {"face": c_face, "space": c_space, "edge": 0.0, "axis": c_rest}
+        if min(damp.values()) < 0:
+            raise ConfigError(f"physics: the beam layout cannot realise this damping ({damp})")
+    lateral2 = {"face": (2 * h) ** 2, "space": 2 * (2 * h) ** 2, "edge": 0.0, "axis": 0.0}
+    tendons = []
+    for f, k in stiff.items():
+        pairs = [(-1, -1)] if f == "axis" else _bond_site_pairs(f)
+        tendons += [BondTendon(f, qi, qj, lateral2[f], float(k), float(damp[f])) for qi, qj in pairs]
+    return h, tendons
+
+
+def bond_stiffness(physics: PhysicsConfig, damping: bool = False) -> np.ndarray:
+    """The 6x6 stiffness of a rest bond along x, for the far voxel's (u, omega) about its centre.
+
+    Args:
+        damping: return the damping matrix instead (N s/m, ...).
+
+    Returns:
+        (6, 6) array in SI units (N/m, N, N m/rad), rows/cols (ux, uy, uz, wx, wy, wz).
+    """
+    physics = to_object(physics, PhysicsConfig)
+    h, tendons = bond_layout(physics)
+    by_family: dict[str, float] = {}
+    for t in tendons:  # a family's tendons share one value
+        by_family[t.family] = t.damping_n_s_m if damping else t.stiffness_n_m
+    return sum(v * _family_stiffness(f, h, physics.side_m) for f, v in by_family.items())
 
 
 class Robot:
@@ -233,8 +333,11 @@ class Robot:
         validate_sim(self.sim)
         self.params = bond_parameters(self.physics)
         self.s0 = self.physics.side_m
-        self._lateral2 = (2.0 * self.params.site_offset_m) ** 2  # squared lateral site spacing
+        self.site_offset_m, self.bond_tendons = bond_layout(self.physics)
+        self.tendons_per_bond = len(self.bond_tendons)
         self.bonds = morph.bonds()  # (n_bond, 3): i, j, axis
+        # (nu,) squared lateral site spacing of each tendon: its rest length is sqrt(L^2 + this)
+        self._lateral2 = np.tile([t.lateral2_m2 for t in self.bond_tendons], len(self.bonds))
         # Compile what the MJCF export writes (MuJoCo saves 6 significant digits), so that the
         # in-memory model and an exported file simulate bit for bit alike.
         self.xml = self._build_spec(gravity).to_xml()
@@ -260,8 +363,10 @@ class Robot:
         floor = spec.geom("floor")
         floor.friction = [self.physics.friction, 0.005, 0.0001]
         floor.solref = list(p.contact_solref)
+        if self.physics.floor == "centre":  # vsr_mj.simulation applies the floor's force
+            floor.contype = floor.conaffinity = 0
 
-        mids = _edge_midpoints(p.site_offset_m)
+        mids = _edge_midpoints(self.site_offset_m)
         ext = np.array(self.morph.extent)
         origin = -0.5 * (ext - 1) * s0  # centre the robot over x = 0, y = 0
         mass = p.voxel_mass_kg
@@ -287,6 +392,8 @@ class Robot:
                 solref=list(p.contact_solref),
                 material="voxel",
             )
+            if any(t.qi < 0 for t in self.bond_tendons):
+                body.add_site(name=f"{name}_c", pos=[0.0, 0.0, 0.0], size=[s0 * 0.04], group=4)
             for axis in sorted(used_axes[idx]):  # only the sites its bonds use
                 for q in range(4):
                     body.add_site(  # group 4: not drawn by default
@@ -296,23 +403,21 @@ class Robot:
             spec.add_exclude(
                 bodyname1=voxel_name(self.morph.voxels[i]), bodyname2=voxel_name(self.morph.voxels[j])
             )
-        kp, kv = p.stiffness_n_m, p.damping_n_s_m
-        rest = self._rest_length(np.full((1, len(self.bonds)), s0))[0]
         for b, (i, j, axis) in enumerate(self.bonds):
             ni, nj = voxel_name(self.morph.voxels[i]), voxel_name(self.morph.voxels[j])
-            for t, (qi, qj) in enumerate(_bond_site_pairs()):
+            for t, bt in enumerate(self.bond_tendons):
                 tname = f"bond_{ni[6:]}__{nj[6:]}_{t}"
-                tendon = spec.add_tendon(name=tname, damping=[kv, 0, 0], group=4, width=s0 * 0.02)
-                tendon.wrap_site(f"{ni}_e{axis}{qi}")
-                tendon.wrap_site(f"{nj}_e{axis}{qj}")
+                tendon = spec.add_tendon(name=tname, damping=[bt.damping_n_s_m, 0, 0], group=4, width=s0 * 0.02)
+                tendon.wrap_site(f"{ni}_c" if bt.qi < 0 else f"{ni}_e{axis}{bt.qi}")
+                tendon.wrap_site(f"{nj}_c" if bt.qj < 0 else f"{nj}_e{axis}{bt.qj}")
                 act = spec.add_actuator(name=tname, target=tname, trntype=mujoco.mjtTrn.mjTRN_TENDON)
-                act.set_to_position(kp=kp)
+                act.set_to_position(kp=bt.stiffness_n_m)
                 act.ctrllimited = False
                 act.ctrlrange = [0.0, 0.0]
         spec.add_key(
             name="rest",
             qpos=self._initial_qpos(spec).tolist(),
-            ctrl=np.repeat(rest, TENDONS_PER_BOND).tolist(),
+            ctrl=np.sqrt(s0**2 + self._lateral2).tolist(),  # every bond at its rest distance s0
         )
         return spec
 
@@ -337,8 +442,8 @@ class Robot:
         n, nb = self.morph.n, len(self.bonds)
         # Per tendon, the two voxels whose mean side sets its bond's rest distance (the per-step
         # maps are loops in vsr_mj/kernels.py, in an order that does not depend on the batch).
-        self._tendon_i = np.repeat(self.bonds[:, 0], TENDONS_PER_BOND)
-        self._tendon_j = np.repeat(self.bonds[:, 1], TENDONS_PER_BOND)
+        self._tendon_i = np.repeat(self.bonds[:, 0], self.tendons_per_bond)
+        self._tendon_j = np.repeat(self.bonds[:, 1], self.tendons_per_bond)
         # Per voxel, its incident bonds, padded with a bond index `nb` that reads a zero column.
         incident = [np.flatnonzero((self.bonds[:, 0] == i) | (self.bonds[:, 1] == i)) for i in range(n)]
         width = max(len(x) for x in incident)
@@ -346,7 +451,7 @@ class Robot:
         for i, x in enumerate(incident):
             self._incident[i, : len(x)] = x
         self._inv_degree = 1.0 / np.array([len(x) for x in incident], dtype=np.float64)
-        assert m.nu == nb * TENDONS_PER_BOND
+        assert m.nu == nb * self.tendons_per_bond
         self.rest_key = m.key("rest").id
 
     # ------------------------------------------------------------------ control
@@ -354,10 +459,6 @@ class Robot:
     def n(self) -> int:
         """Number of voxels (the robot's control inputs)."""
         return self.morph.n
-
-    def _rest_length(self, distance: np.ndarray) -> np.ndarray:
-        """Tendon rest length for bond centre distances (P, nb) -> (P, nb)."""
-        return np.sqrt(distance**2 + self._lateral2)
 
     def controls(self, sides: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Actuator controls (tendon rest lengths) for target voxel sides.
@@ -367,8 +468,9 @@ class Robot:
             out: optional (P, nu) array to write into.
 
         Returns:
-            (P, nu) controls; the 8 tendons of bond b are columns 8b..8b+7, each
-            sqrt(L^2 + s0^2) for the bond's rest distance L = (s_i + s_j) / 2.
+            (P, nu) controls; the T tendons of bond b (`tendons_per_bond`) are columns
+            Tb..Tb+T-1, each sqrt(L^2 + l^2) for the bond's rest distance L = (s_i + s_j) / 2
+            and the tendon's fixed lateral site spacing l.
         """
         if out is None:
             out = np.empty((sides.shape[0], self.model.nu))
@@ -387,16 +489,18 @@ class Robot:
         """Centre of mass (voxels have equal mass): (P, nq) -> (P, 3), m."""
         return self.centres(qpos).mean(axis=1)
 
-    def sensed_sides(self, qpos: np.ndarray) -> np.ndarray:
+    def sensed_sides(self, qpos: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Each voxel's side measured from the state: mean distance to its face neighbours.
 
         Args:
             qpos: (P, nq).
+            out: optional (P, n) array to write into.
 
         Returns:
             (P, n) sides, m.
         """
-        out = np.empty((len(qpos), self.n))
+        if out is None:
+            out = np.empty((len(qpos), self.n))
         return kernels.sensed_sides(qpos, self._bond_cols_i, self._bond_cols_j, self._incident, self._inv_degree, out)
 
     def sensor(self, nsim: int, period_s: float | None = None) -> "VoxelSensor":

@@ -1,0 +1,148 @@
+"""Stepping P simulations of one robot: MuJoCo's step plus what MuJoCo does not do for us.
+
+MuJoCo integrates the voxels, their tendon bonds and their collisions with each other. Two
+pieces of the paper's engine are not MuJoCo's and are done here, every MuJoCo step:
+
+- The floor (`physics.floor: centre`): Voxelyze's rule, a force at each voxel's centre with no
+  moment (`kernels.floor_before`, `kernels.floor_after`). The normal force is
+  k (0.5 side - z) - c v_z with k = ratio E s0 and c = zeta 2 sqrt(m E s0), its depth set by the
+  voxel's commanded side (`physics.floor_depth`), so a voxel that expands lifts the body.
+  Friction is Coulomb with sticking: a voxel at lateral rest is held while the lateral force on
+  it is below mu_s N (its lateral position and velocity are kept through the step); a sliding one
+  feels mu_d N against its motion and is stopped, not reversed, when that would stop it within
+  the step. The floor is horizontal at z = 0; its height and normal enter only the two kernels.
+- The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the controls carry
+  tau d(rest)/dt on top of the rest lengths (`kernels.rest_rate`).
+
+One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
+the tests, the benchmarks) steps it through this class, so the physics is the same everywhere.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from vsr_mj import kernels
+
+
+class Simulation:
+    """P <= nsim simulations of `robot` on one Batch, with the floor and the damper term.
+
+    Arrays over simulations are (P, ...), P the number of simulations in use since `reset`.
+
+    Args:
+        robot: a `vsr_mj.robot.Robot`.
+        nsim: the Batch's size.
+        nthread: Batch threads (>= 1).
+
+    Attributes:
+        qpos, qvel, ctrl: live (nsim, ...) state arrays of the Batch.
+        external: (n, 3) force applied at every voxel's centre besides the floor's (N),
+            the same for all simulations (e.g. the uneven gravity's); zero after `reset`.
+    """
+
+    def __init__(self, robot, nsim: int, nthread: int):
+        self.robot = robot
+        self.nsim = int(nsim)
+        self.batch = mjbatch.Batch(robot.model, self.nsim, int(nthread))
+        b = self.batch
+        self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self._xfrc = b.bind("xfrc_applied")
+        phys, p = robot.physics, robot.params
+        self.floor = phys.floor == "centre"
+        if self.floor:  # outputs must be bound before the first call
+            self._qfrc = (b.bind("qfrc_actuator"), b.bind("qfrc_passive"), b.bind("qfrc_constraint"))
+        self.substeps = robot.sim.substeps
+        self.timestep_s = robot.sim.timestep_s
+        self.external = np.zeros((robot.n, 3))
+        self._mass = np.ascontiguousarray(robot.model.body_mass[robot.body_ids])
+        self._floor_k, self._floor_c = p.floor_stiffness_n_m, p.floor_damping_n_s_m
+        self._mu_s, self._mu_d = phys.static_friction, phys.dynamic_friction
+        self._depth = phys.floor_depth
+        n, nu = robot.n, robot.model.nu
+        self._mode = np.zeros((self.nsim, n), dtype=np.int8)
+        self._normal = np.zeros((self.nsim, n))
+        self._held = np.zeros((self.nsim, n, 2))
+        self._depth_sides = np.full((self.nsim, n), robot.s0)
+        self._rest = np.empty((self.nsim, nu))
+        self._prev_rest = np.empty((self.nsim, nu))
+        self._rate = phys.bond_damper == "strain_rate"
+        # The rest length's rate is spread over a control period, so the kick c * delta(rest)
+        # is the same at any number of substeps.
+        m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
+        tau = m.tendon_damping[m.actuator_trnid[:, 0]] / m.actuator_gainprm[:, 0]
+        self._rate_gain = np.ascontiguousarray(tau / (self.timestep_s * self.substeps))
+        self._pos_cols = np.ascontiguousarray(robot._pos_cols)
+        self._vel_cols = np.ascontiguousarray(robot._vel_cols)
+        self._P = 0
+
+    def reset(self, P: int) -> None:
+        """Put simulations 0..P-1 at the robot's rest keyframe (every voxel commanded s0)."""
+        r = self.robot
+        self._P = P
+        self.batch.reset(np.arange(P), keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._xfrc[:P] = 0.0
+        self.external[:] = 0.0
+        self._prev_rest[:P] = r.rest_ctrl()
+        self._depth_sides[:P] = r.s0
+
+    def set_sides(self, sides: np.ndarray) -> None:
+        """Command target sides (P, n) (m) until the next call: the controls of the bonds."""
+        P = self._P
+        r = self.robot
+        if self._rate:
+            r.controls(sides, out=self._rest[:P])
+            kernels.rest_rate(self._rest[:P], self._prev_rest[:P], self._rate_gain, self.ctrl[:P])
+        else:
+            r.controls(sides, out=self.ctrl[:P])
+        if self._depth == "commanded":
+            self._depth_sides[:P] = sides
+
+    def step(self, ids: np.ndarray | None = None) -> dict[int, str]:
+        """Advance one control period (`sim.substeps` MuJoCo steps) for simulations `ids`.
+
+        Args:
+            ids: the simulations to step, or None for all P.
+
+        Returns:
+            simulation -> MuJoCo's error message, for those that failed (they stop there).
+        """
+        P, b = self._P, self.batch
+        if ids is None and P < self.nsim:
+            ids = np.arange(P)
+        failed: dict[int, str] = {}
+        for _ in range(self.substeps):
+            if self.floor:
+                self._floor_before(P)
+            else:
+                self._xfrc[:P, self.robot.body_ids, :3] = self.external
+            try:
+                b.step(ids, nstep=1)
+            except mjbatch.SimulationError as e:
+                for i in e.ids:
+                    failed[int(i)] = b.error(int(i))
+                ids = np.setdiff1d(np.arange(P) if ids is None else ids, list(failed))
+                if not len(ids):
+                    break
+            if self.floor:
+                self._floor_after(P)
+        return failed
+
+    def _floor_before(self, P: int) -> None:
+        r = self.robot
+        if self._depth == "measured":
+            r.sensed_sides(self.qpos[:P], out=self._depth_sides[:P])
+        kernels.floor_before(
+            self.qpos[:P], self.qvel[:P], self._pos_cols, self._vel_cols, r.body_ids, self._depth_sides[:P],
+            self.external, self._mass, self._floor_k, self._floor_c, self._mu_d, self.timestep_s,
+            self._mode[:P], self._normal[:P], self._held[:P], self._xfrc[:P],
+        )
+
+    def _floor_after(self, P: int) -> None:
+        act, pas, con = self._qfrc
+        kernels.floor_after(
+            self.qpos[:P], self.qvel[:P], self._pos_cols, self._vel_cols, act[:P], pas[:P], con[:P],
+            self.external, self._mu_s, self._mode[:P], self._normal[:P], self._held[:P],
+        )
