@@ -1,23 +1,18 @@
-"""Evaluation speed: the framework vs pure C stepping vs a naive Python loop, side by side.
+"""Evaluation speed of the framework, and where its time goes.
 
-    python benchmarks/evaluate.py [--sim paper fast] [--pop 31] [--morph worm ...] [--convergence]
+    python benchmarks/evaluate.py [--sim paper fast] [--pop 31] [--morph worm ...]
 
-For each morphology and controller, on the same model in one run:
-  * framework: `Evaluator.evaluate` of P random individuals (closed loop, every control step),
-    on a Batch with all usable cores;
-  * pure C: the same Batch stepped with `Batch.step(nstep=n_sim)` at fixed controls, the physical
-    limit of this model on this machine;
-  * naive: one MjData per individual, `mj_step` and the controller called per individual per
-    step from Python, on one core (timed over --naive-steps steps and scaled to n_sim).
-  * replay in C: the framework's own controls of that evaluation replayed by `Batch.rollout`, the
-    same dynamics without Python: the framework's true overhead.
-Framework, pure C and replay are timed --repeat times, interleaved, and the fastest of each counts
-(this machine's timings vary by 15-50 % run to run; the minimum is the least disturbed).
-"outside MuJoCo" is the share of the framework's time spent outside `Batch.step`: the Python
-loop and the compiled kernels. Reported: ms per evaluation per core (and against Voxelyze's 12 ms
-for the worm), evaluations/s, simulated steps/s per core, microseconds per step per voxel (the
-scaling), and the ratios.
+For each morphology and controller: `Evaluator.evaluate` of P random individuals (closed loop,
+every control step, the floor and the damper term of `vsr_mj.simulation` every MuJoCo step), on
+a Batch with all usable cores, timed --repeat times (the fastest counts: this machine's timings
+vary by 15-50 % run to run). "outside MuJoCo" is the share of that time spent outside
+`Batch.step`: the Python loop, the controllers and the compiled kernels (sensing, controls,
+the floor). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm),
+evaluations/s, simulated steps/s per core, microseconds per step per voxel (the scaling).
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
+
+Since the floor is vsr_mj's force law, MuJoCo alone (a bare `Batch.step` or `rollout` of the
+same controls) no longer simulates the same robot, so no pure-C or naive-loop comparison is made.
 """
 
 from __future__ import annotations
@@ -27,7 +22,6 @@ import time
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
 from vsr_mj.build import build
 from vsr_mj.evaluator import usable_cores
@@ -64,49 +58,15 @@ class _TimedBatch:
 
 def time_framework(b, theta) -> tuple[float, float]:
     """(seconds of one `evaluate`, the part of them spent outside `Batch.step`)."""
-    ev = b.evaluator
-    batch, ev.batch = ev.batch, _TimedBatch(ev.batch)
+    sim = b.evaluator.simulation
+    batch, sim.batch = sim.batch, _TimedBatch(sim.batch)
     try:
         t = time.perf_counter()
-        ev.evaluate(theta)
+        b.evaluator.evaluate(theta)
         total = time.perf_counter() - t
-        return total, total - ev.batch.seconds
+        return total, total - sim.batch.seconds
     finally:
-        ev.batch = batch
-
-
-def time_pure_c(b, P: int, nthread: int) -> float:
-    r = b.robot
-    batch = mjbatch.Batch(r.model, P, nthread)
-    batch.reset(keyframe=r.rest_key)
-    batch.ctrl[:] = r.rest_ctrl()
-    t = time.perf_counter()
-    batch.step(nstep=r.sim.n_sim * r.sim.substeps)
-    return time.perf_counter() - t
-
-
-def time_naive(b, theta, nsteps: int) -> float:
-    """One MjData per individual and a Python controller call per individual per step."""
-    r, c = b.robot, b.controller
-    m = r.model
-    datas = []
-    for _ in range(len(theta)):
-        d = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, d, r.rest_key)
-        datas.append(d)
-    policies = [c.bind(theta[i : i + 1]) for i in range(len(theta))]
-    sensors = [r.sensor(1) for _ in theta]
-    lo, hi = c.side_limits()
-    sides = np.empty((1, r.n))
-    t = time.perf_counter()
-    for k in range(nsteps):
-        for d, pol, sen in zip(datas, policies, sensors):
-            senses = sen.read(d.qpos[None], d.qvel[None]) if c.uses_sensing else None
-            pol.act(k, senses, sides)
-            np.clip(sides, lo, hi, out=sides)
-            d.ctrl[:] = r.controls(sides)[0]
-            mujoco.mj_step(m, d, nstep=r.sim.substeps)
-    return time.perf_counter() - t
+        sim.batch = batch
 
 
 def profile(b, nsteps: int = 2000) -> dict[str, float]:
@@ -131,36 +91,15 @@ VOXELYZE_WORM_MS = 12.0  # Kriegman's Voxelyze, one 10,000-step worm evaluation,
 VOXELYZE_WORM_STEPS = 0.8e6  # its steps/s for the 4-voxel worm; 46 k steps/s for a 48-voxel body
 
 
-def replay_controls(b, theta) -> np.ndarray:
-    """The framework's own control sequence for `theta`, (P, n_sim * substeps, nu)."""
-    r = b.robot
-    sides = b.evaluator.evaluate(theta, record_voxels=True).voxels["sides"]  # (P, n_sim, n)
-    P, T, n = sides.shape
-    ctrl = r.controls(sides.reshape(P * T, n)).reshape(P, T, -1)
-    return np.repeat(ctrl, r.sim.substeps, axis=1)
-
-
-def time_replay(b, ctrl: np.ndarray) -> float:
-    """The framework's own control sequence replayed in C (`Batch.rollout`): same dynamics, no Python."""
-    r = b.robot
-    P, T = ctrl.shape[:2]
-    batch = mjbatch.Batch(r.model, P, b.evaluator.nthread)
-    batch.reset(keyframe=r.rest_key)
-    t = time.perf_counter()
-    batch.rollout(T, control=ctrl, record=(mujoco.mjtState.mjSTATE_TIME,))
-    return time.perf_counter() - t
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pop", type=int, default=31, help="population evaluated at once (P)")
     ap.add_argument("--sim", nargs="+", default=["paper", "fast"], help="sim presets (conf/sim)")
-    ap.add_argument("--naive-steps", type=int, default=300, help="steps timed for the naive loop")
     ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442", "block444"])
     ap.add_argument("--controller", nargs="+", default=["nonsensing", "sensing"])
     ap.add_argument("--nthread", type=int, default=None, help="Batch threads (default: all usable cores)")
     ap.add_argument("--repeat", type=int, default=3,
-                    help="interleaved repetitions of framework, pure C and replay; the fastest of each counts")
+                    help="repetitions; the fastest counts")
     ap.add_argument("--convergence", action="store_true", help="also run benchmarks/convergence.py")
     args = ap.parse_args()
 
@@ -171,10 +110,9 @@ def main() -> None:
           f"{VOXELYZE_WORM_STEPS / 1e3:.0f} k steps/s")
     print(
         "| sim | morph | voxels | controller | ms / eval / core | x Voxelyze (worm) | evals / s | steps / s / core "
-        "| us / step / voxel | framework / pure C (fixed ctrl) | framework / replay in C | outside MuJoCo "
-        "| naive / framework |"
+        "| us / step / voxel | outside MuJoCo |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     profiles = {}
     for sim in args.sim:
         for morph in args.morph:
@@ -185,19 +123,14 @@ def main() -> None:
                 steps = n_sim * b.robot.sim.substeps
                 theta = b.controller.random(np.random.default_rng(0), P)
                 b.evaluator.evaluate(theta[:1])  # warm-up (compiles the kernels)
-                ctrl_seq = replay_controls(b, theta)
-                runs = [(*time_framework(b, theta), time_pure_c(b, P, nth), time_replay(b, ctrl_seq))
-                        for _ in range(args.repeat)]
-                (t_fw, t_py), t_c, t_replay = min(x[:2] for x in runs), min(x[2] for x in runs), min(x[3] for x in runs)
-                t_naive = time_naive(b, theta, args.naive_steps) * n_sim / args.naive_steps
+                t_fw, t_py = min(time_framework(b, theta) for _ in range(args.repeat))
                 ms_eval_core = t_fw * nth / P * 1e3
                 steps_core = P * steps / (t_fw * nth)
                 us_voxel = 1e6 / steps_core / b.robot.n
                 xv = f"{ms_eval_core / VOXELYZE_WORM_MS:.1f}" if morph == "worm" else ""
                 print(
                     f"| {sim} | {morph} | {b.robot.n} | {ctrl} | {ms_eval_core:.1f} | {xv} | {P / t_fw:.1f} "
-                    f"| {steps_core / 1e3:.1f} k | {us_voxel:.2f} | {t_fw / t_c:.2f} | {t_fw / t_replay:.2f} "
-                    f"| {t_py / t_fw:.1%} | {t_naive / t_fw:.1f} |",
+                    f"| {steps_core / 1e3:.1f} k | {us_voxel:.2f} | {t_py / t_fw:.1%} |",
                     flush=True,
                 )
                 profiles.setdefault(sim, {})[morph] = b

@@ -85,16 +85,37 @@ def test_collision_filtering_on_the_simulation():
     assert {(0, int(b[k])) for k in range(r.n)} <= _contact_pairs(rm, q)  # every voxel touches it
 
 
-def test_bond_stiffness_matches_the_beam():
-    k = bond_stiffness(PhysicsConfig())
+def _no_other_couplings(k, scale):
+    off = k - np.diag(np.diag(k))
+    off[2, 4] = off[4, 2] = off[1, 5] = off[5, 1] = 0.0
+    return np.abs(off).max() < 1e-9 * scale
+
+
+def test_beam_bond_matches_voxelyzes_beam():
+    k = bond_stiffness(PhysicsConfig())  # the default layout, `beam`
+    e, e_s0 = 5e6, 5e6 * S0
+    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
+    assert k[2, 2] == pytest.approx(e_s0) and k[1, 1] == pytest.approx(e_s0)  # shear 12 E I / L^3
+    assert k[2, 4] == pytest.approx(e * S0**2 / 2)  # coupling 6 E I / L^2
+    assert k[4, 4] == pytest.approx(e * S0**3 / 3, rel=0.05)  # bending 4 E I / L
+    assert k[3, 3] == pytest.approx(e / 2.7 * S0**3 / 6)  # torsion G J / L, nu = 0.35
+    assert _no_other_couplings(k, e_s0) and np.all(np.linalg.eigvalsh(k) > 0)
+    # Damped as Voxelyze's bond: axial and shear sqrt(m E s0); bending less than c = tau k would.
+    c = bond_stiffness(PhysicsConfig(), damping=True)
+    critical = np.sqrt(1.0 * e_s0)
+    assert c[0, 0] == pytest.approx(critical) and c[2, 2] == pytest.approx(critical)
+    assert c[4, 4] < 0.85 * critical / e_s0 * k[4, 4]
+    assert _no_other_couplings(c, critical) and np.all(np.linalg.eigvalsh(c) > 0)
+
+
+def test_x8_bond_matches_the_beams_stretch_and_cantilever():
+    k = bond_stiffness(PhysicsConfig(bond_layout="x8"))
     e_s0 = 5e6 * S0
     assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
     sub = k[np.ix_([2, 4], [2, 4])]  # (shear z, rotation about y) of the far voxel
     cantilever = np.linalg.inv(sub)[0, 0]
     assert cantilever == pytest.approx(4.0 / e_s0)  # L^3 / (3 E I) for a square section
-    off = k - np.diag(np.diag(k))
-    off[2, 4] = off[4, 2] = off[1, 5] = off[5, 1] = 0.0
-    assert np.abs(off).max() < 1e-9 * e_s0  # no other couplings
+    assert _no_other_couplings(k, e_s0)
     assert np.all(np.diag(k) > 0)  # every relative motion is resisted
 
 
@@ -240,7 +261,11 @@ def test_controls_map_sides_to_bond_rest_lengths():
     sides = np.linspace(0.009, 0.011, r.n)[None]
     ctrl = r.controls(sides)[0].reshape(len(r.bonds), r.tendons_per_bond)
     mean = 0.5 * (sides[0, r.bonds[:, 0]] + sides[0, r.bonds[:, 1]])
-    np.testing.assert_allclose(ctrl, np.sqrt(mean**2 + S0**2)[:, None] * np.ones(r.tendons_per_bond))
+    # Each tendon joins sites a fixed lateral distance l apart: its rest length is sqrt(L^2 + l^2).
+    lateral2 = np.array([t.lateral2_m2 for t in r.bond_tendons])
+    np.testing.assert_allclose(ctrl, np.sqrt(mean[:, None] ** 2 + lateral2[None, :]))
+    m = r.model  # ... which is the tendon's length when the bond is at rest distance L = s0
+    assert np.allclose(r.controls(np.full((1, r.n), S0))[0], r.rest_ctrl())
     out = np.empty((1, r.model.nu))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
 

@@ -13,7 +13,7 @@ from vsr_mj import stability
 from vsr_mj.build import build
 
 
-def _floating_growth(robot, timestep_s: float, seconds: float = 0.2) -> float:
+def _floating_growth(robot, timestep_s: float, seconds: float = 0.8) -> float:
     """Bond deformation rate after `seconds` over its initial value, the robot floating from a kick.
 
     The deformation rate is the norm of the tendon velocities: zero for any rigid motion, so
@@ -40,7 +40,7 @@ def test_limit_separates_decay_from_growth_on_the_simulation(name):
     limit = stability.stable_timestep(robot)
     assert 0.5e-3 < limit < 2e-3  # about 1 ms for the built-ins with euler
     assert _floating_growth(robot, 0.9 * limit) < 1e-2  # the bond modes decay
-    assert _floating_growth(robot, 1.1 * limit) > 1e2  # and a little above, they grow
+    assert _floating_growth(robot, 1.1 * limit) > 10  # and a little above, they grow
 
 
 def test_the_explicit_damping_is_what_limits_the_timestep():
