@@ -1,4 +1,8 @@
-"""Per-step cost of the model levers of issue 5: pure C microseconds per MuJoCo step per simulation.
+"""Per-step cost of MuJoCo's contact and solver options (issue 5), at `physics.floor=mujoco`.
+
+MuJoCo alone: pure C microseconds per MuJoCo step per simulation. Since the default floor is
+vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matter only at
+`physics.floor=mujoco`; the physics levers of the parity work are `benchmarks/parity_levers.py`.
 
     python benchmarks/levers.py
 
@@ -59,7 +63,8 @@ def jiggle(batch, robot: Robot, steps: int, timestep_s: float, rng, moving: bool
 
 
 def us_per_step(name: str, phys: dict, sim: dict, moving: bool, P: int = 31, n: int = 2000) -> float:
-    r = Robot(morphology.builtin(name), PhysicsConfig(**phys), SimConfig(**sim))
+    # The contact and solver variants only mean something where MuJoCo handles the floor.
+    r = Robot(morphology.builtin(name), PhysicsConfig(**{"floor": "mujoco", **phys}), SimConfig(**sim))
     b = mjbatch.Batch(r.model, P, 1)
     b.reset(keyframe=r.rest_key)
     rng = np.random.default_rng(0)

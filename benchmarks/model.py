@@ -1,34 +1,41 @@
 """Model size, rest sag, scaling error and the time of one 1.4 s simulation per built-in morphology.
 
-    python benchmarks/model.py
+    python benchmarks/model.py [overrides of the physics config, e.g. bond_layout=x8]
 
-Time is pure C (`Batch.step(nstep=n_sim)` on one thread, fixed controls at the rest side), best of 3.
+Every simulation is `vsr_mj.simulation.Simulation` (the floor and the damper term included), on
+one thread, holding fixed target sides; the time is one 1.4 s simulation at the rest side, best
+of 3. The scaling error compares the bonds at 1.1 and 0.9 s0 with the loaded rest shape.
 """
 
+import sys
 import time
 
 import mujoco
 import numpy as np
-from mujoco import batch
 
 from vsr_mj import morphology
+from vsr_mj.config import PhysicsConfig
 from vsr_mj.robot import Robot
+from vsr_mj.simulation import Simulation
 
 
-def settle(robot: Robot, factor: float) -> np.ndarray:
-    b = batch.Batch(robot.model, 1, 1)
-    b.reset(keyframe=robot.rest_key)
-    b.ctrl[:] = robot.controls(np.full((1, robot.n), factor * robot.s0))
-    b.step(nstep=robot.sim.n_sim)
-    return b.qpos.copy()
+def settle(robot: Robot, factor: float, sim: Simulation | None = None) -> np.ndarray:
+    sim = sim or Simulation(robot, 1, 1)
+    sim.reset(1)
+    sides = np.full((1, robot.n), factor * robot.s0)
+    for _ in range(robot.sim.n_sim):
+        sim.set_sides(sides)
+        sim.step()
+    return sim.qpos.copy()
 
 
 def main() -> None:
-    print(f"mujoco {mujoco.__version__}")
+    physics = PhysicsConfig(**{k: _value(v) for k, v in (a.split("=", 1) for a in sys.argv[1:])})
+    print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; physics overrides: {' '.join(sys.argv[1:]) or '(none)'}")
     print("| morph | nbody | ntendon | nu | rest sag / side | scaling error 1.1 / 0.9 (worst bond, vs rest) | 1.4 s sim, ms |")
     print("|---|---|---|---|---|---|---|")
     for name in ("worm", "biped", "tripod"):
-        r = Robot(morphology.builtin(name))
+        r = Robot(morphology.builtin(name), physics)
         m = r.model
         q_rest = settle(r, 1.0)
         c = r.centres(q_rest)[0]
@@ -41,16 +48,24 @@ def main() -> None:
         errs = []
         for f in (1.1, 0.9):
             errs.append(np.abs(bond_len(settle(r, f)) / bond_len(q_rest) / f - 1).max())
-        b = batch.Batch(m, 1, 1)
+        sim = Simulation(r, 1, 1)
         best = np.inf
         for _ in range(3):
-            b.reset(keyframe=r.rest_key)
             t = time.perf_counter()
-            b.step(nstep=r.sim.n_sim)
+            settle(r, 1.0, sim)
             best = min(best, time.perf_counter() - t)
         print(
             f"| {name} | {m.nbody} | {m.ntendon} | {m.nu} | {sag:.3f} | {errs[0]:.4f} / {errs[1]:.4f} | {best * 1e3:.0f} |"
         )
+
+
+def _value(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 if __name__ == "__main__":

@@ -3,29 +3,40 @@
 Physical model
 --------------
 Each voxel is one body with a free joint, a box geom of side s0 and mass rho*s0^3 (1 kg by
-default). Its 12 edge midpoints carry sites. Each pair of face-adjacent voxels (a *bond*) is held
-by 8 spatial tendons: on each of the 4 side faces of the bond, the two diagonals of the rectangle
-spanned by the two voxels' edge midpoints parallel to the bond axis (an X per side face). Each
-tendon is driven by a `position` actuator whose control is the tendon's rest length.
+default). Each pair of face-adjacent voxels (a *bond*) is held by spatial tendons between sites
+on the two voxels, each driven by a `position` actuator whose control is the tendon's rest
+length. The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section normal to
+the bond axis (and, for the `beam` layout's axis tendon, at the centres).
 
-Why this layout: for a bond of centre distance L = s0 with sites at lateral offsets +-s0/2, the
-8 diagonals (45 degrees, unit vectors (1, 0, +-1)/sqrt 2 in the bond frame), each of stiffness k,
-give the bond a 6x6 stiffness whose entries, in units of k, are: stretch 4, shear 2, bending 1
-(times s0^2), the shear-bending coupling 1 (times s0), torsion 1 (times s0^2); by symmetry no other
-couplings. A Voxelyze bond is an Euler-Bernoulli beam of length s0 and square section s0^2:
-stretch EA/L = E s0, shear 12EI/L^3 = E s0, bending 4EI/L = E s0^3/3, coupling 6EI/L^2 = E s0^2/2.
-Choosing k = E s0 / 4 matches the stretch exactly and the cantilever compliance (tip deflection
-under a tip load, the mode a leg or an overhang loads) exactly; bending alone is 75 %, shear alone
-50 % of the beam's and torsion is stiffer (`bond_stiffness` computes the matrix; a test checks it).
+A Voxelyze bond is an Euler-Bernoulli beam of length s0 and square section s0^2: stretch
+EA/L = E s0, shear 12EI/L^3 = E s0, bending 4EI/L = E s0^3/3, coupling 6EI/L^2 = E s0^2/2,
+torsion GJ/L with J = s0^4/6. A tendon of stiffness k and unit direction n contributes
+k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
+(`bond_stiffness` sums them; tests check the figures below).
 
-Damping is stiffness-proportional (Rayleigh): every tendon has damping c = tau * k, with tau
-chosen so that the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
-zeta = 1; Voxelyze's convention: it is 0.71 of critical for a bonded pair of reduced mass m/2).
-Stiffer modes are damped more. With `bond_damper: strain_rate` the damper resists the rate of
-(length - rest length), as Voxelyze's does: MuJoCo damps the tendon's actual velocity, so the
-controls add tau times the rate of change of the rest length (`kernels.controls`), which gives
-the force k (rest - length) - c (d length/dt - d rest/dt). A one-step side change then kicks the
-neighbours by about c_axial * delta / m whatever the timestep.
+- `bond_layout: beam` (default): h = s0/sqrt 3, which makes every offset tendon's bending
+  stiffness a third of its stretch, as the beam's is. Four families: the 8 face diagonals (an X
+  on each side face), the 4 space diagonals through the axis, the 4 straight edge tendons and
+  one weak axis tendon between the centres; their stiffnesses solve stretch, shear and torsion
+  exactly and give the beam's bending (95 %) and coupling. 17 tendons per bond.
+- `bond_layout: x8`: h = s0/2, the 8 face diagonals alone at 45 degrees, k = E s0/4 each:
+  stretch and the cantilever compliance (tip deflection under a tip load) exactly, shear 50 %,
+  bending 75 %, torsion 5x. Fewer tendons, but legs and overhangs sway too easily: the biped and
+  tripod travel 0.55-0.8x Voxelyze's distances with it (`benchmarks/parity_levers.py`).
+
+Damping: the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
+zeta = 1; Voxelyze's convention: 0.71 of critical for a bonded pair of reduced mass m/2), and so
+is its shear damper. `x8` damps every tendon in proportion to its stiffness (c = tau k), so
+every mode of the bond is damped like its stretch. Voxelyze damps each beam mode with
+zeta sqrt(k_mode m) instead, so bending far less; `beam` follows it as far as tendons can: the
+space diagonals carry the shear damping, the face diagonals the torsion's (zeta sqrt(GJ/L I)/2),
+the axis tendon the rest of the axial damping, the edges none, which damps bending 1.6x
+Voxelyze's (2x with c = tau k: a tendon at offset h damps bending h^2 times its axial share).
+With `bond_damper: strain_rate` the damper resists the rate of (length - rest length), as
+Voxelyze's does: MuJoCo damps the tendon's actual velocity, so the controls add
+tau_t d(rest_t)/dt (tau_t = c_t / k_t) to each tendon's rest length (`kernels.rest_rate`), which
+gives the force k (rest - length) - c (d length/dt - d rest/dt). A one-step side change then
+kicks the neighbours by about c_axial * delta(rest distance) / m whatever the timestep.
 
 The floor (`physics.floor: centre`, the default) is not a MuJoCo contact: it is Voxelyze's floor
 rule written as a force at each voxel's centre, applied every step by `vsr_mj.simulation`; the
@@ -53,15 +64,16 @@ accelerates at 9.59 m/s^2 instead of g and spins, while `euler` and `discrete` g
 Control and sensing
 -------------------
 The robot's input is one target side per voxel (m). A bond's rest centre distance is the mean
-of its two voxels' sides; its tendons' rest lengths are sqrt(L^2 + s0^2) for that distance L
-(the lateral site offset is fixed). The robot senses, per voxel: its side, measured as the mean
+of its two voxels' sides; its tendons' rest lengths are sqrt(L^2 + l^2) for that distance L and
+each tendon's fixed lateral site spacing l. The robot senses, per voxel: its side, measured as the mean
 distance between its centre and the centres of its face neighbours (for uniform sides this is the
 side itself; it is what the body's shape is, not what was commanded), and the linear velocity and
 acceleration of its centre (the acceleration as the change of velocity over one control period).
 
 Voxels touching in the lattice (sharing a face, an edge or a corner) are excluded from colliding
 with each other: their boxes meet by construction and the bonds keep them apart. Any other two
-voxels of a robot collide, and every voxel collides with the floor.
+voxels of a robot collide (MuJoCo contacts); with `floor: mujoco` every voxel also collides with
+the floor.
 """
 
 from __future__ import annotations
