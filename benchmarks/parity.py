@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from evaluate import compose  # benchmarks/evaluate.py
+
 HERE = Path(__file__).resolve().parent
 DEFAULT_REFERENCE = HERE / "data" / "open_loop.csv"
 COLUMNS = ["morph", "kind", "n", "median_abs_ref_mm", "median_abs_mj_mm", "ratio", "spearman", "same_sign", "best_ratio"]
@@ -56,17 +58,6 @@ def read_reference(path: Path) -> list[dict]:
                 raise SystemExit(f"{path}, line {line}: phases_rad and rest_mm must be finite and of one length")
             rows.append(row)
     return rows
-
-
-def compose(overrides):
-    from hydra import compose as hcompose
-    from hydra import initialize_config_dir
-
-    from vsr_mj import config
-
-    config.register()
-    with initialize_config_dir(config_dir=str(config.CONF_DIR), version_base="1.3"):
-        return hcompose(config_name="config", overrides=list(overrides))
 
 
 def evaluate_rows(rows: list[dict], overrides: list[str]) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import sys
 
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from conftest import ROOT
 
 
 def _parity():
+    if str(ROOT / "benchmarks") not in sys.path:  # as when run as `python benchmarks/parity.py`
+        sys.path.insert(0, str(ROOT / "benchmarks"))
     spec = importlib.util.spec_from_file_location("parity", ROOT / "benchmarks" / "parity.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
