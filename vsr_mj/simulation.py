@@ -86,10 +86,15 @@ class Simulation:
         self._xfrc[:P] = 0.0
         self.external[:] = 0.0
         self._prev_rest[:P] = r.rest_ctrl()
+        self._rest[:P] = r.rest_ctrl()
         self._depth_sides[:P] = r.s0
 
     def set_sides(self, sides: np.ndarray) -> None:
-        """Command target sides (P, n) (m) until the next call: the controls of the bonds."""
+        """Command target sides (P, n) (m) until the next call: the controls of the bonds.
+
+        With the `strain_rate` damper the change since the previous call acts during the next
+        `step` only (one control period), so call it every control step, as the evaluator does.
+        """
         P = self._P
         r = self.robot
         if self._rate:
@@ -128,6 +133,8 @@ class Simulation:
                     break
             if self.floor:
                 self._floor_after(P)
+        if self._rate:  # the rest-rate term lasts one control period: sides held still have none
+            self.ctrl[:P] = self._rest[:P]
         return failed
 
     def _floor_before(self, P: int) -> None:
