@@ -273,7 +273,16 @@ def test_controls_map_sides_to_bond_rest_lengths():
 # ---------------------------------------------------------------------------- bad physics
 @pytest.mark.parametrize(
     "kwargs, key",
-    [({"youngs_modulus_pa": -1.0}, "physics.youngs_modulus_pa"), ({"side_m": float("nan")}, "physics.side_m")],
+    [
+        ({"youngs_modulus_pa": -1.0}, "physics.youngs_modulus_pa"),
+        ({"side_m": float("nan")}, "physics.side_m"),
+        ({"floor": "moon"}, "physics.floor"),
+        ({"floor_depth": "deep"}, "physics.floor_depth"),
+        ({"bond_layout": "x9"}, "physics.bond_layout"),
+        ({"bond_damper": "magic"}, "physics.bond_damper"),
+        ({"static_friction": -0.1}, "physics.static_friction"),
+        ({"poisson_ratio": 0.6}, "physics.poisson_ratio"),
+    ],
 )
 def test_bad_physics_names_the_key(kwargs, key):
     with pytest.raises(ConfigError, match=key):
