@@ -18,7 +18,7 @@ from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
 from vsr_mj.simulation import Simulation
 
-from conftest import BUILTINS, ROOT, SIM_PRESETS, built, compose_main
+from conftest import BUILTINS, ROOT, SIM_PRESETS, compose_main
 
 S0 = 0.01
 G = 9.81

@@ -264,8 +264,12 @@ def test_controls_map_sides_to_bond_rest_lengths():
     # Each tendon joins sites a fixed lateral distance l apart: its rest length is sqrt(L^2 + l^2).
     lateral2 = np.array([t.lateral2_m2 for t in r.bond_tendons])
     np.testing.assert_allclose(ctrl, np.sqrt(mean[:, None] ** 2 + lateral2[None, :]))
-    m = r.model  # ... which is the tendon's length when the bond is at rest distance L = s0
-    assert np.allclose(r.controls(np.full((1, r.n), S0))[0], r.rest_ctrl())
+    # ... which is each tendon's actual length in the rest lattice (bonds at L = s0).
+    d = mujoco.MjData(r.model)
+    mujoco.mj_resetDataKeyframe(r.model, d, r.rest_key)
+    mujoco.mj_forward(r.model, d)
+    np.testing.assert_allclose(r.controls(np.full((1, r.n), S0))[0], d.ten_length, rtol=1e-5)
+    np.testing.assert_allclose(r.rest_ctrl(), d.ten_length, rtol=1e-5)
     out = np.empty((1, r.model.nu))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
 
