@@ -42,7 +42,7 @@ class PhysicsConfig:
     youngs_modulus_pa: float = 5.0e6
     poisson_ratio: float = 0.35  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
     # The tendons of a bond (vsr_mj/robot.py): `x8`, 8 face diagonals (stretch and cantilever
-    # of the beam; shear 50 %, bending 75 %), or `beam`, 16 tendons matching Voxelyze's beam in
+    # of the beam; shear 50 %, bending 75 %), or `beam`, 17 tendons matching Voxelyze's beam in
     # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it).
     bond_layout: str = "beam"
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).

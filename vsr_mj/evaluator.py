@@ -84,7 +84,6 @@ class Evaluator:
         self.robot, self.controller = robot, controller
         self.capacity = int(capacity)
         self.n_sim = robot.sim.n_sim
-        self.substeps = robot.sim.substeps
         nthread = nthread or robot.sim.nthread or usable_cores()
         self.nthread = min(int(nthread), self.capacity)
         self.simulation = Simulation(robot, self.capacity, self.nthread)

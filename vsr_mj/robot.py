@@ -140,7 +140,6 @@ def bond_parameters(physics: PhysicsConfig) -> BondParameters:
     timeconst = 1.0 / (physics.floor_damping_ratio * omega_c)
     viscosity = 2.0 * physics.global_damping_ratio * critical / (3.0 * math.pi * s0)
     return BondParameters(
-
         contact_solref=(timeconst, physics.floor_damping_ratio),
         viscosity_pa_s=viscosity,
         voxel_mass_kg=mass,
@@ -274,7 +273,7 @@ def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
     coupling 6EI/L^2 then match to 5 %. Damping follows Voxelyze's bond damper mode by mode
     (axial and shear zeta sqrt(m E s0), torsion zeta sqrt(G J/L I)/2) as far as tendons can: the
     space diagonals carry the shear damping, the face diagonals the torsion's, the axis tendon
-    the rest of the axial damping, the edges none; bending is then damped 1.5x Voxelyze's
+    the rest of the axial damping, the edges none; bending is then damped 1.6x Voxelyze's
     (a tendon at offset h damps bending h^2 times its axial share), not 2x as with c = tau k.
     """
     physics = to_object(physics, PhysicsConfig)
