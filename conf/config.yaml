@@ -30,3 +30,11 @@ hydra:
     subdir: ${morph.name}-${env.name}-${controller.name}/seed${seed}
   job:
     chdir: false
+  output_subdir: null     # vsr_mj writes .hydra/ itself, once it holds the run folder's lock
+  job_logging:
+    handlers:
+      file:
+        delay: true       # main.log opens at its first line: a refused run leaves none
+  callbacks:
+    vsr_mj_sweep:         # locks the sweep folder; a failing job fails alone (vsr_mj/sweep.py)
+      _target_: vsr_mj.sweep.SweepCallback

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+import vsr_mj  # noqa: F401  (chooses the GL backend before any test module imports mujoco)
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILTINS = ("worm", "biped", "tripod")
 

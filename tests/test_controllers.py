@@ -96,7 +96,7 @@ def test_load_errors_name_the_key():
         controllers.load(_cfg(cls="numpy.ndarray"), 4, 1e-4)
     with pytest.raises(ConfigError, match=r"controller.params: Sensing rejects \['hidden_rato'\]"):
         controllers.load(_cfg(params={"hidden_rato": 0.5}), 4, 1e-4)
-    with pytest.raises(ConfigError, match="controller.params.hidden_ratio: must be > 0"):
+    with pytest.raises(ConfigError, match="controller.params.hidden_ratio: must be a finite number > 0"):
         controllers.load(_cfg(params={"hidden_ratio": -1}), 4, 1e-4)
     with pytest.raises(ConfigError, match="controller.delta_s_m"):
         controllers.load(_cfg(delta_s_m=0.02), 4, 1e-4)

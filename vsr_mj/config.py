@@ -8,6 +8,9 @@ clear error naming the key before anything is built or simulated.
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
+import typing
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -19,6 +22,90 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 class ConfigError(ValueError):
     """A config value is impossible; the message names the key, the value and what would be right."""
+
+
+MAX_PIXELS = 8192  # the largest render width or height
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """The values a numeric key may take; every numeric key must also be finite."""
+
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+
+    def violated(self, v: float) -> str | None:
+        """What `v` breaks ("must be > 0"), or None."""
+        for bound, op, ok in (
+            (self.gt, ">", lambda b: v > b),
+            (self.ge, ">=", lambda b: v >= b),
+            (self.lt, "<", lambda b: v < b),
+            (self.le, "<=", lambda b: v <= b),
+        ):
+            if bound is not None and not ok(bound):
+                return f"must be {op} {bound:g}"
+        return None
+
+
+def num(default: Any, *, gt=None, ge=None, lt=None, le=None):
+    """A numeric schema field with its range (checked by `validate`, with finiteness)."""
+    return dataclasses.field(default=default, metadata={"range": Range(gt, ge, lt, le)})
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+
+
+def check_name(key: str, value: Any) -> str:
+    """`value` if it is a safe name (letters, digits, `_.+-`, no path separators, no `..`).
+
+    Names become file names (`video_<scenario>.mp4`) and report cells, and records may come
+    from someone else: a name like `../../x` must never reach a path.
+    """
+    if not isinstance(value, str) or not _NAME.fullmatch(value) or ".." in value:
+        raise ConfigError(f"{key}: {value!r} is not a valid name (letters, digits and _.+- only, starting with a letter or digit)")
+    return value
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def validate(cfg: Any, schema: type, prefix: str = "") -> None:
+    """Check every numeric key of `cfg` against `schema`: a finite number in the field's `Range`.
+
+    Recurses into nested schemas; names (`name` keys) must be safe names. Works on a composed
+    DictConfig or a dataclass instance.
+
+    Raises:
+        ConfigError: naming the first bad key and its value.
+    """
+    hints = typing.get_type_hints(schema)
+    for f in dataclasses.fields(schema):
+        key, kind = f"{prefix}{f.name}", hints[f.name]
+        nested, is_name = dataclasses.is_dataclass(kind), f.name == "name" and kind is str
+        if not (nested or is_name or {int, float} & set(typing.get_args(kind) or (kind,))):
+            continue
+        try:
+            value = getattr(cfg, f.name, None)  # absent (an older record): left to its user
+        except Exception as e:  # an interpolation that does not resolve
+            raise ConfigError(f"{key}: {e}") from None
+        if nested:
+            if value is not None:
+                validate(value, kind, f"{key}.")
+            continue
+        if is_name:
+            check_name(key, value)
+            continue
+        if value is None:
+            continue
+        if not _is_number(value) or not math.isfinite(value):
+            raise ConfigError(f"{key}: must be a finite number, got {value!r}")
+        rng = f.metadata.get("range")
+        why = rng.violated(value) if rng else None
+        if why:
+            raise ConfigError(f"{key}: {why}, got {value!r}")
 
 
 @dataclasses.dataclass
@@ -37,21 +124,21 @@ class PhysicsConfig:
     How each value enters the model: `vsr_mj/robot.py` (bonds) and `vsr_mj/simulation.py` (floor).
     """
 
-    side_m: float = 0.01  # rest side s0 of a voxel
-    density_kg_m3: float = 1.0e6  # 1 kg per 1 cm voxel
-    youngs_modulus_pa: float = 5.0e6
-    poisson_ratio: float = 0.35  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
+    side_m: float = num(0.01, gt=0)  # rest side s0 of a voxel
+    density_kg_m3: float = num(1.0e6, gt=0)  # 1 kg per 1 cm voxel
+    youngs_modulus_pa: float = num(5.0e6, gt=0)
+    poisson_ratio: float = num(0.35, gt=-1.0, lt=0.5)  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
     # The tendons of a bond (vsr_mj/robot.py): `x8`, 8 face diagonals (stretch and cantilever
     # of the beam; shear 50 %, bending 75 %), or `beam`, 17 tendons matching Voxelyze's beam in
     # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it).
     bond_layout: str = "beam"
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
-    link_damping_ratio: float = 1.0
+    link_damping_ratio: float = num(1.0, ge=0)
     # What a bond's damper resists: `strain_rate`, the rate of (length - rest length), so a
     # change of a voxel's commanded side kicks its neighbours (Voxelyze), or `length_rate`, the
     # rate of the bond's actual length only (a physical dashpot).
     bond_damper: str = "strain_rate"
-    global_damping_ratio: float = 0.01  # each voxel against the world: zeta * 2 sqrt(m E s0)
+    global_damping_ratio: float = num(0.01, ge=0)  # each voxel against the world: zeta * 2 sqrt(m E s0)
     # The floor: `centre`, Voxelyze's force law at each voxel's centre (a penalty on
     # 0.5 side - z, Coulomb friction with sticking, no moment), or `mujoco`, MuJoCo's contact.
     floor: str = "centre"
@@ -59,12 +146,12 @@ class PhysicsConfig:
     # target side, Voxelyze), `measured` (from the bond lengths, as sensed) or `rest` (s0).
     floor_depth: str = "commanded"
     # Floor stiffness per voxel, relative to one bond's E s0 (Voxelyze: 2 E s0).
-    contact_stiffness_ratio: float = 2.0
-    floor_damping_ratio: float = 0.8  # the floor's normal damper: zeta * 2 sqrt(m E s0)
-    static_friction: float = 1.0  # centre floor: a voxel at rest sticks below mu_s N
-    dynamic_friction: float = 0.5  # centre floor: a sliding voxel feels mu_d N
+    contact_stiffness_ratio: float = num(2.0, gt=0)
+    floor_damping_ratio: float = num(0.8, gt=0)  # the floor's normal damper: zeta * 2 sqrt(m E s0)
+    static_friction: float = num(1.0, ge=0)  # centre floor: a voxel at rest sticks below mu_s N
+    dynamic_friction: float = num(0.5, ge=0)  # centre floor: a sliding voxel feels mu_d N
     # MuJoCo's single sliding coefficient: voxel-voxel contacts, and the floor at floor=mujoco.
-    friction: float = 1.0
+    friction: float = num(1.0, ge=0)
     # Collision geometry of a voxel against other voxels (and the floor at floor=mujoco): a box
     # of side s0, or a sphere of diameter s0.
     collision_shape: str = "box"
@@ -74,16 +161,16 @@ class PhysicsConfig:
 class SimConfig:
     """How a simulation is stepped."""
 
-    timestep_s: float = 1.4e-4  # MuJoCo timestep (the paper's dt)
-    n_sim: int = 10_000  # control steps per evaluation
-    substeps: int = 1  # MuJoCo steps per control step
+    timestep_s: float = num(1.4e-4, gt=0)  # MuJoCo timestep (the paper's dt)
+    n_sim: int = num(10_000, ge=1)  # control steps per evaluation
+    substeps: int = num(1, ge=1)  # MuJoCo steps per control step
     integrator: str = "euler"
     solver: str = "newton"  # newton, cg or pgs
-    solver_iterations: int = 100
-    solver_tolerance: float = 1e-8
+    solver_iterations: int = num(100, ge=1)
+    solver_tolerance: float = num(1e-8, ge=0)
     cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
     jacobian: str = "auto"  # constraint Jacobian: auto, dense or sparse
-    nthread: Optional[int] = None  # Batch threads; None: the cores this process may use
+    nthread: Optional[int] = num(None, ge=1)  # Batch threads; None: the cores this process may use
 
 
 @dataclasses.dataclass
@@ -92,9 +179,9 @@ class ControllerConfig:
 
     name: str = MISSING
     cls: str = MISSING  # import path of a vsr_mj.controllers.Controller subclass
-    s0_m: float = II("physics.side_m")  # rest side the controller works around
-    delta_s_m: float = 0.001
-    frequency_hz: float = 40.0
+    s0_m: float = num(II("physics.side_m"), gt=0)  # rest side the controller works around
+    delta_s_m: float = num(0.001, gt=0)
+    frequency_hz: float = num(40.0, ge=0)
     params: Dict[str, Any] = dataclasses.field(default_factory=dict)  # checked by the class
 
 
@@ -105,17 +192,17 @@ class EnvConfig:
     name: str = MISSING
     evolution: str = MISSING  # a key of `scenarios`
     validation: List[str] = dataclasses.field(default_factory=list)
-    gravity_norm: float = 9.8  # m/s^2
+    gravity_norm: float = num(9.8, gt=0)  # m/s^2
 
 
 @dataclasses.dataclass
 class EAConfig:
     """Algorithm 1 (age-fitness Pareto, mutation only); defaults are the paper's Table 1."""
 
-    n_pop: int = 30
-    n_gen: int = 200
-    p_mut: Optional[float] = None  # per-parameter mutation probability; null: 1 / |theta|
-    sigma_mut: float = 1.0  # standard deviation of the Gaussian perturbation
+    n_pop: int = num(30, ge=1)
+    n_gen: int = num(200, ge=0)
+    p_mut: Optional[float] = num(None, ge=0, le=1)  # per-parameter mutation probability; null: 1 / |theta|
+    sigma_mut: float = num(1.0, ge=0)  # standard deviation of the Gaussian perturbation
 
 
 @dataclasses.dataclass
@@ -124,9 +211,9 @@ class RenderConfig:
 
     plot: bool = True  # trajectory.png: the best's CoM x and z over time (no OpenGL needed)
     video: bool = False  # video.mp4 and strip.png (off-screen OpenGL: EGL by default)
-    width: int = 640
-    height: int = 480
-    fps: float = 30.0
+    width: int = num(640, ge=2, le=MAX_PIXELS)
+    height: int = num(480, ge=2, le=MAX_PIXELS)
+    fps: float = num(30.0, gt=0, le=1000)
 
 
 @dataclasses.dataclass
@@ -140,7 +227,7 @@ class MainConfig:
     env: EnvConfig = MISSING
     ea: EAConfig = MISSING
     scenarios: Dict[str, Any] = MISSING  # name -> list of gravity terms (vsr_mj/environment.py)
-    seed: int = 0
+    seed: int = num(0, ge=0)  # numpy seeds are non-negative
     resume: bool = False  # continue from the run folder's checkpoint
     quiet: bool = False  # no progress bar (batch jobs)
     record_trajectories: bool = True  # keep the best's CoM trajectories in the run record
@@ -179,3 +266,35 @@ def to_object(node: Any, schema: type):
     if isinstance(node, dict):
         return schema(**node)
     raise TypeError(f"expected a {schema.__name__} or a config node, got {type(node).__name__}")
+
+
+def validate_main(cfg: Any) -> None:
+    """Check a composed `MainConfig` before anything is built: every number, every name.
+
+    Raises:
+        ConfigError: naming the first bad key.
+    """
+    validate(cfg, MainConfig)
+    check_name("env.evolution", cfg.env.evolution)
+    for i, v in enumerate(cfg.env.validation):
+        check_name(f"env.validation[{i}]", v)
+    for k in cfg.scenarios or {}:
+        check_name(f"scenarios.{k}", k)
+        _finite_numbers(f"scenarios.{k}", cfg.scenarios[k])
+    for k, v in (cfg.controller.params or {}).items():
+        if _is_number(v) and not math.isfinite(v):
+            raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")
+
+
+def _finite_numbers(key: str, node: Any) -> None:
+    """Every number anywhere under `node` is finite (lists and mappings are searched)."""
+    from omegaconf import DictConfig, ListConfig
+
+    if isinstance(node, (dict, DictConfig)):
+        for k, v in node.items():
+            _finite_numbers(f"{key}.{k}", v)
+    elif isinstance(node, (list, tuple, ListConfig)):
+        for i, v in enumerate(node):
+            _finite_numbers(f"{key}[{i}]", v)
+    elif _is_number(node) and not math.isfinite(node):
+        raise ConfigError(f"{key}: must be a finite number, got {node!r}")

@@ -8,6 +8,7 @@ schedule means the same at any timestep.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -52,6 +53,9 @@ def gx_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, *, key: str = "s
             t = {name: float(v) for name, v in term.items()}
         except (TypeError, ValueError):
             raise ConfigError(f"{key}[{i}]: term values must be numbers, got {term}") from None
+        bad = [name for name, v in t.items() if not math.isfinite(v)]
+        if bad:
+            raise ConfigError(f"{key}[{i}].{bad[0]}: must be a finite number, got {t[bad[0]]!r}")
         if kind == "constant":
             gx += t.get("value", 0.0)
         elif kind == "sin":

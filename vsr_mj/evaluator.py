@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import re
 
 import mujoco
 import numpy as np
@@ -30,10 +31,42 @@ log = logging.getLogger(__name__)
 WORST_FITNESS = -np.inf
 
 
+class WarningLog:
+    """MuJoCo's warnings, each kind logged the first time and counted after that.
+
+    A kind is the message with its numbers blanked ("... at DOF #. Time = #."), so a warning
+    that repeats every step or every individual is one log line; `flush` logs how many
+    repeats each kind had since and starts counting anew.
+    """
+
+    def __init__(self):
+        self.counts: dict[str, int] = {}
+        self.first: dict[str, str] = {}
+
+    def __call__(self, msg: str) -> None:
+        msg = msg.strip()
+        kind = re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", msg)
+        if kind not in self.counts:
+            self.counts[kind], self.first[kind] = 0, msg
+            log.warning("MuJoCo: %s", msg)
+        else:
+            self.counts[kind] += 1
+
+    def flush(self) -> None:
+        for kind, n in self.counts.items():
+            if n:
+                log.warning("MuJoCo: %d more warnings like %r", n, self.first[kind])
+        self.counts.clear()
+        self.first.clear()
+
+
+MUJOCO_WARNINGS = WarningLog()
+
+
 def _route_mujoco_warnings() -> None:
-    """Send MuJoCo's warnings to this module's logger instead of MUJOCO_LOG.TXT in the cwd."""
+    """Send MuJoCo's warnings to `MUJOCO_WARNINGS` instead of MUJOCO_LOG.TXT in the cwd."""
     if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(lambda msg: log.warning("MuJoCo: %s", msg.strip()))
+        mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
 
 
 def usable_cores() -> int:
@@ -51,7 +84,9 @@ class Evaluation:
     Attributes:
         fitness_mm: (P,) CoM displacement along +x (mm); -inf where diverged.
         diverged: (P,) bool.
-        com: (P, n_sim + 1, 3) CoM positions (m), the initial one first, if recorded.
+        com: (P, n_sim + 1, 3) CoM positions (m), the initial one first, if recorded. A
+            diverged individual's rows after the step that diverged are NaN (its last finite
+            row is the state before that step), as are those of its per-voxel records.
         voxels: per-voxel records if requested: `qpos` (P, n_sim + 1, nq) the whole state's
             positions (for rendering), `centres` (P, n_sim + 1, n, 3) m,
             `velocities` (P, n_sim + 1, n, 3) m/s (index 0 is the initial state, index k + 1 the
@@ -138,7 +173,7 @@ class Evaluator:
         active = np.ones(P, dtype=bool)
         messages: dict[int, str] = {}
         com0 = r.com(qpos)
-        com = np.empty((P, self.n_sim + 1, 3)) if record_com else None
+        com = np.full((P, self.n_sim + 1, 3), np.nan) if record_com else None
         if com is not None:
             com[:, 0] = com0
         rec = self._records(P) if record_voxels else None
@@ -161,20 +196,21 @@ class Evaluator:
                     w = np.flatnonzero(self._warning[i, :, 1])
                     names = ", ".join(mujoco.mjtWarning(int(j)).name for j in w)
                     messages.setdefault(int(i), f"step {k}: MuJoCo warning {names}")
+            if rec is not None:  # what was commanded at step k, diverged or not
+                rec["sides"][active, k] = sides[active]
+                if senses is not None:
+                    rec["senses"][active, k] = senses[active]
             if len(messages) and active[list(messages)].any():
                 active[list(messages)] = False
                 step_ids = np.flatnonzero(active)
                 if not len(step_ids):
                     break
             if com is not None:
-                com[:, k + 1] = r.com(qpos)
+                com[active, k + 1] = r.com(qpos)[active]
             if rec is not None:
-                rec["qpos"][:, k + 1] = qpos
-                rec["centres"][:, k + 1] = r.centres(qpos)
-                rec["velocities"][:, k + 1] = r.velocities(qvel)
-                rec["sides"][:, k] = sides
-                if senses is not None:
-                    rec["senses"][:, k] = senses
+                rec["qpos"][active, k + 1] = qpos[active]
+                rec["centres"][active, k + 1] = r.centres(qpos)[active]
+                rec["velocities"][active, k + 1] = r.velocities(qvel)[active]
         final = r.com(qpos)
         fitness = (final[:, 0] - com0[:, 0]) * 1e3
         finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
@@ -185,19 +221,19 @@ class Evaluator:
         fitness[diverged] = WORST_FITNESS
         if diverged.any():
             self.n_diverged += int(diverged.sum())
-            for i, why in sorted(messages.items()):
-                log.warning("individual %d diverged (%s); fitness set to -inf", i, why)
+            i, why = min(messages.items())
+            log.warning("%d of %d individuals diverged (fitness -inf); the first, %d: %s", len(messages), P, i, why)
         self._warning[:P] = 0
         return Evaluation(fitness, diverged, com, rec, messages)
 
     def _records(self, P: int) -> dict[str, np.ndarray]:
         n, T = self.robot.n, self.n_sim
         rec = {
-            "qpos": np.zeros((P, T + 1, self.robot.model.nq)),
-            "centres": np.zeros((P, T + 1, n, 3)),
-            "velocities": np.zeros((P, T + 1, n, 3)),
-            "sides": np.zeros((P, T, n)),
+            "qpos": np.full((P, T + 1, self.robot.model.nq), np.nan),
+            "centres": np.full((P, T + 1, n, 3), np.nan),
+            "velocities": np.full((P, T + 1, n, 3), np.nan),
+            "sides": np.full((P, T, n), np.nan),
         }
         if self.controller.uses_sensing:
-            rec["senses"] = np.zeros((P, T, n, 3))
+            rec["senses"] = np.full((P, T, n, 3), np.nan)
         return rec

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import logging
 import os
 import sys
 
@@ -60,6 +61,8 @@ def configure() -> None:
     if BACKEND is not None or TRIED:
         return
     os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")  # no writes to ~/.cache
+    # PyOpenGL (imported by mujoco) logs an INFO line about an optional module at import.
+    logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
     REQUESTED = os.environ.get("MUJOCO_GL")
     if "mujoco" in sys.modules:  # too late to choose: record what mujoco has
         BACKEND = (REQUESTED or "glfw").lower().strip()

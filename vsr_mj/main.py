@@ -22,7 +22,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from vsr_mj import config, records
-from vsr_mj.cli import user_errors
+from vsr_mj.cli import EXIT_CONFIG, user_errors
 from vsr_mj.config import ConfigError
 
 config.register()
@@ -122,26 +122,28 @@ def _duration(s: float) -> str:
     return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
 
 
-def _validate(cfg: DictConfig) -> None:
-    if cfg.ea.n_gen < 0:
-        raise ConfigError(f"ea.n_gen: must be >= 0, got {cfg.ea.n_gen}")
-    if cfg.ea.n_pop < 1:
-        raise ConfigError(f"ea.n_pop: must be >= 1, got {cfg.ea.n_pop}")
+class RunDiverged(RuntimeError):
+    """Every evaluation of a run diverged: its records are complete but hold no result."""
+
+
+EXIT_DIVERGED = 3
 
 
 def _load_checkpoint(out: Path, fp: dict) -> dict:
+    """The checkpoint in `out`, if it has the expected keys and was written by this config."""
     path = out / records.CHECKPOINT
     try:
         ck = records.read_json(path)
     except records.RecordError as e:
         raise ConfigError(f"corrupt checkpoint: {e}; delete it to start over") from None
-    needed = {"version", "fingerprint", "generation", "rng", "theta", "fitness", "age", "history"}
+    needed = {"version", "fingerprint", "generation", "rng", "theta", "fitness", "age", "evaluations", "simulations", "history"}
     if not isinstance(ck, dict) or not needed <= set(ck):
-        raise ConfigError(f"corrupt checkpoint: {path} lacks {sorted(needed - set(ck or {}))}; delete it to start over")
+        missing = sorted(needed - set(ck)) if isinstance(ck, dict) else ["everything: it is not a JSON object"]
+        raise ConfigError(f"corrupt checkpoint: {path} lacks {missing}; delete it to start over")
     if ck["version"] != CHECKPOINT_VERSION:
-        raise ConfigError(f"{path}: checkpoint version {ck['version']}, this vsr_mj writes {CHECKPOINT_VERSION}")
+        raise ConfigError(f"{path}: checkpoint version {ck['version']!r}, this vsr_mj writes {CHECKPOINT_VERSION}")
     if ck["fingerprint"] != fp:
-        diffs = _differences(ck["fingerprint"], fp)
+        diffs = _differences(ck["fingerprint"], fp) if isinstance(ck["fingerprint"], dict) else ["fingerprint (not a config)"]
         raise ConfigError(
             f"{path} was written by another config; it differs in: {'; '.join(diffs[:5])}"
             f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir"
@@ -149,13 +151,115 @@ def _load_checkpoint(out: Path, fp: dict) -> dict:
     return ck
 
 
-def run(cfg: DictConfig, out: Path) -> dict:
-    """Run (or resume) one evolutionary run into folder `out`; return the result record."""
-    from vsr_mj.build import build
-    from vsr_mj.evolution import AFPO, Population
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
+
+def _is_float(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
+    """(rng, population, history) from a checkpoint, every field checked against the config.
+
+    Raises:
+        ConfigError: naming the file and the field that is of the wrong shape or impossible.
+    """
+    from vsr_mj.evolution import Population
+
+    def bad(field: str, why: str) -> ConfigError:
+        return ConfigError(f"corrupt checkpoint: {path}: field {field}: {why}; delete it to start over")
+
+    n_pop, n_params, gen = cfg.ea.n_pop, ctrl.n_params, ck["generation"]
+    if not _is_int(gen) or not 0 <= gen <= cfg.ea.n_gen:
+        raise bad("generation", f"must be an integer in [0, ea.n_gen = {cfg.ea.n_gen}], got {gen!r}")
+    theta = ck["theta"]
+    if not (isinstance(theta, list) and len(theta) == n_pop and all(isinstance(t, list) and len(t) == n_params for t in theta)):
+        raise bad("theta", f"must be {n_pop} lists (ea.n_pop) of {n_params} numbers (|theta| of {ctrl.describe()})")
+    for i, t in enumerate(theta):
+        for j, v in enumerate(t):
+            if not _is_float(v):
+                raise bad(f"theta[{i}][{j}]", f"must be a finite number, got {v!r}")
+    theta = np.array(theta, dtype=np.float64)
+    lo, hi = ctrl.bounds()
+    outside = np.argwhere((theta < lo) | (theta > hi))
+    if len(outside):
+        i, j = outside[0]
+        raise bad(f"theta[{i}][{j}]", f"{theta[i, j]!r} is outside the controller's bounds [{lo[j]}, {hi[j]}]")
+    fitness, age = ck["fitness"], ck["age"]
+    if not (isinstance(fitness, list) and len(fitness) == n_pop):
+        raise bad("fitness", f"must be a list of {n_pop} numbers (null: diverged)")
+    for i, v in enumerate(fitness):
+        if v is not None and not _is_float(v):
+            raise bad(f"fitness[{i}]", f"must be a finite number or null, got {v!r}")
+    if not (isinstance(age, list) and len(age) == n_pop and all(_is_int(a) and 0 <= a <= gen for a in age)):
+        raise bad("age", f"must be a list of {n_pop} integers in [0, generation = {gen}]")
+    evaluations, simulations = ck["evaluations"], ck["simulations"]
+    for field, v in (("evaluations", evaluations), ("simulations", simulations)):
+        if not _is_int(v) or v < 0:
+            raise bad(field, f"must be an integer >= 0, got {v!r}")
+    if simulations > evaluations:
+        raise bad("simulations", f"{simulations} simulations is more than {evaluations} evaluations")
+    rng = np.random.default_rng(0)
+    try:
+        if not isinstance(ck["rng"], dict) or ck["rng"].get("bit_generator") != type(rng.bit_generator).__name__:
+            raise ValueError(f"not a {type(rng.bit_generator).__name__} state")
+        rng.bit_generator.state = ck["rng"]
+    except (ValueError, TypeError, KeyError) as e:
+        raise bad("rng", f"not a random generator state ({e})") from None
+    history = ck["history"]
+    if not (isinstance(history, list) and len(history) == gen + 1):
+        raise bad("history", f"must hold one row per generation 0..{gen}, got {len(history) if isinstance(history, list) else history!r}")
+    for i, row in enumerate(history):
+        if not isinstance(row, dict) or set(row) != set(records.HISTORY_COLUMNS):
+            raise bad(f"history[{i}]", f"must have exactly the keys {records.HISTORY_COLUMNS}")
+        for k in records.HISTORY_COLUMNS:
+            v = row[k]
+            if k in records.HISTORY_INTS:
+                if not _is_int(v) or v < 0:
+                    raise bad(f"history[{i}].{k}", f"must be an integer >= 0, got {v!r}")
+            elif v is None and k in ("best_fitness_mm", "median_fitness_mm"):
+                row[k] = -np.inf  # written as null: every individual had diverged
+            elif not _is_float(v):
+                raise bad(f"history[{i}].{k}", f"must be a finite number, got {v!r}")
+        if row["generation"] != i:
+            raise bad(f"history[{i}].generation", f"must be {i}, got {row['generation']}")
+    if history[-1]["evaluations"] != evaluations or history[-1]["simulations"] != simulations:
+        raise bad("history", f"its last row counts {history[-1]['evaluations']} evaluations, the checkpoint {evaluations}")
+    pop = Population(theta, records.floats(fitness), np.array(age, dtype=np.int64))
+    return rng, pop, history
+
+
+def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> dict:
+    """Run (or resume) one evolutionary run into folder `out`; return the result record.
+
+    Every config value is checked first; then `out` is locked (`records.FolderLock`: a second
+    process on the same folder is refused) and `extra` (relative path -> text, the CLI's
+    `.hydra/` files) is written, and only then anything else.
+
+    Raises:
+        ConfigError: a bad value, a busy folder, a finished run, a bad checkpoint.
+        RunDiverged: every evaluation diverged (after writing the records).
+    """
+    config.validate_main(cfg)
     out = Path(out)
-    _validate(cfg)
+    created = not out.exists()
+    try:
+        with records.FolderLock(out) as lock:
+            if lock.stale:
+                log.warning("%s: took over the lock left by a process that no longer runs (%s)", out, lock.stale)
+            return _run_locked(cfg, out, extra or {})
+    except (ConfigError, records.RecordError):
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # refused before the first write: leave no empty folder either
+        raise
+
+
+def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> dict:
+    from vsr_mj.build import build
+    from vsr_mj.evaluator import MUJOCO_WARNINGS
+    from vsr_mj.evolution import AFPO
+
     fp = fingerprint(cfg)
     label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
     if (out / records.RESULT).exists():
@@ -163,16 +267,22 @@ def run(cfg: DictConfig, out: Path) -> dict:
             raise ConfigError(f"{out} already holds a finished run; choose another hydra.run.dir (or resume=true to report it)")
         _load_checkpoint(out, fp)
         result = records.read_json(out / records.RESULT)
-        log.info("%s: already complete: %s", label, result.get("summary", ""))
+        if not isinstance(result, dict):
+            raise ConfigError(f"{out / records.RESULT}: not a result record")
+        log.info("%s: already finished: %s", label, result.get("summary", ""))
+        if result.get("status") == "diverged":
+            raise RunDiverged(result.get("summary", f"{label}: every evaluation diverged"))
         return result
     has_checkpoint = (out / records.CHECKPOINT).exists()
     if has_checkpoint and not cfg.resume:
         raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
     ck = _load_checkpoint(out, fp) if has_checkpoint else None
-
     nthread = default_nthread(cfg)
     parts = build(cfg, capacity=cfg.ea.n_pop + 1, nthread=nthread)
     ctrl, evaluator = parts.controller, parts.evaluator
+    restored = _restore(out / records.CHECKPOINT, ck, cfg, ctrl) if ck is not None else None
+    for name, text in extra.items():  # everything checked: the first write
+        records.write_text(out / name, text)
     g_evo = parts.gravity[parts.evolution]
 
     def evaluate(theta):
@@ -180,7 +290,7 @@ def run(cfg: DictConfig, out: Path) -> dict:
         return ev.fitness_mm, ev.diverged
 
     ea = AFPO(ctrl.n_params, cfg.ea.n_pop, cfg.ea.p_mut, cfg.ea.sigma_mut, ctrl.bounds(), ctrl.random, evaluate)
-    records.write_text(out / records.CONFIG, OmegaConf.to_yaml(cfg, resolve=True))
+    records.write_text(out / records.CONFIG, OmegaConf.to_yaml(recorded_config(cfg)))
     rng = np.random.default_rng(cfg.seed)
     if ck is None:
         log.info("%s: %s, |theta| = %d, %d Batch threads, into %s", label, ctrl.describe(), ctrl.n_params, evaluator.nthread, out)
@@ -190,11 +300,7 @@ def run(cfg: DictConfig, out: Path) -> dict:
         _checkpoint(out, fp, 0, rng, pop, history, ea)
         wall_before, start_gen = history[-1]["wall_s"], 1
     else:
-        rng.bit_generator.state = ck["rng"]
-        pop = Population(
-            np.array(ck["theta"], dtype=np.float64), records.floats(ck["fitness"]), np.array(ck["age"], dtype=np.int64)
-        )
-        history = ck["history"]
+        rng, pop, history = restored
         ea.evaluations, ea.simulations = ck["evaluations"], ck["simulations"]
         wall_before, start_gen = history[-1]["wall_s"], ck["generation"] + 1
         log.info("%s: resuming after generation %d from %s", label, ck["generation"], out / records.CHECKPOINT)
@@ -209,7 +315,10 @@ def run(cfg: DictConfig, out: Path) -> dict:
         rate = (ea.evaluations - evals_at_start) / max(elapsed, 1e-9)
         left = elapsed / (gen - start_gen + 1) * (cfg.ea.n_gen - gen)
         progress.update(gen, stats.best_fitness_mm, rate, left)
-    return _finish(cfg, out, parts, ea, pop, rng, history, label)
+    try:
+        return _finish(cfg, out, parts, ea, pop, rng, history, label)
+    finally:
+        MUJOCO_WARNINGS.flush()
 
 
 def _checkpoint(out, fp, gen, rng, pop, history, ea) -> None:
@@ -252,7 +361,7 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
         records.write_npz(out / records.TRAJECTORIES, **trajectories)
     if parts.validation:
         records.write_json(out / records.VALIDATION, {"fitness_mm": fitness, "scenarios": validation})
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved = recorded_config(cfg)
     records.write_json(
         out / records.BEST,
         {
@@ -276,8 +385,11 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
         f"{label}: best {fitness:.1f} mm (age {age}) after {cfg.ea.n_gen} generations, "
         f"{ea.evaluations} evaluations ({ea.simulations} simulated, {diverged} diverged) in {_duration(wall)}{val}"
     )
+    status = "complete" if np.isfinite(fitness) else "diverged"
+    if status == "diverged":
+        summary = f"{label}: every one of the {ea.evaluations} evaluations diverged: no result (try a smaller sim.timestep_s)"
     result = {
-        "status": "complete",
+        "status": status,
         "summary": summary,
         "fitness_mm": fitness,
         "age": age,
@@ -289,9 +401,18 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
         "fingerprint": _digest(fingerprint(cfg)),
     }
     records.write_json(out / records.RESULT, result)
+    if status == "diverged":
+        raise RunDiverged(summary)
     log.info("%s", summary)
     _render(cfg, out, parts, replay)
     return result
+
+
+def recorded_config(cfg: DictConfig) -> dict:
+    """The resolved config as the run records hold it: without `resume`, how it was started."""
+    d = OmegaConf.to_container(cfg, resolve=True)
+    d.pop("resume", None)
+    return d
 
 
 def _render(cfg, out: Path, parts, replay) -> None:
@@ -309,12 +430,43 @@ def _render(cfg, out: Path, parts, replay) -> None:
         log.warning("rendering skipped (the run's records are complete): %s", e)
 
 
+def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
+    """What Hydra writes into `.hydra/` (config.yaml `output_subdir: null` leaves that to us, so
+    that nothing is written into a folder before its lock is held)."""
+    return {
+        ".hydra/config.yaml": OmegaConf.to_yaml(cfg),
+        ".hydra/hydra.yaml": OmegaConf.to_yaml({"hydra": hc}),
+        ".hydra/overrides.yaml": OmegaConf.to_yaml(list(hc.overrides.task)),
+    }
+
+
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
-    with user_errors("vsr_mj.main"):
-        run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    from vsr_mj import sweep
+
+    hc = HydraConfig.get()
+    out = Path(hc.runtime.output_dir)
+    if hc.mode != RunMode.MULTIRUN:
+        with user_errors("vsr_mj.main"):
+            try:
+                run(cfg, out, _hydra_files(cfg, hc))
+            except RunDiverged as e:
+                print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
+                raise SystemExit(EXIT_DIVERGED) from None
+        return
+    # A sweep job: any failure fails this job alone; the sweep reports it at its end.
+    try:
+        run(cfg, out, _hydra_files(cfg, hc))
+    except (ConfigError, records.RecordError) as e:
+        sweep.job_failed(hc, EXIT_CONFIG, str(e))
+    except RunDiverged as e:
+        sweep.job_failed(hc, EXIT_DIVERGED, str(e))
+    except Exception as e:  # a bug: its traceback goes to the job's log
+        log.exception("job %s failed", hc.job.num)
+        sweep.job_failed(hc, 1, f"{type(e).__name__}: {e}")
 
 
 if __name__ == "__main__":

@@ -6,11 +6,13 @@ a run killed mid-write) sees either the old file or the new one, never half of o
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
 import os
+import shutil
 import tempfile
 import zipfile
 from pathlib import Path
@@ -37,27 +39,56 @@ HISTORY_COLUMNS = [
     "diverged",
     "wall_s",
 ]
+HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_size", "diverged")
 
 
 class RecordError(ValueError):
     """A record file is missing, corrupt or of the wrong shape; the message names the file."""
 
 
-def write_bytes(path: Path, data: bytes) -> Path:
-    """Write `data` to `path` atomically (temporary file in the same folder, fsync, rename)."""
+def _umask() -> int:
+    """This process's umask, read without changing it (Linux), else by setting and restoring it."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path next to `path`; on success fsync it and rename it to `path`.
+
+    A reader, or a process killed at any moment, sees the old file or the new one, never half
+    of one; on failure the temporary file is removed and `path` is untouched. The temporary
+    file lives in a private temporary folder, removed with it, so a writer that outlives the
+    failure (ffmpeg finishing a video) cannot leave a file behind. The file gets the
+    permissions an ordinary `open` would (0666 less the umask), not mkstemp's 0600.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    folder = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    tmp = folder / path.name
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
+        tmp.touch()
+        yield tmp
+        with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write `data` to `path` atomically (`atomic_path`)."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
 
 
 def write_text(path: Path, text: str) -> Path:
@@ -88,11 +119,15 @@ def write_json(path: Path, obj: Any) -> Path:
 def read_json(path: Path) -> Any:
     path = Path(path)
     try:
-        return json.loads(path.read_text())
+        return json.loads(path.read_text(), parse_constant=_no_constant)
     except FileNotFoundError:
         raise RecordError(f"{path}: no such file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as e:
         raise RecordError(f"{path}: not valid JSON ({e})") from None
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not JSON (records hold non-finite numbers as null)")
 
 
 def floats(values, *, worst: float = -math.inf) -> np.ndarray:
@@ -126,7 +161,7 @@ def read_history(path: Path) -> list[dict]:
     out = []
     for i, row in enumerate(rows):
         try:
-            out.append({k: (int(v) if k in ("generation", "evaluations", "simulations", "best_age", "front_size", "diverged") else float(v)) for k, v in row.items()})
+            out.append({k: (int(v) if k in HISTORY_INTS else float(v)) for k, v in row.items()})
         except (TypeError, ValueError) as e:
             raise RecordError(f"{path}: row {i + 1} is malformed ({e})") from None
     return out
@@ -155,3 +190,87 @@ def read_npz(path: Path) -> dict[str, np.ndarray]:
         raise RecordError(f"{path}: no such file") from None
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as e:
         raise RecordError(f"{path}: not a readable .npz ({e})") from None
+
+
+# ---------------------------------------------------------------------------- one writer per folder
+LOCK = ".vsr_mj.lock"  # in a run (or sweep) folder while a process writes it
+
+
+class FolderBusy(RecordError):
+    """Another live process holds the folder's lock."""
+
+
+class FolderLock:
+    """An exclusive lock on a folder: one writer at a time, released by the kernel if it dies.
+
+    The lock is an `flock` on `folder/.vsr_mj.lock`, which also holds the holder's pid, host,
+    start time and command line (for the error another process gets). A lock file left by a
+    killed process is not trusted: no live process holds its `flock`, so the next run takes it
+    over (`stale` then describes the dead holder). Use as a context manager.
+    """
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK
+        self.stale: str | None = None
+        self._fd: int | None = None
+
+    def acquire(self) -> "FolderLock":
+        import fcntl
+        import socket
+        import sys
+        import time
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _holder(fd)
+                os.close(fd)
+                raise FolderBusy(
+                    f"{self.folder} is being written by another process ({holder}); wait for it to finish or "
+                    "choose another folder (hydra.run.dir / hydra.sweep.dir)"
+                ) from None
+            except OSError as e:
+                os.close(fd)
+                raise FolderBusy(f"{self.folder}: cannot lock {self.path.name} ({e})") from None
+            try:  # a holder that released the lock meanwhile unlinked this file: lock the new one
+                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+        previous = _holder(fd)
+        self.stale = previous if previous != "unknown" else None
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.strftime("%Y-%m-%d %H:%M:%S"), "argv": sys.argv}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        try:
+            self.path.unlink(missing_ok=True)  # before unlocking: see acquire's inode check
+        finally:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _holder(fd: int) -> str:
+    """Who wrote the lock file open at `fd`: "pid 123 on host since ... (argv)", or "unknown"."""
+    try:
+        info = json.loads(os.pread(fd, 65536, 0) or b"null")
+        argv = " ".join(str(a) for a in info.get("argv", []))[:200]
+        return f"pid {info['pid']} on {info['host']} since {info['since']}: {argv}"
+    except (ValueError, TypeError, KeyError, AttributeError, OSError):
+        return "unknown"

@@ -28,7 +28,7 @@ import logging
 import multiprocessing
 import os
 import sys
-import tempfile
+from collections.abc import Collection
 from pathlib import Path
 
 import mujoco
@@ -65,29 +65,47 @@ class Replay:
     dt: float
 
 
-def replay(run_dir: Path, scenario: str | None = None) -> Replay:
-    """Re-simulate a run's best individual in `scenario` (default: its evolution scenario)."""
+def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Collection[str] = ()) -> Replay:
+    """Re-simulate a run's best individual in `scenario` (default: its evolution scenario).
+
+    The run folder may be someone else's: its config is checked like a command line's, and a
+    controller class that is not built in is imported only if listed in `allowed_controllers`.
+    """
     from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
     from vsr_mj.build import build
+    from vsr_mj.config import MainConfig, check_name
 
     run_dir = Path(run_dir)
-    best = records.read_json(run_dir / records.BEST)
+    path = run_dir / records.BEST
+    best = records.read_json(path)
     try:
-        cfg = OmegaConf.create(best["config"])
+        cfg = OmegaConf.merge(OmegaConf.structured(MainConfig), best["config"])
         theta = np.array([best["theta"]], dtype=np.float64)
-    except (KeyError, TypeError, ValueError) as e:
-        raise records.RecordError(f"{run_dir / records.BEST}: not a best-individual record ({e})") from None
-    scenario = scenario or best.get("evolution_scenario") or cfg.env.evolution
-    if scenario not in (cfg.env.evolution, *cfg.env.validation):
-        cfg.env.validation = [*cfg.env.validation, scenario]
-    parts = build(cfg, capacity=1, nthread=1)
+        if theta.ndim != 2:
+            raise ValueError("theta is not a list of numbers")
+    except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
+        raise records.RecordError(f"{path}: not a best-individual record ({str(e).splitlines()[0]})") from None
+    try:
+        scenario = check_name("--scenario" if scenario else f"{path.name}: evolution_scenario", scenario or best.get("evolution_scenario") or cfg.env.evolution)
+        if scenario not in (cfg.env.evolution, *cfg.env.validation):
+            cfg.env.validation = [*cfg.env.validation, scenario]
+        parts = build(cfg, capacity=1, nthread=1, allowed_controllers=allowed_controllers)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
     if scenario not in parts.gravity:
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
     ev = parts.evaluator.evaluate(theta, g, record_com=True, record_voxels=True)
     dt = parts.robot.sim.timestep_s * parts.robot.sim.substeps
     return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
+
+
+def last_finite(rep: Replay) -> int:
+    """The last control step whose state is finite (len(sides) unless the replay diverged)."""
+    ok = np.isfinite(rep.qpos).all(axis=1)
+    return len(ok) - 1 if ok.all() else max(int(np.argmin(ok)) - 1, 0)
 
 
 class FrameRenderer:
@@ -101,6 +119,9 @@ class FrameRenderer:
         self.geoms = np.array([self.model.body_geomadr[b] for b in robot.body_ids])
         self.s0 = robot.s0
         self.delta = max(float(np.abs(rep.sides - self.s0).max()), 1e-12)
+        vis = self.model.vis.global_
+        vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+        self.last = last_finite(rep)
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as e:  # EGL or OSMesa present but no usable context
@@ -116,6 +137,7 @@ class FrameRenderer:
     def frame(self, k: int, overlay: str = "full") -> np.ndarray:
         """The image after control step k (k = 0: the initial state), (height, width, 3) uint8."""
         rep, m, d = self.rep, self.model, self.data
+        k = min(k, self.last)  # a diverged replay shows its last finite state from then on
         d.qpos[:] = rep.qpos[k]
         mujoco.mj_forward(m, d)
         side = rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)]
@@ -148,7 +170,7 @@ class FrameRenderer:
         rep = self.rep
         t = k * rep.dt
         dx = (rep.com[k, 0] - rep.com[0, 0]) * 1e3
-        lines = [f"t = {t:.2f} s   distance = {dx:+.1f} mm"]
+        lines = [f"t = {t:.2f} s   distance = {dx:+.1f} mm" + ("   DIVERGED" if k == self.last < len(rep.sides) else "")]
         if not short:
             lines.append(f"{rep.scenario}: g_x = {g[0]:+.2f} m/s^2   floor checks {CHECK_M * 100:.0f} cm")
         im = Image.fromarray(img)
@@ -174,25 +196,40 @@ def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fp
     """Render the replay to an H.264 MP4 at `path` (atomically); return it."""
     import imageio.v2 as imageio
 
-    if width % 2 or height % 2:
-        raise ConfigError(f"--width/--height: H.264 needs even sizes, got {width}x{height}")
+    check_arguments(width=width, height=height, fps=fps, duration=duration)
     steps = frame_steps(rep, fps, duration)
     fr = FrameRenderer(rep, width, height)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
-    os.close(fd)
     try:
-        with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error") as w:
-            for k in steps:
-                w.append_data(fr.frame(int(k)))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        with records.atomic_path(path) as tmp:
+            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error") as w:
+                for k in steps:
+                    w.append_data(fr.frame(int(k)))
     finally:
         fr.close()
-    return path
+    return Path(path)
+
+
+def check_arguments(width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None, jobs: int | None = None, out: Path | None = None) -> None:
+    """Raise ConfigError naming the render argument that is impossible, before anything is done."""
+    import math
+
+    from vsr_mj.config import MAX_PIXELS
+
+    for name, v in (("--width", width), ("--height", height)):
+        if not isinstance(v, int) or not 2 <= v <= MAX_PIXELS or v % 2:
+            raise ConfigError(f"{name}: must be an even number of pixels in [2, {MAX_PIXELS}] (H.264), got {v!r}")
+    if not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise ConfigError(f"--fps: must be in (0, 1000] frames per second, got {fps!r}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration: must be > 0 seconds, got {duration!r}")
+    if jobs is not None and jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1, got {jobs}")
+    if out is not None:
+        out = Path(out)
+        if out.suffix.lower() != ".mp4":
+            raise ConfigError(f"--out: {out} must end in .mp4")
+        if out.is_dir():
+            raise ConfigError(f"--out: {out} is a folder")
 
 
 def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, height: int = 240) -> Path:
@@ -242,15 +279,26 @@ def write_trajectory_plot(com: np.ndarray, dt: float, path: Path, width: int = 8
     return records.write_bytes(Path(path), buf.getvalue())
 
 
-def outputs(run_dir: Path, scenario: str | None, evolution: str) -> dict[str, Path]:
-    suffix = "" if scenario in (None, evolution) else f"_{scenario}"
-    return {k: Path(run_dir) / f"{k}{suffix}.{ext}" for k, ext in (("video", "mp4"), ("strip", "png"), ("trajectory", "png"))}
+def outputs(run_dir: Path, scenario: str | None, evolution: str | None) -> dict[str, Path]:
+    """The files a render writes into `run_dir`; names are checked, and every path stays inside."""
+    from vsr_mj.config import check_name
+
+    suffix = "" if scenario is None or scenario == evolution else f"_{check_name('scenario', scenario)}"
+    run_dir = Path(run_dir)
+    paths = {k: run_dir / f"{k}{suffix}.{ext}" for k, ext in (("video", "mp4"), ("strip", "png"), ("trajectory", "png"))}
+    inside = run_dir.resolve()
+    for p in paths.values():
+        if p.resolve().parent != inside:  # e.g. a `video.mp4` that is a link to a folder elsewhere
+            raise records.RecordError(f"{p}: resolves outside the run folder {run_dir}; refusing to write there")
+    return paths
 
 
 def render_run(run_dir: Path, scenario: str | None = None, width: int = 640, height: int = 480, fps: float = 30.0,
-               duration: float | None = None, out: Path | None = None, video: bool = True, strip: bool = True) -> dict[str, Path]:
+               duration: float | None = None, out: Path | None = None, video: bool = True, strip: bool = True,
+               allowed_controllers: Collection[str] = ()) -> dict[str, Path]:
     """Replay a run's best and write its video, strip and trajectory plot; return the paths."""
-    rep = replay(run_dir, scenario)
+    check_arguments(width=width, height=height, fps=fps, duration=duration, out=out)
+    rep = replay(run_dir, scenario, allowed_controllers)
     paths = outputs(run_dir, rep.scenario, rep.parts.evolution)
     if out is not None:
         paths["video"] = Path(out)
@@ -275,6 +323,8 @@ def _render_one(args: tuple) -> tuple[str, str]:
         return str(run_dir), "ok"
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         return str(run_dir), f"failed: {e}"
+    except Exception as e:  # one bad run folder must not stop the others
+        return str(run_dir), f"failed: {type(e).__name__}: {e}"
 
 
 def main(argv=None) -> int:
@@ -289,10 +339,21 @@ def main(argv=None) -> int:
     ap.add_argument("--no-video", action="store_true", help="only the strip and the plot")
     ap.add_argument("--jobs", type=int, default=None, help="parallel processes for a folder of runs")
     ap.add_argument("--force", action="store_true", help="re-render runs whose video exists")
+    ap.add_argument(
+        "--allow-controller", action="append", default=[], metavar="CLS",
+        help="import this custom controller class (package.module.Class) if a run names it: this runs that "
+        "module's code, so allow only code you trust (built-in controllers need nothing)",
+    )
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    kw = dict(scenario=a.scenario, width=a.width, height=a.height, fps=a.fps, duration=a.duration, video=not a.no_video)
+    kw = dict(scenario=a.scenario, width=a.width, height=a.height, fps=a.fps, duration=a.duration, video=not a.no_video,
+              allowed_controllers=tuple(a.allow_controller))
     try:
+        check_arguments(width=a.width, height=a.height, fps=a.fps, duration=a.duration, jobs=a.jobs, out=a.out)
+        if a.scenario is not None:
+            from vsr_mj.config import check_name
+
+            check_name("--scenario", a.scenario)
         if not a.path.is_dir():
             raise records.RecordError(f"{a.path}: no such folder")
         if (a.path / records.BEST).exists():
@@ -305,23 +366,35 @@ def main(argv=None) -> int:
         runs = _runs_under(a.path)
         if not runs:
             raise records.RecordError(f"{a.path}: no finished runs (folders with {records.RESULT}) under it")
-        todo = []
+        todo, failed = [], []
         for r in runs:
-            best = records.read_json(r / records.BEST)
-            if not a.force and outputs(r, a.scenario, best.get("evolution_scenario"))["video"].exists():
-                print(f"skip (rendered): {r}")
+            try:
+                best = records.read_json(r / records.BEST)
+                if not isinstance(best, dict):
+                    raise records.RecordError(f"{r / records.BEST}: not a best-individual record")
+                if not a.force and outputs(r, a.scenario, best.get("evolution_scenario"))["video"].exists():
+                    print(f"skip (rendered): {r}")
+                    continue
+            except (records.RecordError, ConfigError) as e:
+                print(f"failed: {r}: {e}", flush=True)
+                failed.append((str(r), str(e)))
                 continue
             todo.append((str(r), kw))
         from vsr_mj.evaluator import usable_cores
 
         jobs = a.jobs or usable_cores()
-        failed = 0
         ctx = multiprocessing.get_context("spawn")  # a GL context does not survive fork
-        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=ctx) as pool:
             for run, status in pool.map(_render_one, todo):
                 print(f"{status}: {run}" if status != "ok" else f"rendered: {run}", flush=True)
-                failed += status != "ok"
-        return 1 if failed else 0
+                if status != "ok":
+                    failed.append((run, status.removeprefix("failed: ")))
+        if failed:
+            print(f"vsr_mj.render: could not render {len(failed)} of {len(runs)} runs:", file=sys.stderr)
+            for run, why in failed:
+                print(f"  {run}: {why}", file=sys.stderr)
+            return 1
+        return 0
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         print(f"vsr_mj.render: error: {e}", file=sys.stderr)
         return 2

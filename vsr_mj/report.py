@@ -14,8 +14,19 @@ seeds) and writes, into --out (default SWEEP_DIR/report):
   scenario): behaviour maps, the DFT magnitudes of the best's CoM x and z trajectories embedded in
   2-D by metric MDS, coloured by controller; behaviour.csv quantifies them: the mean pairwise
   descriptor distance within each controller's cloud and the distance between the clouds' centres;
-* report.md: all of it together, with the number of runs behind every cell, and the runs that
-  were incomplete or failed (listed, never fatal).
+* report.md: all of it together, with the number of runs behind every cell, the runs that
+  were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
+
+Diverged runs (the physics blew up) follow one rule, `outcome` (and `split`, which groups by it):
+a run is left out of a measure (its evolution fitness, or a validation scenario's distance) when
+that measure is not finite, or, for fitness, when result.json's status is not "complete", or when
+the measure's CoM trajectory (com_<evolution scenario> for fitness, com_<scenario> otherwise) holds
+a non-finite value; a trajectory with NaN and a non-finite distance are one and the same. A run
+whose fitness is left out is left out of everything that uses it: fitness cells, rho, fig2 and the
+fitness-based behaviour panel (fig5). rho = mean distance / mean fitness over the runs kept in
+that distance cell (those of them whose fitness diverged too left out of rho). Every table cell,
+fig2 curve and behaviour panel counts the runs it left out as diverged (`<controller>_diverged`),
+with the same rule over the same runs, so the counts of a cell and of its figure agree.
 """
 
 from __future__ import annotations
@@ -45,7 +56,9 @@ class Run:
     controller: str
     env: str
     seed: int
-    fitness: float
+    status: str  # result.json's; anything but "complete" means the fitness diverged
+    evolution: str  # the scenario the fitness is measured in
+    fitness: float  # nan where result.json has null
     validation: dict  # scenario -> distance (mm)
     history: list | None
     trajectories: dict
@@ -60,6 +73,8 @@ class Sweep:
 def load(folder: Path) -> Sweep:
     """Every run folder under `folder` (one with config.yaml, a checkpoint or a result)."""
     from omegaconf import OmegaConf
+
+    from vsr_mj.config import check_name  # names from records go into tables: no odd characters
 
     folder = Path(folder)
     candidates = sorted({p.parent for pat in (records.CONFIG, records.CHECKPOINT, records.RESULT) for p in folder.rglob(pat)})
@@ -81,13 +96,16 @@ def load(folder: Path) -> Sweep:
             result = records.read_json(d / records.RESULT)
             cfg = OmegaConf.load(d / records.CONFIG)
             fitness = result["fitness_mm"]
+            env = check_name("env.name", cfg.env.name)
             run = Run(
                 path=d,
-                morph=str(cfg.morph.name),
-                controller=str(cfg.controller.name),
-                env=str(cfg.env.name),
+                morph=check_name("morph.name", cfg.morph.name),
+                controller=check_name("controller.name", cfg.controller.name),
+                env=env,
                 seed=int(cfg.seed),
-                fitness=-math.inf if fitness is None else float(fitness),
+                status=str(result.get("status", "complete")),
+                evolution=str(cfg.env.get("evolution", "flat" if env == "even" else env)),  # as in conf/env/
+                fitness=math.nan if fitness is None else float(fitness),
                 validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.get("validation", {}).items()},
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
@@ -97,6 +115,37 @@ def load(folder: Path) -> Sweep:
             continue
         runs.append(run)
     return Sweep(runs, problems)
+
+
+# ---------------------------------------------------------------------------- divergence
+def outcome(run: Run, measure: str = "fitness") -> float | None:
+    """`run`'s `measure` ("fitness" or a validation scenario): the value, nan if the run diverged in it
+    (the rule of the module docstring), None if the run has no such measure."""
+    if measure == "fitness":
+        v, key = (run.fitness if run.status == "complete" else math.nan), f"com_{run.evolution}"
+    elif measure in run.validation:
+        v, key = run.validation[measure], f"com_{measure}"
+    else:
+        return None
+    com = run.trajectories.get(key)
+    if not np.isfinite(v) or (com is not None and not np.isfinite(com).all()):
+        return math.nan
+    return float(v)
+
+
+def split(runs: list, measure: str = "fitness") -> tuple[list, list]:
+    """(kept, diverged): the runs with a finite `measure` and those left out of it; runs without it in neither."""
+    kept, diverged = [], []
+    for r in runs:
+        v = outcome(r, measure)
+        if v is not None:
+            (kept if np.isfinite(v) else diverged).append(r)
+    return kept, diverged
+
+
+def diverged_in(run: Run) -> list[str]:
+    """The measures `run` diverged in, fitness first."""
+    return [m for m in ("fitness", *run.validation) if (v := outcome(run, m)) is not None and not np.isfinite(v)]
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -131,7 +180,7 @@ def _order(names, preferred):
 
 # ---------------------------------------------------------------------------- tables
 def table2(runs: list) -> list[dict]:
-    """Rows of Table 2 (env even): morph, per controller mean/sd/n, p-value."""
+    """Rows of Table 2 (env even): morph, per controller mean/sd/n/diverged (left out), p-value."""
     even = [r for r in runs if r.env == "even"]
     ctrls = _order({r.controller for r in even}, CONTROLLERS)
     rows = []
@@ -139,16 +188,21 @@ def table2(runs: list) -> list[dict]:
         row = {"morph": morph}
         groups = []
         for c in ctrls:
-            vals = [r.fitness for r in even if r.morph == morph and r.controller == c]
+            kept, div = split([r for r in even if r.morph == morph and r.controller == c])
+            vals = [outcome(r) for r in kept]
             groups.append(vals)
             row[f"{c}_mean"], row[f"{c}_sd"], row[f"{c}_n"] = summary(vals)
+            row[f"{c}_diverged"] = len(div)
         row["p_value"] = u_test(*groups[:2]) if len(groups) >= 2 else math.nan
         rows.append(row)
     return rows
 
 
 def table3(runs: list) -> list[dict]:
-    """Rows of Table 3 (env uneven): per (measure, morph), per controller mean/sd/n/rho, p-value."""
+    """Rows of Table 3 (env uneven): per (measure, morph), per controller mean/sd/n/diverged/rho, p-value.
+
+    rho = mean distance / mean fitness over the runs kept in the distance cell whose fitness is kept too.
+    """
     uneven = [r for r in runs if r.env == "uneven"]
     ctrls = _order({r.controller for r in uneven}, CONTROLLERS)
     scenarios = _order({s for r in uneven for s in r.validation}, ("flat", "step", "sin"))
@@ -158,14 +212,15 @@ def table3(runs: list) -> list[dict]:
             row = {"measure": measure, "morph": morph}
             groups = []
             for c in ctrls:
-                sel = [r for r in uneven if r.morph == morph and r.controller == c]
-                vals = [r.fitness if measure == "fitness" else r.validation.get(measure, math.nan) for r in sel]
+                kept, div = split([r for r in uneven if r.morph == morph and r.controller == c], measure)
+                vals = [outcome(r, measure) for r in kept]
                 groups.append(vals)
-                m, s, n = summary(vals)
-                row[f"{c}_mean"], row[f"{c}_sd"], row[f"{c}_n"] = m, s, n
+                row[f"{c}_mean"], row[f"{c}_sd"], row[f"{c}_n"] = summary(vals)
+                row[f"{c}_diverged"] = len(div)
                 if measure != "fitness":
-                    fm = summary([r.fitness for r in sel])[0]
-                    row[f"{c}_rho"] = m / fm if np.isfinite(m) and np.isfinite(fm) and fm != 0 else math.nan
+                    both = split(kept)[0]
+                    dm, fm = summary([outcome(r, measure) for r in both])[0], summary([outcome(r) for r in both])[0]
+                    row[f"{c}_rho"] = dm / fm if np.isfinite(dm) and np.isfinite(fm) and fm != 0 else math.nan
             row["p_value"] = u_test(*groups[:2]) if len(groups) >= 2 else math.nan
             rows.append(row)
     return rows
@@ -190,7 +245,7 @@ def _table_markdown(rows: list, keys: list[str], fields: list[tuple[str, object]
 
 _MEAN = ("mean (mm)", lambda r, c: fmt(r[f"{c}_mean"]))
 _SD = ("sd", lambda r, c: fmt(r[f"{c}_sd"]))
-_N = ("n", lambda r, c: str(r[f"{c}_n"]))
+_N = ("n (diverged)", lambda r, c: f"{r[f'{c}_n']} ({r[f'{c}_diverged']})")
 _RHO = ("rho", lambda r, c: fmt(r.get(f"{c}_rho"), 2) if r["measure"] != "fitness" else "")
 
 
@@ -224,8 +279,8 @@ def embed(descriptors: np.ndarray, seed: int = 0) -> np.ndarray:
     from sklearn.manifold import MDS
 
     d = np.asarray(descriptors, dtype=np.float64)
-    if len(d) == 1:
-        return np.zeros((1, 2))
+    if len(d) <= 1:
+        return np.zeros((len(d), 2))
     import inspect
 
     params = inspect.signature(MDS).parameters
@@ -258,22 +313,31 @@ def spread(descriptors: np.ndarray, labels: list) -> dict:
     return out
 
 
-def behaviour_panels(runs: list, env: str, scenario_of) -> list[dict]:
-    """Per panel: runs with a trajectory for the panel's scenario, descriptors, MDS and spread."""
+def behaviour_panels(runs: list, env: str, measures_of) -> list[dict]:
+    """Per (morph, measure) panel, measure "fitness" (the evolution scenario's trajectory) or a validation
+    scenario: the runs kept in the measure (`split`, so those of its table cell) that have its trajectory,
+    descriptors, MDS, spread, and per controller the runs left out as diverged."""
     sel = [r for r in runs if r.env == env]
     panels = []
-    scenarios = scenario_of(sel)
     for morph in _order({r.morph for r in sel}, MORPHS):
-        for sc in scenarios:
-            group = [r for r in sel if r.morph == morph and f"com_{sc}" in r.trajectories]
-            if not group:
+        mine = [r for r in sel if r.morph == morph]
+        for m in measures_of(sel):
+            key = (lambda r: f"com_{r.evolution}") if m == "fitness" else (lambda r: f"com_{m}")
+            if not any(key(r) in r.trajectories for r in mine):
                 continue
-            lengths = {len(r.trajectories[f"com_{sc}"]) for r in group}
-            n = max(lengths, key=lambda L: sum(len(r.trajectories[f"com_{sc}"]) == L for r in group))
-            group = [r for r in group if len(r.trajectories[f"com_{sc}"]) == n]
-            desc = np.stack([descriptor(r.trajectories[f"com_{sc}"]) for r in group])
+            ctrls = _order({r.controller for r in mine}, CONTROLLERS)
+            kept, div = split(mine, m)
+            group = [r for r in kept if key(r) in r.trajectories]
+            if group:
+                lengths = [len(r.trajectories[key(r)]) for r in group]
+                n = max(set(lengths), key=lengths.count)
+                group = [r for r in group if len(r.trajectories[key(r)]) == n]
+            desc = np.stack([descriptor(r.trajectories[key(r)]) for r in group]) if group else np.zeros((0, 0))
             labels = [r.controller for r in group]
-            panels.append({"morph": morph, "scenario": sc, "labels": labels, "xy": embed(desc), "spread": spread(desc, labels)})
+            sp = {f"{c}_{k}": v for c in ctrls for k, v in (("within", math.nan), ("n", 0))} | spread(desc, labels)
+            sp |= {f"{c}_diverged": sum(r.controller == c for r in div) for c in ctrls}
+            scenario = mine[0].evolution if m == "fitness" else m
+            panels.append({"morph": morph, "scenario": scenario, "measure": m, "labels": labels, "xy": embed(desc), "spread": sp})
     return panels
 
 
@@ -293,33 +357,51 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
     return paths
 
 
+def fitness_curves(runs: list, env: str) -> list[dict]:
+    """Per (morph, controller) with histories: per generation, the mean and sd (ddof 1, 0 for one value)
+    of best_fitness_mm over the runs kept in fitness (`split`), non-finite entries left out (mean nan
+    where none is finite); n = runs behind the curve, diverged = runs left out."""
+    sel = [r for r in runs if r.env == env]
+    curves = []
+    for morph in _order({r.morph for r in sel if r.history}, MORPHS):
+        for c in _order({r.controller for r in sel if r.morph == morph and r.history}, CONTROLLERS):
+            kept, div = split([r for r in sel if r.morph == morph and r.controller == c])
+            hs = [r.history for r in kept if r.history]
+            n = min((len(h) for h in hs), default=0)
+            best = np.array([[row["best_fitness_mm"] for row in h[:n]] for h in hs], dtype=np.float64).reshape(len(hs), n)
+            fin = np.isfinite(best)
+            cnt = fin.sum(axis=0)
+            mean = np.where(cnt > 0, np.where(fin, best, 0.0).sum(axis=0) / np.maximum(cnt, 1), math.nan)
+            ss = np.where(fin, best - mean, 0.0) ** 2
+            sd = np.where(cnt > 1, np.sqrt(ss.sum(axis=0) / np.maximum(cnt - 1, 1)), 0.0)
+            curves.append({"morph": morph, "controller": c, "mean": mean, "sd": sd, "n": len(hs), "diverged": len(div)})
+    return curves
+
+
 def figure2(runs: list, env: str, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sel = [r for r in runs if r.env == env and r.history]
-    morphs = _order({r.morph for r in sel}, MORPHS)
+    curves = fitness_curves(runs, env)
+    morphs = _order({cv["morph"] for cv in curves}, MORPHS)
     if not morphs:
         return []
     fig, axes = plt.subplots(1, len(morphs), figsize=(4 * len(morphs), 3.2), squeeze=False, sharey=False)
     for ax, morph in zip(axes[0], morphs):
-        for c in _order({r.controller for r in sel if r.morph == morph}, CONTROLLERS):
-            hs = [r.history for r in sel if r.morph == morph and r.controller == c]
-            n = min(len(h) for h in hs)
-            best = np.array([[row["best_fitness_mm"] for row in h[:n]] for h in hs])
-            gen = np.arange(n)
-            m = best.mean(axis=0)
-            sd = best.std(axis=0, ddof=1) if len(hs) > 1 else np.zeros(n)
-            ax.plot(gen, m, color=COLOURS.get(c), label=f"{c} (n={len(hs)})")
+        for cv in (cv for cv in curves if cv["morph"] == morph):
+            c, m, sd = cv["controller"], cv["mean"], cv["sd"]
+            gen = np.arange(len(m))
+            ax.plot(gen, m, color=COLOURS.get(c), label=f"{c} (n={cv['n']}, {cv['diverged']} diverged left out)")
             ax.fill_between(gen, m - sd, m + sd, color=COLOURS.get(c), alpha=0.2)
         ax.set_title(morph)
         ax.set_xlabel("generation")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     axes[0][0].set_ylabel("best fitness (mm)")
-    fig.suptitle(f"Best fitness during evolution ({env} environment; mean, shaded +- 1 sd across seeds)", fontsize=10)
+    fig.suptitle(f"Best fitness during evolution ({env} environment; mean, shaded +- 1 sd across seeds)\n"
+                 f"diverged runs and non-finite generations left out", fontsize=10)
     fig.tight_layout()
     return _save(fig, out, f"fig2_{env}")
 
@@ -335,20 +417,28 @@ def behaviour_figure(panels: list, stem: str, title: str, out: Path) -> list[Pat
     morphs = _order({p["morph"] for p in panels}, MORPHS)
     scs = _order({p["scenario"] for p in panels}, ("flat", "step", "sin"))
     fig, axes = plt.subplots(len(scs), len(morphs), figsize=(3.6 * len(morphs), 3.2 * len(scs)), squeeze=False)
+    used = set()
     for p in panels:
-        ax = axes[scs.index(p["scenario"])][morphs.index(p["morph"])]
-        for c in _order(set(p["labels"]), CONTROLLERS):
-            idx = [i for i, lab in enumerate(p["labels"]) if lab == c]
-            ax.scatter(p["xy"][idx, 0], p["xy"][idx, 1], s=18, color=COLOURS.get(c), label=f"{c} (n={len(idx)})", alpha=0.8)
-        ax.set_title(f"{p['morph']}, {p['scenario']}", fontsize=9)
+        i, j = scs.index(p["scenario"]), morphs.index(p["morph"])
+        ax, left = axes[i][j], 0
+        used.add((i, j))
+        for c in _order({k[: -len("_diverged")] for k in p["spread"] if k.endswith("_diverged")}, CONTROLLERS):
+            idx = [q for q, lab in enumerate(p["labels"]) if lab == c]
+            k = p["spread"][f"{c}_diverged"]
+            left += k
+            ax.scatter(p["xy"][idx, 0], p["xy"][idx, 1], s=18, color=COLOURS.get(c), label=f"{c} (n={len(idx)}, {k} diverged left out)", alpha=0.8)
+        ax.set_title(f"{p['morph']}, {p['scenario']}" + (f" ({left} diverged left out)" if left else ""), fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
         ax.legend(fontsize=7)
-    for row in axes:
-        for ax in row:
-            if not ax.has_data():
+    for i, row in enumerate(axes):
+        for j, ax in enumerate(row):
+            if (i, j) not in used:
                 ax.axis("off")
-    fig.suptitle(title, fontsize=10)
+    left = sum(v for p in panels for k, v in p["spread"].items() if k.endswith("_diverged"))
+    import textwrap
+
+    fig.suptitle(textwrap.fill(title, int(14 * 3.6 * len(morphs))) + (f"\n{left} diverged trajectories left out" if left else ""), fontsize=10)
     fig.tight_layout()
     return _save(fig, out, stem)
 
@@ -356,7 +446,11 @@ def behaviour_figure(panels: list, stem: str, title: str, out: Path) -> list[Pat
 # ---------------------------------------------------------------------------- the report
 def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
     sweep_dir = Path(sweep_dir)
-    out = Path(out) if out else sweep_dir / "report"
+    if out is None:
+        out = sweep_dir / "report"
+        if out.is_symlink() or (out.exists() and not out.resolve().is_relative_to(sweep_dir.resolve())):
+            raise records.RecordError(f"{out}: a link out of the sweep folder; refusing to write there (choose --out)")
+    out = Path(out)
     sw = load(sweep_dir)
     if not sw.runs and not sw.problems:
         raise records.RecordError(f"{sweep_dir}: no run folders under it")
@@ -369,7 +463,7 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
     for env in ("even", "uneven"):
         for p in figure2(sw.runs, env, out):
             files[p.name] = p
-    even_panels = behaviour_panels(sw.runs, "even", lambda rs: ["flat"])
+    even_panels = behaviour_panels(sw.runs, "even", lambda rs: ["fitness"])
     uneven_panels = behaviour_panels(sw.runs, "uneven", lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
     for p in behaviour_figure(even_panels, "fig5", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out):
         files[p.name] = p
@@ -378,8 +472,9 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
     brows = []
     for env, panels in (("even", even_panels), ("uneven", uneven_panels)):
         for p in panels:
-            brows.append({"env": env, "morph": p["morph"], "scenario": p["scenario"], **p["spread"]})
-    cols = sorted({k for r in brows for k in r}, key=lambda k: (k not in ("env", "morph", "scenario"), k))
+            brows.append({"env": env, "morph": p["morph"], "scenario": p["scenario"], "measure": p["measure"], **p["spread"]})
+    head = ("env", "morph", "scenario", "measure")
+    cols = sorted({k for r in brows for k in r}, key=lambda k: (head.index(k) if k in head else len(head), k))
     records.write_csv(out / "behaviour.csv", cols or ["env"], [{k: r.get(k, "") for k in cols} for r in brows])
     files["behaviour.csv"] = out / "behaviour.csv"
     files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sw, t2, t3, brows, files))
@@ -389,23 +484,30 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
 def _markdown(sweep_dir, sw, t2, t3, brows, files) -> str:
     from collections import Counter
 
+    div = [(r, diverged_in(r)) for r in sw.runs]
+    div = [(r, ms) for r, ms in div if ms]
     counts = Counter((r.env, r.morph, r.controller) for r in sw.runs)
-    lines = [f"# Report: {sweep_dir}", "", f"{len(sw.runs)} complete runs; {len(sw.problems)} incomplete or failed.", ""]
-    lines += ["| env | morph | controller | runs |", "|---|---|---|---|"]
-    lines += [f"| {e} | {m} | {c} | {n} |" for (e, m, c), n in sorted(counts.items())]
-    lines += ["", "## Table 2: even environment (fitness, mm; n = runs behind each cell)", "", table2_markdown(t2)]
-    lines += ["## Table 3: uneven environment (mm; rho = mean distance / mean fitness; n = runs)", "", table3_markdown(t3)]
+    dcounts = Counter((r.env, r.morph, r.controller) for r, _ in div)
+    lines = [f"# Report: {sweep_dir}", "",
+             f"{len(sw.runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
+             f"{len(sw.problems)} incomplete or failed.", ""]
+    lines += ["| env | morph | controller | runs | diverged |", "|---|---|---|---|---|"]
+    lines += [f"| {e} | {m} | {c} | {n} | {dcounts[(e, m, c)]} |" for (e, m, c), n in sorted(counts.items())]
+    lines += ["", "## Table 2: even environment (fitness, mm; n = runs behind each cell, (diverged) = runs left out as diverged)", "", table2_markdown(t2)]
+    lines += ["## Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)", "", table3_markdown(t3)]
     for stem, caption in (("fig2_even", "Figure 2 (even)"), ("fig2_uneven", "Figure 2 (uneven)"), ("fig5", "Figure 5"), ("fig6", "Figure 6")):
         if f"{stem}.png" in files:
             lines += [f"## {caption}", "", f"![{caption}]({stem}.png)", ""]
     if brows:
-        lines += ["## Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres)", ""]
-        keys = [k for k in brows[0] if k not in ("env", "morph", "scenario")]
-        keys = sorted({k for r in brows for k in r if k not in ("env", "morph", "scenario")})
+        lines += ["## Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres; diverged runs left out)", ""]
+        keys = sorted({k for r in brows for k in r if k not in ("env", "morph", "scenario", "measure")})
         lines += ["| env | morph | scenario | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
         for r in brows:
-            lines.append(f"| {r['env']} | {r['morph']} | {r['scenario']} | " + " | ".join(fmt(r.get(k, math.nan), 1) if not k.endswith("_n") else str(r.get(k, "")) for k in keys) + " |")
+            lines.append(f"| {r['env']} | {r['morph']} | {r['scenario']} | " + " | ".join(str(r.get(k, "")) if k.endswith(("_n", "_diverged")) else fmt(r.get(k, math.nan), 1) for k in keys) + " |")
         lines.append("")
+    if div:
+        lines += ["## Diverged runs", "", "Each is left out of the measures listed (see the module docstring of vsr_mj.report for the rule).", ""]
+        lines += [f"- `{r.path}`: {', '.join(ms)}" + (f" (status: {r.status})" if r.status != "complete" else "") for r, ms in div] + [""]
     if sw.problems:
         lines += ["## Incomplete or failed runs", ""] + [f"- `{p}`: {why}" for p, why in sw.problems] + [""]
     return "\n".join(lines)

@@ -81,14 +81,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from vsr_mj import kernels
-from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig, to_object
+from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig, to_object, validate
 from vsr_mj.morphology import Morphology
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -150,11 +149,7 @@ def bond_parameters(physics: PhysicsConfig) -> BondParameters:
 
 def validate_physics(physics: PhysicsConfig) -> None:
     """Raise ConfigError naming the `physics.*` key whose value is impossible."""
-    for key in ("side_m", "density_kg_m3", "youngs_modulus_pa", "floor_damping_ratio", "contact_stiffness_ratio"):
-        _require(f"physics.{key}", getattr(physics, key), lambda v: v > 0, "must be > 0")
-    _require("physics.poisson_ratio", physics.poisson_ratio, lambda v: -1.0 < v < 0.5, "must be in (-1, 0.5)")
-    for key in ("friction", "link_damping_ratio", "global_damping_ratio", "static_friction", "dynamic_friction"):
-        _require(f"physics.{key}", getattr(physics, key), lambda v: v >= 0, "must be >= 0")
+    validate(physics, PhysicsConfig, "physics.")
     for key, choices in (
         ("collision_shape", _SHAPES), ("bond_layout", BOND_LAYOUTS), ("floor", FLOORS), ("floor_depth", FLOOR_DEPTHS), ("bond_damper", BOND_DAMPERS)
     ):
@@ -164,23 +159,12 @@ def validate_physics(physics: PhysicsConfig) -> None:
 
 def validate_sim(sim: SimConfig) -> None:
     """Raise ConfigError naming the `sim.*` key whose value is impossible."""
-    _require("sim.timestep_s", sim.timestep_s, lambda v: v > 0, "must be > 0 (seconds)")
-    _require("sim.n_sim", sim.n_sim, lambda v: v >= 1, "must be >= 1")
-    _require("sim.substeps", sim.substeps, lambda v: v >= 1, "must be >= 1")
-    _require("sim.solver_iterations", sim.solver_iterations, lambda v: v >= 1, "must be >= 1")
+    validate(sim, SimConfig, "sim.")
     if sim.integrator not in _INTEGRATORS:
         raise ConfigError(f"sim.integrator: unknown integrator {sim.integrator!r}; choose one of {', '.join(_INTEGRATORS)}")
     for key, table in (("solver", _SOLVERS), ("cone", _CONES), ("jacobian", _JACOBIANS)):
         if getattr(sim, key) not in table:
             raise ConfigError(f"sim.{key}: {getattr(sim, key)!r} is not one of {', '.join(table)}")
-    _require("sim.solver_tolerance", sim.solver_tolerance, lambda v: v >= 0, "must be >= 0")
-    if sim.nthread is not None and sim.nthread < 1:
-        raise ConfigError(f"sim.nthread: must be >= 1 or null (all usable cores), got {sim.nthread}")
-
-
-def _require(key: str, value, ok, what: str) -> None:
-    if value is None or not math.isfinite(value) or not ok(value):
-        raise ConfigError(f"{key}: {what}, got {value!r}")
 
 
 def voxel_name(coord) -> str:
@@ -541,18 +525,9 @@ class Robot:
 
     def export(self, path: str | os.PathLike) -> Path:
         """Write the MJCF atomically to `path` and return it."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        text = self.to_xml()
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as f:
-                f.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        from vsr_mj import records
+
+        return records.write_text(Path(path), self.to_xml())
 
 
 class VoxelSensor:

@@ -8,6 +8,7 @@ population: parameter arrays are (P, n_params), senses (P, n, 3), sides (P, n).
 from __future__ import annotations
 
 import importlib
+from collections.abc import Collection
 from typing import Any, ClassVar
 
 import numpy as np
@@ -107,21 +108,52 @@ class Controller:
         return f"{type(self).__name__}(n={self.n}, |theta|={self.n_params})"
 
 
-def load(cfg: Any, n_voxels: int, control_period_s: float) -> Controller:
-    """Instantiate the controller a `controller` config node names.
+# The built-in controllers, resolved without importing any module a record names.
+BUILTIN = {
+    "vsr_mj.controllers.nonsensing.NonSensing": "vsr_mj.controllers.nonsensing",
+    "vsr_mj.controllers.sensing.Sensing": "vsr_mj.controllers.sensing",
+}
+
+
+def resolve(path: str, allowed: Collection[str] | None = None) -> type:
+    """The Controller subclass that `path` ("package.module.Class") names.
+
+    Args:
+        path: the import path (`controller.cls`).
+        allowed: None when `path` comes from the user's own config (any importable class);
+            otherwise `path` comes from a record, which may be someone else's: only the
+            built-in classes and those listed here are imported (importing runs the module's code).
 
     Raises:
-        ConfigError: naming `controller.cls` or `controller.params.*` when the class cannot be
-            found or rejects a parameter.
+        ConfigError: naming `controller.cls`.
     """
-    path = cfg.cls
-    module_name, _, cls_name = path.replace(":", ".").rpartition(".")
+    path = str(path).replace(":", ".")
+    module_name, _, cls_name = path.rpartition(".")
+    if path in BUILTIN:
+        module_name = BUILTIN[path]
+    elif allowed is not None and path not in allowed:
+        raise ConfigError(
+            f"controller.cls: the record names {path!r}, which is not a built-in controller; importing it would run "
+            f"code from outside vsr_mj. If you trust it, allow it with --allow-controller {path}"
+        )
     try:
         cls = getattr(importlib.import_module(module_name), cls_name)
     except (ImportError, AttributeError, ValueError) as e:
         raise ConfigError(f"controller.cls: cannot import {path!r} ({e})") from None
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ConfigError(f"controller.cls: {path!r} is not a vsr_mj.controllers.Controller subclass")
+    return cls
+
+
+def load(cfg: Any, n_voxels: int, control_period_s: float, allowed: Collection[str] | None = None) -> Controller:
+    """Instantiate the controller a `controller` config node names (`allowed`: see `resolve`).
+
+    Raises:
+        ConfigError: naming `controller.cls` or `controller.params.*` when the class cannot be
+            found or rejects a parameter.
+    """
+    cls = resolve(cfg.cls, allowed)
+    cls_name = cls.__name__
     params = dict(cfg.params or {})
     try:
         return cls(

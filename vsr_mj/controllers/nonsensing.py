@@ -21,8 +21,8 @@ class NonSensing(Controller):
 
     def __init__(self, n_voxels: int, *, amplitude_m: float = 0.001, **common):
         super().__init__(n_voxels, **common)
-        if not amplitude_m >= 0:
-            raise ConfigError(f"controller.params.amplitude_m: must be >= 0, got {amplitude_m}")
+        if not (np.isfinite(amplitude_m) and amplitude_m >= 0):
+            raise ConfigError(f"controller.params.amplitude_m: must be a finite number >= 0, got {amplitude_m}")
         self.amplitude = float(amplitude_m)
 
     @property

@@ -34,10 +34,10 @@ class Sensing(Controller):
 
     def __init__(self, n_voxels: int, *, hidden_ratio: float = 0.65, init_range: float = 1.0, **common):
         super().__init__(n_voxels, **common)
-        if not hidden_ratio > 0:
-            raise ConfigError(f"controller.params.hidden_ratio: must be > 0, got {hidden_ratio}")
-        if not init_range > 0:
-            raise ConfigError(f"controller.params.init_range: must be > 0, got {init_range}")
+        if not (np.isfinite(hidden_ratio) and hidden_ratio > 0):
+            raise ConfigError(f"controller.params.hidden_ratio: must be a finite number > 0, got {hidden_ratio}")
+        if not (np.isfinite(init_range) and init_range > 0):
+            raise ConfigError(f"controller.params.init_range: must be a finite number > 0, got {init_range}")
         self.h = hidden_units(self.n, hidden_ratio)
         self.n_inputs = 3 * self.n + 1
         self.init_range = float(init_range)

@@ -1,0 +1,75 @@
+"""Sweeps (`python -m vsr_mj.main -m ...`): one sweep per folder, and a bad job fails alone.
+
+`SweepCallback` (registered in conf/config.yaml's `hydra.callbacks`) runs in the process that
+launches the sweep. At the start it locks the sweep folder (`records.FolderLock`: a second
+sweep over the same `hydra.sweep.dir` is refused before anything is written). A job that fails
+(a bad value, a busy or finished run folder, a run where every evaluation diverged, a bug) does
+not stop the others: `vsr_mj.main` records it with `job_failed` and returns. At the end the
+callback prints the failed jobs, writes them to `failed_jobs.json` in the sweep folder and exits
+with status 1; a sweep in which every job succeeded removes a `failed_jobs.json` of an earlier
+attempt. Jobs write their failure records into the sweep folder, so this works with every
+launcher whose jobs share it (basic, joblib, submitit on a shared file system).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+
+from vsr_mj import records
+
+FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
+FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures
+
+_lock: records.FolderLock | None = None  # module-level: the callback itself is pickled to workers
+
+
+def job_failed(hc: Any, code: int, message: str) -> None:
+    """Record that this sweep job failed (`hc`: its HydraConfig) and say so on stderr."""
+    overrides = list(hc.overrides.task)
+    print(f"vsr_mj.main: error: job {hc.job.num} ({' '.join(overrides)}): {message}", file=sys.stderr, flush=True)
+    entry = {"job": int(hc.job.num), "overrides": overrides, "dir": str(hc.runtime.output_dir), "exit": int(code), "error": message}
+    records.write_json(Path(hc.sweep.dir) / FAILURES / f"{int(hc.job.num):06d}.json", entry)
+
+
+def failures(sweep_dir: Path) -> list[dict]:
+    """The failure records of a sweep's jobs so far, by job number."""
+    folder = Path(sweep_dir) / FAILURES
+    return [records.read_json(p) for p in sorted(folder.glob("*.json"))] if folder.is_dir() else []
+
+
+class SweepCallback(Callback):
+    def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        global _lock
+        sweep_dir = Path(config.hydra.sweep.dir)
+        try:
+            _lock = records.FolderLock(sweep_dir).acquire()
+        except records.FolderBusy as e:
+            print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
+            raise SystemExit(2) from None
+        shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        global _lock
+        sweep_dir = Path(config.hydra.sweep.dir)
+        failed = failures(sweep_dir)
+        try:
+            if not failed:
+                (sweep_dir / FAILED_JOBS).unlink(missing_ok=True)
+                return
+            records.write_json(sweep_dir / FAILED_JOBS, failed)
+            lines = [f"  job {f['job']} ({' '.join(f['overrides'])}), exit {f['exit']}: {f['error']}" for f in failed]
+            print(
+                f"vsr_mj.main: {len(failed)} job(s) of the sweep failed (listed in {sweep_dir / FAILED_JOBS}):\n" + "\n".join(lines),
+                file=sys.stderr, flush=True,
+            )
+            raise SystemExit(1)
+        finally:
+            shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
+            if _lock is not None:
+                _lock.release()
+                _lock = None
