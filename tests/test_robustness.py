@@ -197,6 +197,22 @@ def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
     assert target.read_bytes() == b"precious"
 
 
+@pytest.mark.parametrize("change, message", [
+    ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
+    ({"theta": "abc"}, "not a best-individual record"),
+    ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
+    ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
+    ({"config": [1, 2]}, "not a best-individual record"),
+])
+def test_a_crafted_best_record_is_a_clear_error(finished_run, tmp_path, change, message, capsys):
+    run = crafted(finished_run, tmp_path, **change)
+    before = snapshot(run)
+    assert render.main([str(run), "--no-video"]) == 2
+    err = capsys.readouterr().err
+    assert str(run / records.BEST) in err and message in err
+    assert snapshot(run) == before
+
+
 def test_report_refuses_odd_names_from_records(finished_run, tmp_path):
     from vsr_mj import report
 

@@ -162,7 +162,7 @@ class SimConfig:
     """How a simulation is stepped."""
 
     timestep_s: float = num(1.4e-4, gt=0)  # MuJoCo timestep (the paper's dt)
-    n_sim: int = num(10_000, ge=1)  # control steps per evaluation
+    n_sim: int = num(10_000, ge=1, le=10**8)  # control steps per evaluation
     substeps: int = num(1, ge=1)  # MuJoCo steps per control step
     integrator: str = "euler"
     solver: str = "newton"  # newton, cg or pgs

@@ -42,6 +42,7 @@ log = logging.getLogger("vsr_mj.render")
 EXPANDED = np.array([0.86, 0.22, 0.18])  # rgb at s0 + delta_s
 CONTRACTED = np.array([0.18, 0.38, 0.86])  # rgb at s0 - delta_s
 REST = np.array([0.72, 0.72, 0.70])
+REPLAY_MEMORY = 8 * 2**30  # bytes a replay may record (positions of every step)
 CHECK_M = 0.01  # floor check size (models/arena.xml: 2x2 checks per tile, 50 tiles per metre)
 
 
@@ -94,6 +95,16 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
         parts = build(cfg, capacity=1, nthread=1, allowed_controllers=allowed_controllers)
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
+    from vsr_mj.controllers import InvalidParameters
+
+    try:
+        theta = parts.controller.check(theta)
+    except InvalidParameters as e:
+        raise records.RecordError(f"{path}: field theta: {e}") from None
+    robot = parts.robot
+    need = robot.sim.n_sim * (robot.model.nq + 10 * robot.n) * 8
+    if need > REPLAY_MEMORY:
+        raise ConfigError(f"{path}: sim.n_sim = {robot.sim.n_sim}: replaying it would record {need / 2**30:.0f} GiB (at most {REPLAY_MEMORY / 2**30:.0f})")
     if scenario not in parts.gravity:
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
