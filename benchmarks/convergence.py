@@ -1,7 +1,8 @@
 """Convergence study: do the `fast` and `paper` sim presets give the same distances?
 
-    python benchmarks/convergence.py [--fast fast | --fast sim.timestep_s=3.5e-4,sim.n_sim=4000]
-                                     [--random 30] [--evolved 5] [--gens 15]
+    python -m benchmarks.convergence [--fast fast | --fast sim.timestep_s=3.5e-4,sim.n_sim=4000]
+                                     [--paper paper] [--random 30] [--evolved 5] [--gens 15]
+                                     [--pop 10] [--morph worm ...] [--controller nonsensing ...]
 
 Per morphology and controller: 30 random controllers and 5 evolved ones (the bests of 5 short
 evolutions run at the fast preset, n_pop 10) are evaluated at `paper`, at the fast preset, and at
@@ -9,12 +10,14 @@ evolutions run at the fast preset, n_pop 10) are evaluated at `paper`, at the fa
 distance moves under a change far below any physical meaning). Printed: the mean distance at
 paper, the mean absolute difference fast - paper and perturbed - paper, Spearman's rank
 correlation of each with paper, and for the evolved controllers the relative difference and the
-spread of the 5 evolved bests (the noise of evolution).
+spread of the 5 evolved bests (the noise of evolution). `--paper` replaces the reference preset
+(e.g. `sim.n_sim=300` for a quick check of the script itself).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
@@ -23,7 +26,7 @@ from scipy import stats
 from vsr_mj.build import build
 from vsr_mj.evolution import AFPO
 
-from evaluate import compose  # benchmarks/evaluate.py
+from vsr_mj.config import compose
 
 
 def evolved(parts, seeds: int, n_pop: int, n_gen: int) -> np.ndarray:
@@ -54,6 +57,8 @@ def main(argv=None) -> None:
     ap.add_argument("--fast", default="fast",
                     help="the sim preset compared with paper, or comma-separated overrides "
                          "(e.g. sim.timestep_s=3.5e-4,sim.n_sim=4000)")
+    ap.add_argument("--paper", default="paper",
+                    help="the reference sim preset, or comma-separated overrides (e.g. sim.n_sim=300)")
     ap.add_argument("--random", type=int, default=30)
     ap.add_argument("--evolved", type=int, default=5)
     ap.add_argument("--gens", type=int, default=15)
@@ -62,8 +67,10 @@ def main(argv=None) -> None:
     ap.add_argument("--controller", nargs="+", default=["nonsensing", "sensing"])
     args = ap.parse_args(argv)
     fast_over = args.fast.split(",") if "=" in args.fast else [f"sim={args.fast}"]
+    paper_over = args.paper.split(",") if "=" in args.paper else [f"sim={args.paper}"]
     label = " ".join(fast_over)
-    print(f"fast preset: {label}; {args.random} random + {args.evolved} evolved controllers "
+    reference = "" if args.paper == "paper" else f" (paper: {' '.join(paper_over)})"
+    print(f"fast preset: {label}{reference}; {args.random} random + {args.evolved} evolved controllers "
           f"({args.gens} generations of {args.pop} at {label}) per row; distances in mm")
     print("| morph | controller | set | mean at paper | mean abs(fast - paper) | Spearman fast vs paper "
           "| mean abs(perturbed - paper) | Spearman perturbed vs paper | evolved: mean rel. diff. fast | evolved: sd across seeds |")
@@ -76,9 +83,9 @@ def main(argv=None) -> None:
             rand = fast_parts.controller.random(np.random.default_rng(7), args.random)
             evo = evolved(fast_parts, args.evolved, args.pop, args.gens)
             theta = np.vstack([rand, evo])
-            paper = distances(base + ["sim=paper"], theta)
+            paper = distances(base + paper_over, theta)
             fast = distances(base + fast_over, theta)
-            perturbed = distances(base + ["sim=paper", "env.gravity_norm=9.80000098"], theta)
+            perturbed = distances(base + paper_over + ["env.gravity_norm=9.80000098"], theta)
             for name, sl in (("random", slice(0, args.random)), ("evolved", slice(args.random, None))):
                 p, f, q = paper[sl], fast[sl], perturbed[sl]
                 rho_f = stats.spearmanr(p, f).statistic if len(p) > 2 else float("nan")
@@ -98,4 +105,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,6 +1,6 @@
 """Evaluation speed of the framework, and where its time goes.
 
-    python benchmarks/evaluate.py [--sim paper fast] [--pop 31] [--morph worm ...]
+    python -m benchmarks.evaluate [--sim paper fast] [--pop 31] [--morph worm ...]
 
 For each morphology and controller: `Evaluator.evaluate` of P random individuals (closed loop,
 every control step, the floor and the damper term of `vsr_mj.simulation` every MuJoCo step), on
@@ -18,25 +18,16 @@ same controls) no longer simulates the same robot, so no pure-C or naive-loop co
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import mujoco
 import numpy as np
 
 from vsr_mj.build import build
+from vsr_mj.config import compose
 from vsr_mj.evaluator import usable_cores
 
-
-
-def compose(overrides):
-    from hydra import compose as hcompose
-    from hydra import initialize_config_dir
-
-    from vsr_mj import config
-
-    config.register()
-    with initialize_config_dir(config_dir=str(config.CONF_DIR), version_base="1.3"):
-        return hcompose(config_name="config", overrides=list(overrides))
 
 
 class _TimedBatch:
@@ -91,7 +82,7 @@ VOXELYZE_WORM_MS = 12.0  # Kriegman's Voxelyze, one 10,000-step worm evaluation,
 VOXELYZE_WORM_STEPS = 0.8e6  # its steps/s for the 4-voxel worm; 46 k steps/s for a 48-voxel body
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pop", type=int, default=31, help="population evaluated at once (P)")
     ap.add_argument("--sim", nargs="+", default=["paper", "fast"], help="sim presets (conf/sim)")
@@ -101,7 +92,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3,
                     help="repetitions; the fastest counts")
     ap.add_argument("--convergence", action="store_true", help="also run benchmarks/convergence.py")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     cores = usable_cores()
     print(f"mujoco {mujoco.__version__}, {cores} usable cores, {args.nthread or cores} Batch threads, P = {args.pop}; "
@@ -146,11 +137,11 @@ def main() -> None:
                 print("|---|---|" + "---|" * len(keys))
             print(f"| {sim} | {morph} | " + " | ".join(f"{us[k]:.1f}" for k in keys) + " |")
     if args.convergence:
-        import convergence
+        from benchmarks import convergence
 
         print()
         convergence.main([])
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

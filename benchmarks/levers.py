@@ -4,17 +4,19 @@ MuJoCo alone: pure C microseconds per MuJoCo step per simulation. Since the defa
 vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matter only at
 `physics.floor=mujoco`; the physics levers of the parity work are `benchmarks/parity_levers.py`.
 
-    python benchmarks/levers.py
+    python -m benchmarks.levers [--morph worm tripod] [--variant base sphere ...] [--steps 2000]
 
 Each variant of the physics/sim config is stepped P = 31 simulations on one thread, 2,000 steps
-at Δt = 0.14 ms: "rest" at the rest controls (the robot standing still), "moving" with random
-target sides in [0.9, 1.1] s0 drawn every 5 ms (the robot jiggling, as under a controller; the
-controls change between `Batch.step(nstep=...)` calls, so no Python runs per step). The README's
-lever table quotes these figures.
+(--steps) at Δt = 0.14 ms: "rest" at the rest controls (the robot standing still), "moving" with
+random target sides in [0.9, 1.1] s0 drawn every 5 ms (the robot jiggling, as under a controller;
+the controls change between `Batch.step(nstep=...)` calls, so no Python runs per step). The
+README's lever table quotes these figures.
 """
 
 from __future__ import annotations
 
+import argparse
+import sys
 import time
 
 import numpy as np
@@ -75,8 +77,19 @@ def us_per_step(name: str, phys: dict, sim: dict, moving: bool, P: int = 31, n: 
     return (time.perf_counter() - t) / n / P * 1e6
 
 
-if __name__ == "__main__":
-    for name in ["worm", "tripod"]:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--morph", nargs="+", default=["worm", "tripod"])
+    ap.add_argument("--variant", nargs="+", default=[v for v, _, _ in VARIANTS], choices=[v for v, _, _ in VARIANTS],
+                    metavar="VARIANT", help="only these variants (default: all)")
+    ap.add_argument("--steps", type=int, default=2000, help="timed MuJoCo steps per variant")
+    args = ap.parse_args(argv)
+    variants = [v for v in VARIANTS if v[0] in args.variant]
+    for name in args.morph:
         for moving in (False, True):
-            cells = "  ".join(f"{v} {us_per_step(name, p, s, moving):.1f}" for v, p, s in VARIANTS)
+            cells = "  ".join(f"{v} {us_per_step(name, p, s, moving, n=args.steps):.1f}" for v, p, s in variants)
             print(f"{name} {'moving' if moving else 'rest'}: {cells}", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,12 +1,15 @@
 """Model size, rest sag, scaling error and the time of one 1.4 s simulation per built-in morphology.
 
-    python benchmarks/model.py [overrides of the physics config, e.g. bond_layout=x8]
+    python -m benchmarks.model [overrides of the physics config, e.g. bond_layout=x8]
+                               [--morph worm biped tripod] [--steps 10000] [--repeat 3]
 
 Every simulation is `vsr_mj.simulation.Simulation` (the floor and the damper term included), on
-one thread, holding fixed target sides; the time is one 1.4 s simulation at the rest side, best
-of 3. The scaling error compares the bonds at 1.1 and 0.9 s0 with the loaded rest shape.
+one thread, holding fixed target sides for --steps steps (the sim config's n_sim, 1.4 s); the time
+is one such simulation at the rest side, best of --repeat. The scaling error compares the bonds at
+1.1 and 0.9 s0 with the loaded rest shape.
 """
 
+import argparse
 import sys
 import time
 
@@ -14,7 +17,7 @@ import mujoco
 import numpy as np
 
 from vsr_mj import morphology
-from vsr_mj.config import PhysicsConfig
+from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
 from vsr_mj.simulation import Simulation
 
@@ -29,13 +32,21 @@ def settle(robot: Robot, factor: float, sim: Simulation | None = None) -> np.nda
     return sim.qpos.copy()
 
 
-def main() -> None:
-    physics = PhysicsConfig(**{k: _value(v) for k, v in (a.split("=", 1) for a in sys.argv[1:])})
-    print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; physics overrides: {' '.join(sys.argv[1:]) or '(none)'}")
-    print("| morph | nbody | ntendon | nu | rest sag / side | scaling error 1.1 / 0.9 (worst bond, vs rest) | 1.4 s sim, ms |")
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("overrides", nargs="*", help="KEY=VALUE overrides of the physics config, e.g. bond_layout=x8")
+    ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod"])
+    ap.add_argument("--steps", type=int, default=SimConfig().n_sim, help="steps per simulation (default: %(default)s)")
+    ap.add_argument("--repeat", type=int, default=3, help="timed simulations; the fastest counts")
+    args = ap.parse_args(argv)
+    physics = PhysicsConfig(**{k: _value(v) for k, v in (a.split("=", 1) for a in args.overrides)})
+    sim_cfg = SimConfig(n_sim=args.steps)
+    print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; physics overrides: {' '.join(args.overrides) or '(none)'}")
+    print("| morph | nbody | ntendon | nu | rest sag / side | scaling error 1.1 / 0.9 (worst bond, vs rest) "
+          f"| {sim_cfg.n_sim * sim_cfg.timestep_s:g} s sim, ms |")
     print("|---|---|---|---|---|---|---|")
-    for name in ("worm", "biped", "tripod"):
-        r = Robot(morphology.builtin(name), physics)
+    for name in args.morph:
+        r = Robot(morphology.builtin(name), physics, sim_cfg)
         m = r.model
         q_rest = settle(r, 1.0)
         c = r.centres(q_rest)[0]
@@ -50,7 +61,7 @@ def main() -> None:
             errs.append(np.abs(bond_len(settle(r, f)) / bond_len(q_rest) / f - 1).max())
         sim = Simulation(r, 1, 1)
         best = np.inf
-        for _ in range(3):
+        for _ in range(args.repeat):
             t = time.perf_counter()
             settle(r, 1.0, sim)
             best = min(best, time.perf_counter() - t)
@@ -69,4 +80,4 @@ def _value(text: str):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

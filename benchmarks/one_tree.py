@@ -1,6 +1,6 @@
 """The remaining lever for a larger timestep, measured: each robot as ONE kinematic tree.
 
-    python benchmarks/one_tree.py [--morph worm biped tripod]
+    python -m benchmarks.one_tree [--morph worm biped tripod] [--dt 0.5 1.0 1.4 2.0 2.8 3.5 5.0 7.0]
 
 `implicitfast` integrates tendon damping implicitly, but only within the sparsity of the mass
 matrix, i.e. between bodies of one kinematic tree; in vsr_mj every voxel is its own tree (a free
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import sys
 import time
 import types
 import xml.etree.ElementTree as ET
@@ -36,8 +37,8 @@ from vsr_mj import morphology, stability
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot, voxel_name
 
-from levers import jiggle  # benchmarks/levers.py
-from stability import DURATION_S  # benchmarks/stability.py
+from benchmarks.levers import jiggle
+from benchmarks.stability import DURATION_S
 
 
 def one_tree_xml(robot: Robot) -> str:
@@ -157,4 +158,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

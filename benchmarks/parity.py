@@ -1,6 +1,6 @@
 """Physics parity: the same open-loop controllers in vsr_mj and in the paper's engine (Voxelyze).
 
-    python benchmarks/parity.py [--reference FILE] [--out FILE.csv] [--morph worm ...]
+    python -m benchmarks.parity [--reference FILE] [--out FILE.csv] [--morph worm ...]
                                 [--kind random_s0 ...] [--limit N] [overrides ...]
 
 Every row of a reference CSV (`benchmarks/data/open_loop.csv` by default: distances measured in
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from evaluate import compose  # benchmarks/evaluate.py
+from vsr_mj.config import compose
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_REFERENCE = HERE / "data" / "open_loop.csv"
@@ -57,6 +57,21 @@ def read_reference(path: Path) -> list[dict]:
             if len(phases) != len(rest) or not (np.isfinite(phases).all() and np.isfinite(rest).all()):
                 raise SystemExit(f"{path}, line {line}: phases_rad and rest_mm must be finite and of one length")
             rows.append(row)
+    return rows
+
+
+def select(rows: list[dict], morphs=None, kinds=None, limit: int | None = None) -> list[dict]:
+    """The rows of these morphologies and kinds (all if None), at most `limit` per morph x kind (the first)."""
+    rows = [r for r in rows if (morphs is None or r["morph"] in morphs) and (kinds is None or r["kind"] in kinds)]
+    if limit is not None:
+        seen: dict[tuple, int] = {}
+        kept = []
+        for r in rows:
+            k = (r["morph"], r["kind"])
+            seen[k] = seen.get(k, 0) + 1
+            if seen[k] <= limit:
+                kept.append(r)
+        rows = kept
     return rows
 
 
@@ -167,17 +182,7 @@ def main(argv=None) -> list[dict]:
     args = ap.parse_args(argv)
     if not args.reference.is_file():
         raise SystemExit(f"--reference: no such file {args.reference}")
-    rows = read_reference(args.reference)
-    rows = [r for r in rows if (args.morph is None or r["morph"] in args.morph) and (args.kind is None or r["kind"] in args.kind)]
-    if args.limit is not None:
-        seen: dict[tuple, int] = {}
-        kept = []
-        for r in rows:
-            k = (r["morph"], r["kind"])
-            seen[k] = seen.get(k, 0) + 1
-            if seen[k] <= args.limit:
-                kept.append(r)
-        rows = kept
+    rows = select(read_reference(args.reference), args.morph, args.kind, args.limit)
     if not rows:
         raise SystemExit("no reference rows selected")
     t = time.perf_counter()

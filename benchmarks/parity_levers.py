@@ -1,22 +1,26 @@
 """The physics levers of the parity work, one by one: parity figures and cost per step for each.
 
-    python benchmarks/parity_levers.py [--only NAME ...] [--skip-timing | --timing-only]
+    python -m benchmarks.parity_levers [--only NAME ...] [--skip-timing | --timing-only]
+                                       [--morph worm ...] [--limit N] [--steps 2000] [--repeat 3]
 
 Each lever is a set of `physics` overrides; its parity is `benchmarks/parity.py`'s on the
 `random_s0`, `random_rest` and `search` rows of the reference it is matched against (at the
-default `sim=paper`), summarised per morphology as the range over the three kinds. Its cost is
-microseconds per MuJoCo step per simulation of `Simulation.step` (the floor and damper kernels
-included), one thread, 31 tripods jiggled by random target sides for 2,000 steps, best of 3.
+default `sim=paper`), summarised per morphology as the range over the three kinds (--morph: only
+these morphologies; --limit: at most N rows per morph x kind, the first). Its cost is microseconds
+per MuJoCo step per simulation of `Simulation.step` (the floor and damper kernels included), one
+thread, 31 tripods jiggled by random target sides for 2,000 steps (--steps), best of 3 (--repeat).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 
-import parity
+from benchmarks import parity
+from vsr_mj.config import compose
 
 C316, X8, LENGTH_RATE = "physics.link_damping_ratio=1.414", "physics.bond_layout=x8", "physics.bond_damper=length_rate"
 OLD = ["physics.floor=mujoco", "physics.contact_stiffness_ratio=1.0", C316, X8, LENGTH_RATE]
@@ -41,9 +45,9 @@ LEVERS = [
 KINDS = ("random_s0", "random_rest", "search")
 
 
-def parity_of(overrides, reference) -> dict[str, dict[str, tuple[float, float]]]:
+def parity_of(overrides, reference, morphs=None, limit=None) -> dict[str, dict[str, tuple[float, float]]]:
     """morph -> figure -> (min, max) over the kinds."""
-    rows = [r for r in parity.read_reference(parity.HERE / "data" / reference) if r["kind"] in KINDS]
+    rows = parity.select(parity.read_reference(parity.HERE / "data" / reference), morphs, KINDS, limit)
     mj = parity.evaluate_rows(rows, overrides)
     out: dict[str, dict[str, tuple[float, float]]] = {}
     for s in parity.summarise(rows, mj):
@@ -60,7 +64,7 @@ def us_per_step(overrides, P: int = 31, nstep: int = 2000, repeat: int = 3) -> f
     """Microseconds per MuJoCo step per simulation of `Simulation.step`, one thread, tripods."""
     from vsr_mj.build import build
 
-    b = build(parity.compose([*parity.REFERENCE_OVERRIDES, "morph=tripod", *overrides]), capacity=P, nthread=1)
+    b = build(compose([*parity.REFERENCE_OVERRIDES, "morph=tripod", *overrides]), capacity=P, nthread=1)
     sim, r = b.evaluator.simulation, b.robot
     rng = np.random.default_rng(0)
     best = np.inf
@@ -86,6 +90,10 @@ def main(argv=None) -> None:
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--skip-timing", action="store_true", help="parity figures only")
     g.add_argument("--timing-only", action="store_true", help="microseconds per step only")
+    ap.add_argument("--morph", nargs="*", default=None, help="parity of these morphologies only")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many rows per morph x kind (the first ones)")
+    ap.add_argument("--steps", type=int, default=2000, help="timed steps per lever")
+    ap.add_argument("--repeat", type=int, default=3, help="timings per lever; the fastest counts")
     args = ap.parse_args(argv)
     levers = [lv for lv in LEVERS if args.only is None or lv[0] in args.only]
     print(f"parity levers {time.strftime('%Y-%m-%d')}: kinds {', '.join(KINDS)}, sim=paper; ranges over the kinds")
@@ -93,11 +101,11 @@ def main(argv=None) -> None:
     print("| lever | reference | morph | ratio | Spearman | same sign | best ratio | µs / step (tripod) |")
     print("|---|---|---|---|---|---|---|---|")
     for name, what, overrides, reference in levers:
-        us = "" if args.skip_timing else f"{us_per_step(overrides):.1f}"
+        us = "" if args.skip_timing else f"{us_per_step(overrides, nstep=args.steps, repeat=args.repeat):.1f}"
         if args.timing_only:
             print(f"| {name} | {reference} | | | | | | {us} |", flush=True)
             continue
-        figs = parity_of(overrides, reference)
+        figs = parity_of(overrides, reference, args.morph, args.limit)
         for i, (morph, fig) in enumerate(figs.items()):
             print(f"| {name if i == 0 else ''} | {reference if i == 0 else ''} | {morph} | {_range(fig, 'ratio')} | "
                   f"{_range(fig, 'spearman')} | {_range(fig, 'same_sign', '{:.0%}')} | {_range(fig, 'best_ratio')} | "
@@ -108,4 +116,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,22 +1,23 @@
 """Rendering speed: frames per second at 640x480 for a run's best, headless.
 
-    python benchmarks/render.py RUN_DIR [--width 640 --height 480 --frames 60]
+    python -m benchmarks.render RUN_DIR [--width 640 --height 480 --frames 60]
 """
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 from vsr_mj import gl, render
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path)
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--frames", type=int, default=60)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     rep = render.replay(a.run)
     fr = render.FrameRenderer(rep, a.width, a.height)
     fr.frame(0)
@@ -30,4 +31,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,6 +1,7 @@
 """How large a timestep the model takes, and what a 12 ms worm evaluation would need.
 
-    python benchmarks/stability.py [--morph worm biped tripod block442] [--dt 0.5 0.7 1.0 1.2 1.4 1.7 2.0]
+    python -m benchmarks.stability [--morph worm biped tripod block442] [--dt 0.5 0.7 1.0 1.2 1.4 1.7 2.0]
+                                   [--pop 31]
 
 Two measures per morphology:
   * closed loop: random non-sensing and sensing controllers (--pop each, the same seeds at every
@@ -18,6 +19,7 @@ one MuJoCo step.
 from __future__ import annotations
 
 import argparse
+import sys
 import logging
 import time
 
@@ -29,7 +31,8 @@ from vsr_mj.build import build
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
 
-from evaluate import VOXELYZE_WORM_MS, compose  # benchmarks/evaluate.py
+from benchmarks.evaluate import VOXELYZE_WORM_MS
+from vsr_mj.config import compose
 
 DURATION_S = 1.4
 
@@ -82,4 +85,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

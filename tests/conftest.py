@@ -34,9 +34,83 @@ def built(name: str, sim: str = "paper"):
     return Robot(morphology.builtin(name), sim=preset)
 
 
+@functools.lru_cache(maxsize=None)
+def gl_problem() -> str | None:
+    """Why off-screen OpenGL does not work in this process (None when it does)."""
+    from vsr_mj import gl
+
+    if gl.BACKEND is None:
+        return gl.failure_message()
+    try:
+        import mujoco
+
+        r = mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16)
+        r.close()
+    except Exception as e:  # the library loads but gives no context (no device, no driver)
+        return f"MUJOCO_GL={gl.BACKEND}: no context ({e})"
+    return None
+
+
+@pytest.fixture
+def needs_gl():
+    """Skip, saying why, where no GL backend can render off-screen."""
+    why = gl_problem()
+    if why:
+        pytest.skip(f"no off-screen OpenGL here: {why}")
+
+
 @pytest.fixture(params=BUILTINS)
 def robot(request):
     return built(request.param)
+
+
+def cli(module, *args, cwd=None, env=None):
+    """Run `python -m module args` in this process; return a CompletedProcess (returncode, stdout, stderr).
+
+    For the commands' behaviour (exit status, messages, files) without a new interpreter's
+    start-up; tests that need a process of their own (signals, concurrency, the GL backend, the
+    umask) use `run_cli`.
+    """
+    import contextlib
+    import importlib
+    import io
+    import logging
+    import subprocess
+
+    from hydra.core.global_hydra import GlobalHydra
+
+    mod = importlib.import_module(module)
+    out, err = io.StringIO(), io.StringIO()
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+    loggers = {n: (lg.disabled, lg.level, lg.propagate) for n, lg in logging.root.manager.loggerDict.items() if isinstance(lg, logging.Logger)}
+    argv, old_cwd, old_env = sys.argv, os.getcwd(), dict(os.environ)
+    sys.argv = [module, *args]
+    code = 0
+    try:
+        os.chdir(cwd or ROOT)
+        os.environ.update(env or {})
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = mod.main() or 0
+            except SystemExit as e:
+                code = e.code if isinstance(e.code, int) else int(e.code is not None)
+    finally:
+        sys.argv = argv
+        os.chdir(old_cwd)
+        os.environ.clear()
+        os.environ.update(old_env)
+        for h in root.handlers:
+            if h not in handlers:
+                h.close()
+        root.handlers[:] = handlers
+        root.setLevel(level)
+        for n, (disabled, lvl, propagate) in loggers.items():  # Hydra's logging configs may disable loggers
+            lg = logging.getLogger(n)
+            lg.disabled, lg.propagate = disabled, propagate
+            lg.setLevel(lvl)
+        GlobalHydra.instance().clear()
+    return subprocess.CompletedProcess([module, *args], code, out.getvalue(), err.getvalue())
 
 
 def run_cli(*args, cwd=None, timeout=300, env=None):
@@ -52,13 +126,9 @@ def run_cli(*args, cwd=None, timeout=300, env=None):
 
 def compose_main(overrides=(), config_name="config"):
     """Compose `conf/config.yaml` (or another primary config) with overrides, as the CLI would."""
-    from hydra import compose, initialize_config_dir
+    from vsr_mj.config import compose
 
-    from vsr_mj import config
-
-    config.register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name=config_name, overrides=list(overrides))
+    return compose(overrides, config_name)
 
 
 def group_options(group: str) -> list[str]:

@@ -14,14 +14,15 @@ def built_for(controller="sensing", morph="worm", env="even", capacity=31, extra
     return build(compose_main([f"controller={controller}", f"morph={morph}", f"env={env}", *extra]), capacity)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["sensing", "nonsensing"])
 def test_fitness_is_bit_identical_alone_batched_threaded_shuffled(controller):
     extra = ["sim.n_sim=1500"]
     rng = np.random.default_rng(7)
-    b2 = built_for(controller, "biped", "uneven", extra=extra)
+    b2 = built_for(controller, "biped", "uneven", extra=[*extra, "sim.nthread=3"])  # threads need not be cores
     theta = b2.controller.random(rng, 31)
     g = b2.gravity[b2.evolution]
-    assert b2.evaluator.nthread == 2
+    assert b2.evaluator.nthread == 3
     batched = b2.evaluator.evaluate(theta, g).fitness_mm
     b1 = build(compose_main([f"controller={controller}", "morph=biped", "env=uneven", "sim.nthread=1", *extra]), 31)
     assert b1.evaluator.nthread == 1
@@ -43,6 +44,7 @@ def test_robot_held_at_rest_has_zero_fitness():
     assert abs(ev.fitness_mm[0]) < 0.5 and not ev.diverged[0]
 
 
+@pytest.mark.slow
 def test_random_worms_move_and_a_travelling_wave_and_its_mirror_go_opposite_ways():
     b = built_for("nonsensing", capacity=32)
     rng = np.random.default_rng(1)

@@ -5,12 +5,12 @@ import numpy as np
 
 from vsr_mj.robot import voxel_name
 
-from conftest import built, run_cli
+from conftest import built, cli
 
 
 def test_export_cli_writes_a_loadable_file(tmp_path):
     out = tmp_path / "sub" / "tripod.xml"
-    res = run_cli("vsr_mj.export", "morph=tripod", f"out={out}")
+    res = cli("vsr_mj.export", "morph=tripod", f"out={out}")
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == str(out.resolve())
     m = mujoco.MjModel.from_xml_path(str(out))
@@ -44,15 +44,15 @@ def test_exported_model_simulates_bit_for_bit(tmp_path):
 
 def test_export_of_a_bad_morphology_fails_cleanly(tmp_path):
     out = tmp_path / "bad.xml"
-    res = run_cli("vsr_mj.export", "morph.layers=[['#.#']]", f"out={out}")
+    res = cli("vsr_mj.export", "morph.layers=[['#.#']]", f"out={out}")
     assert res.returncode == 2
     assert "morph.layers: the voxels are not face-connected" in res.stderr
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_export_rejects_a_typo_and_a_bad_value(tmp_path):
-    res = run_cli("vsr_mj.export", "physics.youngs_modulus=1", f"out={tmp_path / 'x.xml'}")
+    res = cli("vsr_mj.export", "physics.youngs_modulus=1", f"out={tmp_path / 'x.xml'}")
     assert res.returncode != 0 and "physics.youngs_modulus" in res.stderr
-    res = run_cli("vsr_mj.export", "sim.timestep_s=-0.001", f"out={tmp_path / 'x.xml'}")
+    res = cli("vsr_mj.export", "sim.timestep_s=-0.001", f"out={tmp_path / 'x.xml'}")
     assert res.returncode == 2 and "sim.timestep_s: must be > 0" in res.stderr
     assert list(tmp_path.iterdir()) == []

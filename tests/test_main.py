@@ -15,7 +15,7 @@ from hydra import compose, initialize_config_dir
 
 from vsr_mj import config, records
 
-from conftest import ROOT, group_options, run_cli
+from conftest import ROOT, cli, group_options
 
 SMALL = ["experiment=smoke"]
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
@@ -31,7 +31,7 @@ def best_theta(run_dir: Path):
 
 
 def main(*overrides, cwd=None):
-    return run_cli("vsr_mj.main", *overrides, cwd=cwd)
+    return cli("vsr_mj.main", *overrides, cwd=cwd)
 
 
 def test_a_run_writes_complete_records(tmp_path):
@@ -68,6 +68,7 @@ def test_the_best_replays_from_its_record(tmp_path):
     assert ev.fitness_mm[0] == best["fitness_mm"]
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_at_one_and_two_threads(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     over = [*SMALL, "ea.n_gen=4", "controller=sensing", "seed=5"]
@@ -80,6 +81,7 @@ def test_same_seed_same_result_at_one_and_two_threads(tmp_path):
     assert history_without_wall(a) != history_without_wall(c)  # the seed matters
 
 
+@pytest.mark.slow
 def test_sigkill_and_resume_equals_an_uninterrupted_run(tmp_path):
     over = ["experiment=smoke", "ea.n_pop=6", "ea.n_gen=14", "sim.n_sim=600", "controller=sensing", "seed=2"]
     whole, killed = tmp_path / "whole", tmp_path / "killed"
@@ -158,6 +160,7 @@ def test_corrupt_and_mismatched_checkpoints_are_refused(tmp_path):
     assert not (other / records.RESULT).exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
 def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
     sweep = tmp_path / "sweep"

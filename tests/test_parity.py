@@ -13,12 +13,9 @@ from conftest import ROOT
 
 
 def _parity():
-    if str(ROOT / "benchmarks") not in sys.path:  # as when run as `python benchmarks/parity.py`
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("parity", ROOT / "benchmarks" / "parity.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from benchmarks import parity
+
+    return parity
 
 
 def test_summary_csv_has_one_row_per_morph_and_kind(tmp_path, capsys):

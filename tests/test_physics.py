@@ -152,6 +152,7 @@ def _mirrored(morph: morphology.Morphology, theta: np.ndarray) -> np.ndarray:
     return pairs[order].ravel()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("preset", list(PRESETS))
 def test_the_best_reference_gaits_travel_as_in_voxelyze(preset, sim):

@@ -9,7 +9,7 @@ from PIL import Image
 
 from vsr_mj import records, render
 
-from conftest import run_cli
+from conftest import cli, run_cli
 
 RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
 
@@ -17,14 +17,15 @@ RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing",
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
-    res = run_cli("vsr_mj.main", *RUN, f"hydra.run.dir={d}")
+    res = cli("vsr_mj.main", *RUN, f"hydra.run.dir={d}")
     assert res.returncode == 0, res.stderr
     return d
 
 
-def test_video_has_the_frames_and_size_asked_and_shows_a_moving_robot(run_dir, tmp_path):
+@pytest.mark.slow
+def test_video_has_the_frames_and_size_asked_and_shows_a_moving_robot(run_dir, tmp_path, needs_gl):
     out = tmp_path / "clip.mp4"
-    res = run_cli("vsr_mj.render", str(run_dir), "--width", "160", "--height", "120", "--fps", "50",
+    res = cli("vsr_mj.render", str(run_dir), "--width", "160", "--height", "120", "--fps", "50",
                   "--duration", "0.2", "--out", str(out))
     assert res.returncode == 0, res.stderr
     frames = np.stack(list(iio.imiter(out)))
@@ -33,7 +34,7 @@ def test_video_has_the_frames_and_size_asked_and_shows_a_moving_robot(run_dir, t
     assert list(tmp_path.glob(".*")) == []  # no temporary file left
 
 
-def test_the_robot_moves_where_it_is_drawn(run_dir):
+def test_the_robot_moves_where_it_is_drawn(run_dir, needs_gl):
     rep = render.replay(run_dir)
     fr = render.FrameRenderer(rep, 160, 120)
     try:
@@ -64,7 +65,7 @@ def test_replay_is_the_recorded_trajectory_bit_for_bit(run_dir):
         np.testing.assert_array_equal(rep.com, traj[f"com_{scenario}"])
 
 
-def test_strip_and_plot_are_pngs_of_the_asked_size_with_the_recorded_data(run_dir, tmp_path):
+def test_strip_and_plot_are_pngs_of_the_asked_size_with_the_recorded_data(run_dir, tmp_path, needs_gl):
     rep = render.replay(run_dir)
     strip = render.write_strip(rep, tmp_path / "strip.png", frames=4, width=100, height=80)
     plot = render.write_trajectory_plot(rep.com, rep.dt, tmp_path / "plot.png", width=640, height=400)
@@ -79,6 +80,7 @@ def test_strip_and_plot_are_pngs_of_the_asked_size_with_the_recorded_data(run_di
     assert (run_dir / "trajectory.png").exists()  # written at the end of the run too
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend, fragment", [("osmesa", "libosmesa6"), ("bogus", "is not a backend MuJoCo knows")])
 def test_an_unavailable_backend_is_a_clear_error(run_dir, tmp_path, backend, fragment):
     copy = tmp_path / "run"
@@ -89,6 +91,7 @@ def test_an_unavailable_backend_is_a_clear_error(run_dir, tmp_path, backend, fra
     assert not (copy / "strip.png").exists()
 
 
+@pytest.mark.slow
 def test_a_run_with_video_but_no_backend_still_completes(tmp_path):
     res = run_cli("vsr_mj.main", "experiment=smoke", "render.video=true", f"hydra.run.dir={tmp_path}", env={"MUJOCO_GL": "osmesa"})
     assert res.returncode == 0, res.stderr
@@ -97,13 +100,14 @@ def test_a_run_with_video_but_no_backend_still_completes(tmp_path):
     assert "rendering skipped" in res.stdout
 
 
-def test_a_sweep_renders_in_parallel_and_skips_what_is_done(tmp_path):
+@pytest.mark.slow
+def test_a_sweep_renders_in_parallel_and_skips_what_is_done(tmp_path, needs_gl):
     sweep = tmp_path / "sweep"
-    res = run_cli("vsr_mj.main", "-m", "experiment=smoke", "seed=0,1", f"hydra.sweep.dir={sweep}", "hydra/launcher=joblib")
+    res = cli("vsr_mj.main", "-m", "experiment=smoke", "seed=0,1", f"hydra.sweep.dir={sweep}", "hydra/launcher=joblib")
     assert res.returncode == 0, res.stderr
     args = ("vsr_mj.render", str(sweep), "--width", "96", "--height", "64", "--fps", "200", "--jobs", "2")
-    res = run_cli(*args)
+    res = cli(*args)
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("rendered:") == 2 and len(list(sweep.rglob("video.mp4"))) == 2
-    res = run_cli(*args)
+    res = cli(*args)
     assert res.returncode == 0 and res.stdout.count("skip (rendered)") == 2

@@ -8,19 +8,27 @@ from scipy import stats
 
 from vsr_mj import records, report
 
-from conftest import run_cli
+from conftest import cli
 
 
-def make_run(root, morph, ctrl, env, seed, fitness, validation=None, n_sim=100, gens=3, status=None, nan_traj=(), history=None):
-    """A finished run folder. fitness (or a validation distance) None: diverged there, status "diverged" and that
-    trajectory NaN after step n_sim // 2, as are the trajectories of the scenarios in `nan_traj`; `history`: the
-    best_fitness_mm per generation."""
-    d = root / f"{morph}-{env}-{ctrl}" / f"seed{seed}"
+def make_run(root, morph, ctrl, env, seed, fitness, validation=None, n_sim=100, gens=3, status=None, nan_traj=(), history=None,
+             config=None, sub=""):
+    """A finished run folder (under root/sub). fitness (or a validation distance) None: diverged there, status "diverged"
+    and that trajectory NaN after step n_sim // 2, as are the trajectories of the scenarios in `nan_traj`; `history`: the
+    best_fitness_mm per generation; `config`: more config.yaml keys, {dotted key: value}."""
+    from omegaconf import OmegaConf
+
+    d = root / sub / f"{morph}-{env}-{ctrl}" / f"seed{seed}"
     d.mkdir(parents=True)
     evo = "flat" if env == "even" else "uneven"
-    (d / records.CONFIG).write_text(
-        f"morph:\n  name: {morph}\ncontroller:\n  name: {ctrl}\nenv:\n  name: {env}\n  evolution: {evo}\nseed: {seed}\n"
-    )
+    cfg = {"morph": {"name": morph}, "controller": {"name": ctrl}, "env": {"name": env, "evolution": evo}, "seed": seed}
+    for key, v in (config or {}).items():
+        node = cfg
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = v
+    (d / records.CONFIG).write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
     val = {k: {"distance_mm": v, "rho": None if v is None or fitness is None else v / fitness} for k, v in (validation or {}).items()}
     status = status or ("diverged" if fitness is None else "complete")
     records.write_json(d / records.RESULT, {"status": status, "fitness_mm": fitness, "validation": val})
@@ -146,17 +154,17 @@ def test_report_writes_every_file_and_lists_broken_runs(synthetic):
 
 def test_report_on_a_real_smoke_sweep(tmp_path):
     sweep = tmp_path / "sweep"
-    res = run_cli("vsr_mj.main", "-m", "experiment=smoke", "controller=sensing,nonsensing", "seed=0,1",
+    res = cli("vsr_mj.main", "-m", "experiment=smoke", "controller=sensing,nonsensing", "seed=0,1",
                   f"hydra.sweep.dir={sweep}", "hydra/launcher=joblib")
     assert res.returncode == 0, res.stderr
     out = tmp_path / "rep"
-    res = run_cli("vsr_mj.report", str(sweep), "--out", str(out))
+    res = cli("vsr_mj.report", str(sweep), "--out", str(out))
     assert res.returncode == 0, res.stderr
     for name in ("table2.md", "table3.md", "fig2_even.png", "fig5.png", "behaviour.csv", "report.md"):
         assert (out / name).exists(), name
     md = (out / "report.md").read_text()
     assert "4 complete runs" in md and "| even | worm | nonsensing | 2 |" in md and "| even | worm | sensing | 2 |" in md
-    res = run_cli("vsr_mj.report", str(tmp_path / "nowhere"))
+    res = cli("vsr_mj.report", str(tmp_path / "nowhere"))
     assert res.returncode == 2 and "no such folder" in res.stderr
 
 
@@ -300,3 +308,115 @@ def test_report_on_a_sweep_where_every_run_diverged(tmp_path):
     md = (tmp_path / "report" / "report.md").read_text()
     assert "0 complete runs; 4 diverged" in md and "| worm | n/a | n/a | 0 (1) | n/a | n/a | 0 (2) | n/a |" in md
     assert "fig5.png" in files and "fig6.png" in files and "fig2_even.png" in files
+
+
+# ---------------------------------------------------------------------------- groups
+PAPER = {"sim.timestep_s": 1.4e-4, "sim.n_sim": 10000, "ea.n_gen": 200}
+FAST = {"sim.timestep_s": 5e-4, "sim.n_sim": 2800, "ea.n_gen": 200}
+CTRL = {"sensing": {"controller.cls": "S", "controller.params.hidden_ratio": 0.65},  # differ between controllers:
+        "nonsensing": {"controller.cls": "N", "controller.params.amplitude_m": 0.001}}  # columns, not groups
+
+
+def test_runs_at_two_timesteps_are_not_averaged(tmp_path):
+    fits = {"paper": {"sensing": [30.0, 40.0, 50.0], "nonsensing": [10.0, 14.0]},
+            "fast": {"sensing": [5.0, 7.0, None], "nonsensing": [100.0, 120.0, 110.0]}}  # fast sensing seed 2 diverged
+    for preset, sim in (("paper", PAPER), ("fast", FAST)):
+        for ctrl, fs in fits[preset].items():
+            for s, f in enumerate(fs):  # volatile keys differ run to run: they split nothing
+                make_run(tmp_path, "worm", ctrl, "even", s, f, sub=preset, config={**sim, **CTRL[ctrl], "sim.nthread": s + 1, "quiet": s % 2 == 0})
+        make_run(tmp_path, "tripod", "sensing", "uneven", 0, 20.0 if preset == "paper" else 2.0, {"flat": 1.0}, sub=preset, config={**sim, **CTRL["sensing"]})
+    runs = report.load(tmp_path).runs
+    assert report.split_keys(runs) == (["sim.timestep_s", "sim.n_sim"], {})
+    gs = report.groups(runs)  # path order: fast/ before paper/
+    assert [(g.name, g.keys, len(g.runs)) for g in gs] == [("g1", {"sim.timestep_s": 5e-4, "sim.n_sim": 2800}, 7),
+                                                           ("g2", {"sim.timestep_s": 1.4e-4, "sim.n_sim": 10000}, 6)]
+    files = report.write_report(tmp_path)
+    out = tmp_path / "report"
+    assert not (out / "table2.csv").exists() and not (out / "fig5.png").exists() and not (out / "behaviour.csv").exists()
+    for name in ("table2_g1.csv", "table2_g2.md", "table3_g1.csv", "table3_g2.csv", "fig2_even_g1.png", "fig2_uneven_g2.svg",
+                 "fig5_g2.png", "fig6_g1.svg", "behaviour_g1.csv", "groups.csv"):
+        assert name in files and (out / name).exists(), name
+    for g, preset in (("g1", "fast"), ("g2", "paper")):
+        (row,) = _csv(out / f"table2_{g}.csv")
+        for ctrl, fs in fits[preset].items():
+            kept = [f for f in fs if f is not None]
+            assert float(row[f"{ctrl}_mean"]) == pytest.approx(np.mean(kept)), (g, ctrl)
+            assert (int(row[f"{ctrl}_n"]), int(row[f"{ctrl}_diverged"])) == (len(kept), len(fs) - len(kept)), (g, ctrl)
+        (fit,) = [r for r in _csv(out / f"table3_{g}.csv") if r["measure"] == "fitness"]
+        assert float(fit["sensing_mean"]) == (2.0 if preset == "fast" else 20.0) and fit["sensing_n"] == "1"
+    curves = {cv["controller"]: cv for cv in report.fitness_curves(gs[1].runs, "even")}
+    np.testing.assert_allclose(curves["nonsensing"]["mean"][-1], 12.0)  # the figure of one group: its runs only
+    assert [r["group"] for r in _csv(out / "groups.csv")] == ["g1", "g2"] and _csv(out / "groups.csv")[0]["sim.timestep_s"] == "0.0005"
+    md = (out / "report.md").read_text()
+    assert "| group | sim.timestep_s | sim.n_sim | runs | diverged | duplicates |" in md
+    assert "| g1 | 0.0005 | 2800 | 7 | 1 | 0 |" in md and "| g2 | 0.00014 | 10000 | 6 | 0 | 0 |" in md
+    g1, g2 = md.split("## Group g1: sim.timestep_s=0.0005, sim.n_sim=2800")[1].split("## Group g2: sim.timestep_s=0.00014, sim.n_sim=10000")
+    assert "| worm | 110.0 | 10.0 | 3 (0) | 6.0 | 1.4 | 2 (1) |" in g1 and "![Figure 5](fig5_g1.png)" in g1
+    assert "| worm | 12.0 | 2.8 | 2 (0) | 40.0 | 10.0 | 3 (0) |" in g2 and "![Figure 2 (even)](fig2_even_g2.png)" in g2
+    assert "| even | worm | sensing | 3 | 0 |" in g2 and "| even | worm | sensing | 3 | 1 |" in g1
+    assert f"`{tmp_path / 'fast' / 'worm-even-sensing' / 'seed2'}`: fitness (status: diverged) (g1)" in md
+    assert "Duplicate seeds" not in md  # the same seeds at two timesteps are different runs
+
+
+def test_one_group_keeps_todays_file_names(tmp_path):
+    for ctrl in ("sensing", "nonsensing"):
+        for s in range(2):  # seeds, volatile keys and the controllers' own settings differ: still one group
+            extra = {**PAPER, **CTRL[ctrl], "sim.nthread": s, "render.video": bool(s), "record_trajectories": True, "resume": bool(s)}
+            make_run(tmp_path, "worm", ctrl, "even", s, 10.0 + s, config=extra)
+            make_run(tmp_path, "worm", ctrl, "uneven", s, 5.0 + s, {"flat": 3.0, "step": 2.0}, config={**extra, "env.validation": ["flat", "step"]})
+    runs = report.load(tmp_path).runs
+    assert report.split_keys(runs) == ([], {}) and len(report.groups(runs)) == 1
+    files = report.write_report(tmp_path)
+    today = {"table2.md", "table2.csv", "table3.md", "table3.csv", "fig2_even.png", "fig2_even.svg", "fig2_uneven.png", "fig2_uneven.svg",
+             "fig5.png", "fig5.svg", "fig6.png", "fig6.svg", "behaviour.csv", "report.md"}
+    assert set(files) == today and {p.name for p in (tmp_path / "report").iterdir()} == today
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "## Groups" not in md and "## Table 2" in md and "| worm | 10.5 | 0.7 | 2 (0) | 10.5 | 0.7 | 2 (0) |" in md
+
+
+def test_duplicate_seeds_are_counted_once_and_listed(tmp_path):
+    first = make_run(tmp_path, "worm", "sensing", "even", 0, 10.0, sub="a")
+    again = make_run(tmp_path, "worm", "sensing", "even", 0, 100.0, sub="b")  # same cell, same seed: counted once (the first)
+    make_run(tmp_path, "worm", "sensing", "even", 1, 20.0, sub="b")
+    make_run(tmp_path, "worm", "nonsensing", "even", 0, 5.0, sub="b")  # same seed, other cell: no duplicate
+    (g,) = report.groups(report.load(tmp_path).runs)
+    assert [(a.path, b.path) for a, b in g.duplicates] == [(first, again)] and len(g.runs) == 3
+    report.write_report(tmp_path)
+    (row,) = _csv(tmp_path / "report" / "table2.csv")
+    assert (row["sensing_n"], float(row["sensing_mean"]), row["nonsensing_n"]) == ("2", 15.0, "1")
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "3 complete runs" in md and "1 duplicate seeds counted once" in md and "| even | worm | sensing | 2 | 0 |" in md
+    section = md.split("## Duplicate seeds")[1]
+    assert f"- `{again}`: the same as `{first}`" in section and section.count("- `") == 1
+
+
+def test_a_cell_with_two_controller_frequencies_is_split_and_named(tmp_path):
+    for s, f in enumerate([30.0, 40.0]):
+        make_run(tmp_path, "worm", "sensing", "even", s, f, sub="f40", config={**CTRL["sensing"], "controller.frequency_hz": 40.0})
+        make_run(tmp_path, "worm", "nonsensing", "even", s, f / 3, sub="f40", config={**CTRL["nonsensing"], "controller.frequency_hz": 40.0})
+    for s, f in enumerate([5.0, 7.0]):  # the same seeds at another frequency: not duplicates, not averaged with 30, 40
+        make_run(tmp_path, "worm", "sensing", "even", s, f, sub="f20", config={**CTRL["sensing"], "controller.frequency_hz": 20.0})
+    runs = report.load(tmp_path).runs
+    assert report.split_keys(runs) == (["controller.frequency_hz"], {"controller.frequency_hz": ["even/worm/sensing"]})
+    gs = {g.keys["controller.frequency_hz"]: g for g in report.groups(runs)}
+    assert set(gs) == {20.0, 40.0} and not any(g.duplicates for g in gs.values())
+    (r40,) = report.table2(gs[40.0].runs)  # both controllers at 40 Hz side by side
+    assert (r40["sensing_mean"], r40["sensing_n"], r40["nonsensing_n"]) == (35.0, 2, 2) and np.isfinite(r40["p_value"])
+    (r20,) = report.table2(gs[20.0].runs)
+    assert (r20["sensing_mean"], r20["sensing_n"]) == (6.0, 2) and "nonsensing_n" not in r20
+    report.write_report(tmp_path)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "## Group g1: controller.frequency_hz=20.0" in md and "## Group g2: controller.frequency_hz=40.0" in md
+    assert "- `controller.frequency_hz`: within even/worm/sensing" in md and "Duplicate seeds" not in md
+
+
+def test_morph_and_env_keys_must_agree_within_a_row(tmp_path):
+    make_run(tmp_path, "worm", "sensing", "even", 0, 1.0, config={"env.gravity_norm": 9.8})
+    make_run(tmp_path, "worm", "nonsensing", "even", 0, 1.0, config={"env.gravity_norm": 5.0})  # one row, two gravities
+    make_run(tmp_path, "worm", "sensing", "uneven", 0, 1.0, config={"env.gravity_norm": 5.0, "env.validation": ["flat"]})
+    make_run(tmp_path, "biped", "sensing", "even", 0, 1.0, config={"morph.layers": ["#"]})  # differs from worm's row only
+    runs = report.load(tmp_path).runs
+    assert report.split_keys(runs) == (["env.gravity_norm"], {"env.gravity_norm": ["even/worm"]})
+    cells = {report.show(g.keys["env.gravity_norm"]): sorted((r.env, r.morph, r.controller) for r in g.runs) for g in report.groups(runs)}
+    assert cells == {"9.8": [("even", "worm", "sensing")], "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
+                     "(absent)": [("even", "biped", "sensing")]}  # a key a run lacks is a value of its own

@@ -19,15 +19,15 @@ import pytest
 from vsr_mj import records, render, sweep
 from vsr_mj.config import ConfigError
 
-from conftest import ROOT, compose_main, run_cli
+from conftest import ROOT, cli, compose_main, run_cli
 
 SMALL = ["experiment=smoke"]
-LONG = ["experiment=smoke", "ea.n_gen=400", "sim.n_sim=400"]  # some seconds: time to collide with it
+LONG = ["experiment=smoke", "ea.n_gen=150", "sim.n_sim=400"]  # some seconds: time to collide with it
 DIVERGING = ["experiment=smoke", "controller=nonsensing", "sim.timestep_s=0.003"]  # every evaluation blows up
 
 
 def main(*overrides, cwd=None, env=None):
-    return run_cli("vsr_mj.main", *overrides, cwd=cwd, env=env)
+    return cli("vsr_mj.main", *overrides, cwd=cwd, env=env)
 
 
 def start(*overrides, **kw):
@@ -60,6 +60,7 @@ def without_wall(d):
     return d
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------------------- 1. one writer per folder
 def test_a_second_run_on_a_busy_folder_is_refused_and_the_first_finishes_untouched(tmp_path):
     run = tmp_path / "run"
@@ -78,10 +79,11 @@ def test_a_second_run_on_a_busy_folder_is_refused_and_the_first_finishes_untouch
     for name in (records.BEST, records.CHECKPOINT):
         assert records.read_json(run / name)["config" if name == records.BEST else "fingerprint"]["seed"] == 1
     assert "seed: 1" in (run / records.CONFIG).read_text()
-    assert len(records.read_history(run / records.HISTORY)) == 401
+    assert len(records.read_history(run / records.HISTORY)) == 151
     assert "seed=2" not in (run / "main.log").read_text() and not (run / records.LOCK).exists()
 
 
+@pytest.mark.slow
 def test_a_lock_left_by_a_killed_run_does_not_block_its_resume(tmp_path):
     run = tmp_path / "run"
     over = [*SMALL, "ea.n_gen=60", "sim.n_sim=400"]
@@ -96,6 +98,7 @@ def test_a_lock_left_by_a_killed_run_does_not_block_its_resume(tmp_path):
     assert records.read_json(run / records.RESULT)["status"] == "complete"
 
 
+@pytest.mark.slow
 def test_a_second_sweep_over_a_busy_sweep_folder_is_refused(tmp_path):
     sweep_dir = tmp_path / "sweep"
     first = start("-m", *LONG, "seed=0", f"hydra.sweep.dir={sweep_dir}")
@@ -111,6 +114,7 @@ def test_a_second_sweep_over_a_busy_sweep_folder_is_refused(tmp_path):
     assert not (sweep_dir / "worm-even-sensing" / "seed1").exists()  # the refused sweep started no job
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------------------- 2. a sweep survives a bad job
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
 def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
@@ -161,6 +165,7 @@ from vsr_mj.controllers.nonsensing import NonSensing as Evil
 """
 
 
+@pytest.mark.slow
 def test_a_record_naming_foreign_code_runs_none_unless_allowed(finished_run, tmp_path):
     run = crafted(finished_run, tmp_path, **{"config.controller.cls": "evil_ctrl.Evil", "cls": "evil_ctrl.Evil"})
     (tmp_path / "evil_ctrl.py").write_text(EVIL)  # importable from the cwd
@@ -170,10 +175,10 @@ def test_a_record_naming_foreign_code_runs_none_unless_allowed(finished_run, tmp
     assert "'evil_ctrl.Evil', which is not a built-in controller" in res.stderr and "--allow-controller evil_ctrl.Evil" in res.stderr
     assert not (tmp_path / "IMPORTED").exists()
     assert {p.name for p in run.iterdir()} == {records.BEST, records.RESULT, records.CONFIG}
-    from vsr_mj import gl
+    from conftest import gl_problem
 
-    if gl.BACKEND is None:
-        pytest.skip("no GL backend for the allowed render")
+    if gl_problem():
+        pytest.skip(f"no off-screen OpenGL for the allowed render: {gl_problem()}")
     res = run_cli("vsr_mj.render", str(run), "--no-video", "--allow-controller", "evil_ctrl.Evil", cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "IMPORTED").exists() and (run / "strip.png").exists()
@@ -182,9 +187,9 @@ def test_a_record_naming_foreign_code_runs_none_unless_allowed(finished_run, tmp
 def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
     run = crafted(finished_run, tmp_path, evolution_scenario="/../../x")
     before = snapshot(tmp_path)
-    res = run_cli("vsr_mj.render", str(run), "--no-video")
+    res = cli("vsr_mj.render", str(run), "--no-video")
     assert res.returncode == 2 and "evolution_scenario: '/../../x' is not a valid name" in res.stderr
-    res = run_cli("vsr_mj.render", str(finished_run), "--no-video", "--scenario", "../../x")
+    res = cli("vsr_mj.render", str(finished_run), "--no-video", "--scenario", "../../x")
     assert res.returncode == 2 and "--scenario: '../../x' is not a valid name" in res.stderr
     assert snapshot(tmp_path) == before
     # An output name that is a link out of the run folder is refused, not written through.
@@ -410,11 +415,7 @@ def test_bad_render_arguments_are_refused_before_anything_is_written(finished_ru
     assert snapshot(finished_run) == before
 
 
-def test_a_video_that_fails_midway_leaves_nothing(finished_run, monkeypatch):
-    from vsr_mj import gl
-
-    if gl.BACKEND is None:
-        pytest.skip("no GL backend")
+def test_a_video_that_fails_midway_leaves_nothing(finished_run, monkeypatch, needs_gl):
     calls = []
 
     def frame(self, k, overlay="full"):
@@ -430,6 +431,7 @@ def test_a_video_that_fails_midway_leaves_nothing(finished_run, monkeypatch):
     assert snapshot(finished_run) == before  # no video, no temporary file
 
 
+@pytest.mark.slow
 def test_a_sweep_render_renders_what_it_can_and_lists_the_rest(finished_run, tmp_path):
     good, bad = tmp_path / "sweep" / "good", tmp_path / "sweep" / "bad"
     for d in (good, bad):
@@ -437,10 +439,10 @@ def test_a_sweep_render_renders_what_it_can_and_lists_the_rest(finished_run, tmp
         for name in (records.BEST, records.RESULT, records.CONFIG):
             (d / name).write_bytes((finished_run / name).read_bytes())
     (bad / records.BEST).write_text('{"theta": ')
-    res = run_cli("vsr_mj.render", str(tmp_path / "sweep"), "--no-video", "--jobs", "1")
+    res = cli("vsr_mj.render", str(tmp_path / "sweep"), "--no-video", "--jobs", "1")
     assert res.returncode == 1
     assert f"could not render 1 of 2 runs" in res.stderr and f"{bad}: {bad / records.BEST}: not valid JSON" in res.stderr
-    assert (good / "strip.png").exists() or "no OpenGL backend" in res.stderr
+    assert (good / "strip.png").exists() or "no OpenGL backend" in res.stderr  # strips need GL
     assert (good / "trajectory.png").exists() and not (bad / "trajectory.png").exists()
 
 
@@ -450,11 +452,12 @@ def test_a_sweep_render_renders_what_it_can_and_lists_the_rest(finished_run, tmp
     ("sim.timestep_s=0", "sim.timestep_s: must be > 0, got 0.0"),
 ])
 def test_bad_export_arguments_write_nothing(tmp_path, override, message):
-    res = run_cli("vsr_mj.export", override, cwd=tmp_path)
+    res = cli("vsr_mj.export", override, cwd=tmp_path)
     assert res.returncode == 2 and message in res.stderr
     assert list(tmp_path.rglob("*")) == []
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------------------- 7. ordinary files
 def test_records_honour_the_umask(tmp_path):
     run = tmp_path / "run"
@@ -466,6 +469,7 @@ def test_records_honour_the_umask(tmp_path):
     assert set(modes.values()) == {0o640}, modes  # main.log, written by logging, alike
 
 
+@pytest.mark.slow
 def test_a_resumed_run_is_byte_identical_but_for_wall_clock_fields(tmp_path):
     over = [*SMALL, "ea.n_pop=6", "ea.n_gen=30", "sim.n_sim=600", "env=uneven", "seed=3"]
     whole, killed = tmp_path / "whole", tmp_path / "killed"

@@ -8,6 +8,7 @@ clear error naming the key before anything is built or simulated.
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 import re
 import typing
@@ -17,7 +18,7 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = Path(str(importlib.resources.files("vsr_mj.conf")))  # conf/ in a checkout; inside the wheel
 
 
 class ConfigError(ValueError):
@@ -298,3 +299,17 @@ def _finite_numbers(key: str, node: Any) -> None:
             _finite_numbers(f"{key}[{i}]", v)
     elif _is_number(node) and not math.isfinite(node):
         raise ConfigError(f"{key}: must be a finite number, got {node!r}")
+
+
+def compose(overrides=(), config_name: str = "config"):
+    """Compose a shipped primary config (`config`, `export`) with overrides, as the CLI would.
+
+    The one compose helper of tests, benchmarks and library users; user config folders come in
+    as on the command line (`hydra.searchpath=[file:///my/conf]`).
+    """
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+
+    register()
+    with initialize_config_module(config_module="vsr_mj.conf", version_base="1.3"):
+        return hydra_compose(config_name=config_name, overrides=list(overrides))

@@ -35,7 +35,7 @@ def export(cfg: DictConfig) -> Path:
     return robot.export(out)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="export")
+@hydra.main(version_base="1.3", config_path="pkg://vsr_mj.conf", config_name="export")
 def main(cfg: DictConfig) -> None:
     with user_errors("vsr_mj.export"):
         path = export(cfg)

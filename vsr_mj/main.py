@@ -28,21 +28,12 @@ from vsr_mj.config import ConfigError
 config.register()
 log = logging.getLogger("vsr_mj")
 
-# Keys that do not change a run's results, so a checkpoint may be resumed with other values.
-VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
 CHECKPOINT_VERSION = 1
 
 
 def fingerprint(cfg: DictConfig) -> dict:
-    """The resolved config without the keys that do not change results."""
-    d = OmegaConf.to_container(cfg, resolve=True)
-    for key in VOLATILE:
-        node = d
-        *parents, leaf = key.split(".")
-        for p in parents:
-            node = node.get(p, {})
-        node.pop(leaf, None)
-    return d
+    """The resolved config without the keys that do not change results (`records.VOLATILE`)."""
+    return records.fingerprint(OmegaConf.to_container(cfg, resolve=True))
 
 
 def _digest(d: dict) -> str:
@@ -440,7 +431,7 @@ def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
     }
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path="pkg://vsr_mj.conf", config_name="config")
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj.config import ConfigError
+from vsr_mj.config import CONF_DIR, ConfigError
 
 MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
 MAX_EXTENT = 32  # voxels along any axis
@@ -31,7 +31,7 @@ FACE_OFFSETS = np.array(
     [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.int64
 )
 
-_CONF_MORPH = Path(__file__).resolve().parent.parent / "conf" / "morph"
+_CONF_MORPH = CONF_DIR / "morph"
 
 
 class MorphologyError(ConfigError):

@@ -42,6 +42,24 @@ HISTORY_COLUMNS = [
 HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_size", "diverged")
 
 
+# Config keys that do not change a run's results: a checkpoint may be resumed with other values,
+# and runs that differ only in them (and in `seed`) belong to one group of a report.
+VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
+
+
+def fingerprint(config: dict, drop: tuple[str, ...] = ()) -> dict:
+    """A resolved config (plain dict) without the `VOLATILE` keys and the dotted keys in `drop`."""
+    d = json.loads(json.dumps(config))  # a deep copy
+    for key in (*VOLATILE, *drop):
+        node = d
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node.get(p, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return d
+
+
 class RecordError(ValueError):
     """A record file is missing, corrupt or of the wrong shape; the message names the file."""
 

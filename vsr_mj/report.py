@@ -27,6 +27,27 @@ fitness-based behaviour panel (fig5). rho = mean distance / mean fitness over th
 that distance cell (those of them whose fitness diverged too left out of rho). Every table cell,
 fig2 curve and behaviour panel counts the runs it left out as diverged (`<controller>_diverged`),
 with the same rule over the same runs, so the counts of a cell and of its figure agree.
+
+Groups: runs are only averaged, compared or put in one figure when they agree on every config key
+that changes results, i.e. on `records.fingerprint(config, drop=("seed",))` (the config without
+`seed` and `records.VOLATILE`). The `morph`, `env` and `controller` subtrees are the tables' rows,
+columns and panels, so their differences across rows and columns do not split groups (the paper's
+sensing and nonsensing runs differ in `controller.cls`, `controller.params`, ... and stay side by
+side). A config key splits the folder into groups, each with its own tables and figures, when
+* it lies outside those subtrees and any two runs differ in it (`sim.timestep_s`, `ea.n_gen`, ...);
+* it lies in `controller` and two runs of one cell (env, morph, controller name) differ in it;
+* it lies in `morph` or `env` and two runs of one row (env, morph name) differ in it, so the
+  controllers compared in a row ran the same body in the same environment.
+A group is the runs with the same values of all those keys (a key a run lacks counts as a value,
+"(absent)"), so the runs of one cell of a group agree on their whole fingerprint. Within a cell, runs
+with the same seed are the same run (deterministic): the first by path order is counted, the others
+are listed under "Duplicate seeds"; n counts distinct seeds.
+
+With one group the files are those above. With more, report.md has a "Groups" table (the keys that
+split, their values and the runs per group, also in groups.csv) and one section per group g1, g2,
+... (in path order of their first run) headed by its keys; every other file is written per group
+with the suffix _g<i> before the extension: table2_g1.md, table2_g1.csv, fig2_even_g1.png,
+fig5_g1.svg, behaviour_g1.csv, ...
 """
 
 from __future__ import annotations
@@ -36,6 +57,7 @@ import vsr_mj  # noqa: F401
 import argparse
 import dataclasses
 import io
+import json
 import math
 import sys
 from pathlib import Path
@@ -62,6 +84,7 @@ class Run:
     validation: dict  # scenario -> distance (mm)
     history: list | None
     trajectories: dict
+    config: dict = dataclasses.field(default_factory=dict)  # dotted key -> value: the fingerprint without seed
 
 
 @dataclasses.dataclass
@@ -70,9 +93,18 @@ class Sweep:
     problems: list  # (path, why)
 
 
+@dataclasses.dataclass
+class Group:
+    name: str  # g1, g2, ...
+    keys: dict  # the keys that split the folder -> this group's values
+    runs: list  # one per seed and cell
+    duplicates: list  # (counted run, run with the same cell and seed, left out)
+
+
 def load(folder: Path) -> Sweep:
     """Every run folder under `folder` (one with config.yaml, a checkpoint or a result)."""
     from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
     from vsr_mj.config import check_name  # names from records go into tables: no odd characters
 
@@ -109,12 +141,103 @@ def load(folder: Path) -> Sweep:
                 validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.get("validation", {}).items()},
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
+                config=flat(records.fingerprint(_container(cfg), drop=("seed",))),
             )
-        except (records.RecordError, KeyError, TypeError, ValueError, OSError) as e:
+        except (records.RecordError, KeyError, TypeError, ValueError, OSError, OmegaConfBaseException) as e:
             problems.append((d, f"failed to read: {e}"))
             continue
         runs.append(run)
     return Sweep(runs, problems)
+
+
+def _container(cfg) -> dict:
+    """`cfg` as a plain dict, interpolations resolved where they resolve."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        return OmegaConf.to_container(cfg, resolve=True)
+    except OmegaConfBaseException:
+        return OmegaConf.to_container(cfg, resolve=False)
+
+
+def flat(d: dict, prefix: str = "") -> dict:
+    """A nested dict as {dotted key: leaf}; lists and empty dicts are leaves."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out |= flat(v, f"{prefix}{k}.")
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+# ---------------------------------------------------------------------------- groups
+CELL = ("env", "morph", "controller")  # the config subtrees of the tables' rows, columns and panels
+ABSENT = object()  # the value of a key a run's config lacks
+
+
+def _h(v) -> str:
+    return "absent" if v is ABSENT else json.dumps(v, sort_keys=True)
+
+
+def show(v) -> str:
+    """A config value as report.md and groups.csv write it."""
+    return "(absent)" if v is ABSENT else v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
+
+
+def split_keys(runs: list) -> tuple[list[str], dict[str, list]]:
+    """(keys, where): the dotted config keys that split `runs` into groups (the rule of the module
+    docstring), in config order, and for those in the `CELL` subtrees the rows or cells, as
+    "env/morph[/controller]", whose runs differ in them."""
+    keys, where = [], {}
+    for k in dict.fromkeys(k for r in runs for k in r.config):
+        top = k.split(".")[0]
+        if top not in CELL:
+            if len({_h(r.config.get(k, ABSENT)) for r in runs}) > 1:
+                keys.append(k)
+            continue
+        scope = (lambda r: (r.env, r.morph, r.controller)) if top == "controller" else (lambda r: (r.env, r.morph))
+        values = {}
+        for r in runs:
+            values.setdefault(scope(r), set()).add(_h(r.config.get(k, ABSENT)))
+        if mixed := ["/".join(c) for c, v in values.items() if len(v) > 1]:
+            keys.append(k)
+            where[k] = mixed
+    return keys, where
+
+
+def dedupe(runs: list) -> tuple[list, list]:
+    """(kept, duplicates) of the runs of one group: the first run (path order) per cell and seed, and
+    (kept run, other run) for every other run with the same cell and seed."""
+    first, kept, dups = {}, [], []
+    for r in runs:
+        cell = (r.env, r.morph, r.controller, r.seed)
+        if cell in first:
+            dups.append((first[cell], r))
+        else:
+            first[cell] = r
+            kept.append(r)
+    return kept, dups
+
+
+def groups(runs: list) -> list[Group]:
+    """`runs` in groups (the rule of the module docstring), in path order of their first run; one
+    empty group when there are no runs."""
+    keys, _ = split_keys(runs)
+    by = {}
+    for r in sorted(runs, key=lambda r: r.path):
+        by.setdefault(tuple(_h(r.config.get(k, ABSENT)) for k in keys), []).append(r)
+    out = []
+    for i, members in enumerate(by.values()):
+        kept, dups = dedupe(members)
+        out.append(Group(f"g{i + 1}", {k: members[0].config.get(k, ABSENT) for k in keys}, kept, dups))
+    return out or [Group("g1", {}, [], [])]
+
+
+def label(g: Group) -> str:
+    """`key=value, ...` of a group's splitting keys."""
+    return ", ".join(f"{k}={show(v)}" for k, v in g.keys.items())
 
 
 # ---------------------------------------------------------------------------- divergence
@@ -378,7 +501,7 @@ def fitness_curves(runs: list, env: str) -> list[dict]:
     return curves
 
 
-def figure2(runs: list, env: str, out: Path) -> list[Path]:
+def figure2(runs: list, env: str, out: Path, suffix: str = "") -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -403,7 +526,7 @@ def figure2(runs: list, env: str, out: Path) -> list[Path]:
     fig.suptitle(f"Best fitness during evolution ({env} environment; mean, shaded +- 1 sd across seeds)\n"
                  f"diverged runs and non-finite generations left out", fontsize=10)
     fig.tight_layout()
-    return _save(fig, out, f"fig2_{env}")
+    return _save(fig, out, f"fig2_{env}{suffix}")
 
 
 def behaviour_figure(panels: list, stem: str, title: str, out: Path) -> list[Path]:
@@ -454,20 +577,34 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
     sw = load(sweep_dir)
     if not sw.runs and not sw.problems:
         raise records.RecordError(f"{sweep_dir}: no run folders under it")
-    files = {}
-    t2, t3 = table2(sw.runs), table3(sw.runs)
+    files, parts = {}, []
+    gs = groups(sw.runs)
+    for g in gs:
+        suffix = f"_{g.name}" if len(gs) > 1 else ""
+        parts.append(_write_group(g.runs, out, suffix, files))
+    if len(gs) > 1:
+        keys = list(gs[0].keys)
+        rows = [{"group": g.name, **{k: show(v) for k, v in g.keys.items()}, "runs": len(g.runs), "duplicates": len(g.duplicates)} for g in gs]
+        files["groups.csv"] = records.write_csv(out / "groups.csv", ["group", *keys, "runs", "duplicates"], rows)
+    files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sw, gs, parts, files))
+    return files
+
+
+def _write_group(runs: list, out: Path, suffix: str, files: dict) -> tuple:
+    """One group's tables, figures and behaviour.csv, file names with `suffix`, into `files`; (t2, t3, brows)."""
+    t2, t3 = table2(runs), table3(runs)
     for name, rows, md in (("table2", t2, table2_markdown), ("table3", t3, table3_markdown)):
-        files[f"{name}.md"] = records.write_text(out / f"{name}.md", md(rows))
-        write_table_csv(out / f"{name}.csv", rows)
-        files[f"{name}.csv"] = out / f"{name}.csv"
+        files[f"{name}{suffix}.md"] = records.write_text(out / f"{name}{suffix}.md", md(rows))
+        write_table_csv(out / f"{name}{suffix}.csv", rows)
+        files[f"{name}{suffix}.csv"] = out / f"{name}{suffix}.csv"
     for env in ("even", "uneven"):
-        for p in figure2(sw.runs, env, out):
+        for p in figure2(runs, env, out, suffix):
             files[p.name] = p
-    even_panels = behaviour_panels(sw.runs, "even", lambda rs: ["fitness"])
-    uneven_panels = behaviour_panels(sw.runs, "uneven", lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
-    for p in behaviour_figure(even_panels, "fig5", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out):
+    even_panels = behaviour_panels(runs, "even", lambda rs: ["fitness"])
+    uneven_panels = behaviour_panels(runs, "uneven", lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
+    for p in behaviour_figure(even_panels, f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out):
         files[p.name] = p
-    for p in behaviour_figure(uneven_panels, "fig6", "Behaviours of the best controllers evolved on uneven ground, per validation scenario", out):
+    for p in behaviour_figure(uneven_panels, f"fig6{suffix}", "Behaviours of the best controllers evolved on uneven ground, per validation scenario", out):
         files[p.name] = p
     brows = []
     for env, panels in (("even", even_panels), ("uneven", uneven_panels)):
@@ -475,42 +612,75 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
             brows.append({"env": env, "morph": p["morph"], "scenario": p["scenario"], "measure": p["measure"], **p["spread"]})
     head = ("env", "morph", "scenario", "measure")
     cols = sorted({k for r in brows for k in r}, key=lambda k: (head.index(k) if k in head else len(head), k))
-    records.write_csv(out / "behaviour.csv", cols or ["env"], [{k: r.get(k, "") for k in cols} for r in brows])
-    files["behaviour.csv"] = out / "behaviour.csv"
-    files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sw, t2, t3, brows, files))
-    return files
+    records.write_csv(out / f"behaviour{suffix}.csv", cols or ["env"], [{k: r.get(k, "") for k in cols} for r in brows])
+    files[f"behaviour{suffix}.csv"] = out / f"behaviour{suffix}.csv"
+    return t2, t3, brows
 
 
-def _markdown(sweep_dir, sw, t2, t3, brows, files) -> str:
+def _md(x) -> str:
+    return str(x).replace("|", "\\|")
+
+
+def _markdown(sweep_dir, sw, gs, parts, files) -> str:
+    runs = [r for g in gs for r in g.runs]
+    dups = [d for g in gs for d in g.duplicates]
+    div = [(r, diverged_in(r)) for r in runs]
+    div = [(r, ms) for r, ms in div if ms]
+    lines = [f"# Report: {sweep_dir}", "",
+             f"{len(runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
+             f"{len(sw.problems)} incomplete or failed" + (f"; {len(dups)} duplicate seeds counted once." if dups else "."), ""]
+    many = len(gs) > 1
+    if many:
+        keys, where = split_keys(sw.runs)
+        lines += ["## Groups", "", "Runs are averaged and compared only within a group: the groups differ in the keys below "
+                  "(see the module docstring of vsr_mj.report for the rule).", ""]
+        lines += ["| group | " + " | ".join(keys) + " | runs | diverged | duplicates |", "|---|" + "---|" * (len(keys) + 3)]
+        for g in gs:
+            ndiv = sum(bool(diverged_in(r)) for r in g.runs)
+            lines.append(f"| {g.name} | " + " | ".join(_md(show(v)) for v in g.keys.values()) + f" | {len(g.runs)} | {ndiv} | {len(g.duplicates)} |")
+        lines.append("")
+        if where:
+            lines += ["Keys of the morph, env and controller settings that split groups because runs of one row or cell differ in them:", ""]
+            lines += [f"- `{k}`: within {', '.join(w)}" for k, w in where.items()] + [""]
+    for g, (t2, t3, brows) in zip(gs, parts):
+        h, suffix = ("###", f"_{g.name}") if many else ("##", "")
+        if many:
+            lines += [f"## Group {g.name}: {_md(label(g))}", ""]
+        lines += _group_markdown(g.runs, t2, t3, brows, files, h, suffix)
+    if dups:
+        lines += ["## Duplicate seeds", "", "Runs of one cell with the same seed and config are the same run: the first is counted, the other left out.", ""]
+        lines += [f"- `{d.path}`: the same as `{r.path}`" + (f" ({g.name})" if many else "") for g in gs for r, d in g.duplicates] + [""]
+    if div:
+        name = {id(r): g.name for g in gs for r in g.runs}
+        lines += ["## Diverged runs", "", "Each is left out of the measures listed (see the module docstring of vsr_mj.report for the rule).", ""]
+        lines += [f"- `{r.path}`: {', '.join(ms)}" + (f" (status: {r.status})" if r.status != "complete" else "")
+                  + (f" ({name[id(r)]})" if many else "") for r, ms in div] + [""]
+    if sw.problems:
+        lines += ["## Incomplete or failed runs", ""] + [f"- `{p}`: {why}" for p, why in sw.problems] + [""]
+    return "\n".join(lines)
+
+
+def _group_markdown(runs, t2, t3, brows, files, h, suffix) -> list[str]:
+    """One group's run counts, tables, figures and behaviour spread, headings at level `h`."""
     from collections import Counter
 
-    div = [(r, diverged_in(r)) for r in sw.runs]
-    div = [(r, ms) for r, ms in div if ms]
-    counts = Counter((r.env, r.morph, r.controller) for r in sw.runs)
-    dcounts = Counter((r.env, r.morph, r.controller) for r, _ in div)
-    lines = [f"# Report: {sweep_dir}", "",
-             f"{len(sw.runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
-             f"{len(sw.problems)} incomplete or failed.", ""]
-    lines += ["| env | morph | controller | runs | diverged |", "|---|---|---|---|---|"]
+    counts = Counter((r.env, r.morph, r.controller) for r in runs)
+    dcounts = Counter((r.env, r.morph, r.controller) for r in runs if diverged_in(r))
+    lines = ["| env | morph | controller | runs | diverged |", "|---|---|---|---|---|"]
     lines += [f"| {e} | {m} | {c} | {n} | {dcounts[(e, m, c)]} |" for (e, m, c), n in sorted(counts.items())]
-    lines += ["", "## Table 2: even environment (fitness, mm; n = runs behind each cell, (diverged) = runs left out as diverged)", "", table2_markdown(t2)]
-    lines += ["## Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)", "", table3_markdown(t3)]
+    lines += ["", f"{h} Table 2: even environment (fitness, mm; n = runs behind each cell, (diverged) = runs left out as diverged)", "", table2_markdown(t2)]
+    lines += [f"{h} Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)", "", table3_markdown(t3)]
     for stem, caption in (("fig2_even", "Figure 2 (even)"), ("fig2_uneven", "Figure 2 (uneven)"), ("fig5", "Figure 5"), ("fig6", "Figure 6")):
-        if f"{stem}.png" in files:
-            lines += [f"## {caption}", "", f"![{caption}]({stem}.png)", ""]
+        if f"{stem}{suffix}.png" in files:
+            lines += [f"{h} {caption}", "", f"![{caption}]({stem}{suffix}.png)", ""]
     if brows:
-        lines += ["## Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres; diverged runs left out)", ""]
+        lines += [f"{h} Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres; diverged runs left out)", ""]
         keys = sorted({k for r in brows for k in r if k not in ("env", "morph", "scenario", "measure")})
         lines += ["| env | morph | scenario | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
         for r in brows:
             lines.append(f"| {r['env']} | {r['morph']} | {r['scenario']} | " + " | ".join(str(r.get(k, "")) if k.endswith(("_n", "_diverged")) else fmt(r.get(k, math.nan), 1) for k in keys) + " |")
         lines.append("")
-    if div:
-        lines += ["## Diverged runs", "", "Each is left out of the measures listed (see the module docstring of vsr_mj.report for the rule).", ""]
-        lines += [f"- `{r.path}`: {', '.join(ms)}" + (f" (status: {r.status})" if r.status != "complete" else "") for r, ms in div] + [""]
-    if sw.problems:
-        lines += ["## Incomplete or failed runs", ""] + [f"- `{p}`: {why}" for p, why in sw.problems] + [""]
-    return "\n".join(lines)
+    return lines
 
 
 def main(argv=None) -> int:

@@ -79,6 +79,7 @@ the floor.
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 import os
 from pathlib import Path
@@ -90,7 +91,7 @@ from vsr_mj import kernels
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig, to_object, validate
 from vsr_mj.morphology import Morphology
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+MODELS_DIR = Path(str(importlib.resources.files("vsr_mj.models")))  # models/ in a checkout
 ARENA_XML = MODELS_DIR / "arena.xml"
 DEFAULT_GRAVITY = (0.0, 0.0, -9.8)  # m/s^2, the paper's norm
 

@@ -1,0 +1,192 @@
+"""Every script of `benchmarks/` runs end to end with tiny arguments, and prints what it documents.
+
+The full runs take minutes to hours; these calls of each script's `main(argv)` shrink the work
+(fewer morphologies, steps, rows, repetitions) so that none of the scripts rots unnoticed.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import re
+
+import pytest
+
+from conftest import cli
+
+pytestmark = pytest.mark.slow
+
+
+def table(text: str) -> list[list[str]]:
+    """The body rows of the Markdown tables in `text` (header and separator rows left out), as cells."""
+    rows, header = [], True
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            header = True
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if set(line) <= set("|-"):
+            header = False
+        elif not header:
+            rows.append(cells)
+    return rows
+
+
+def number(cell: str) -> float:
+    """The leading number of a table cell, e.g. 12.5 of '12.5 k' or '1.34 ms'."""
+    m = re.match(r"-?\d+(\.\d+)?([eE][-+]?\d+)?", cell)
+    assert m, f"no number in {cell!r}"
+    return float(m.group())
+
+
+def span(cell: str) -> tuple[float, float]:
+    """(low, high) of a parity_levers range cell: '0.76–1.07', '-0.50–1.00', '100%' or '0.98'."""
+    parts = re.findall(r"-?\d+(?:\.\d+)?", cell)
+    assert parts, f"no number in {cell!r}"
+    return float(parts[0]), float(parts[-1])
+
+
+def test_evaluate(capsys):
+    from benchmarks import evaluate
+
+    evaluate.main(["--pop", "2", "--sim", "fast", "--morph", "worm", "--controller", "nonsensing", "sensing",
+                   "--repeat", "1", "--nthread", "1"])
+    speed, profile = capsys.readouterr().out.split("data.timer")
+    rows = table(speed)
+    assert [(r[0], r[1], r[3]) for r in rows] == [("fast", "worm", "nonsensing"), ("fast", "worm", "sensing")]
+    for r in rows:
+        assert r[2] == "4"  # voxels
+        ms, evals_s, us_voxel = number(r[4]), number(r[6]), number(r[8])
+        assert ms > 0 and evals_s > 0 and us_voxel > 0
+        assert number(r[5]) == pytest.approx(ms / evaluate.VOXELYZE_WORM_MS, abs=0.06)  # x Voxelyze
+        assert 0 <= number(r[9]) <= 100  # outside MuJoCo, %
+    steps = table(profile)  # one row per sim x morph
+    assert [r[:2] for r in steps] == [["fast", "worm"]]
+    us = [number(c) for c in steps[0][2:]]
+    assert len(us) == 8 and us[0] > 0 and all(u >= 0 for u in us)
+
+
+def test_parity(tmp_path, capsys):
+    from benchmarks import parity
+
+    out = tmp_path / "parity.csv"
+    summary = parity.main(["sim.n_sim=1000", "--morph", "worm", "biped", "--kind", "random_s0", "--limit", "3",
+                           "--out", str(out)])
+    printed = table(capsys.readouterr().out)
+    assert [r[:2] for r in printed] == [["worm", "random_s0"], ["biped", "random_s0"]]
+    with open(out, newline="") as f:
+        reader = csv.DictReader(f)
+        assert reader.fieldnames == parity.COLUMNS
+        rows = list(reader)
+    assert [(r["morph"], r["kind"], r["n"]) for r in rows] == [("worm", "random_s0", "3"), ("biped", "random_s0", "3")]
+    for s in summary:
+        assert math.isfinite(s["ratio"]) and s["ratio"] > 0
+        assert 0 <= s["same_sign"] <= 1
+
+
+def test_parity_levers(capsys):
+    from benchmarks import parity_levers
+
+    parity_levers.main(["--only", "physical", "--morph", "worm", "--limit", "3", "--steps", "200", "--repeat", "1"])
+    out = capsys.readouterr().out
+    rows = table(out)
+    assert [r[:3] for r in rows] == [["physical", "open_loop_damping_on_length.csv", "worm"]]
+    ratio, spearman, same_sign = span(rows[0][3]), span(rows[0][4]), span(rows[0][5])
+    assert all(math.isfinite(v) for v in (*ratio, *spearman)) and 0 < ratio[0] <= ratio[1]
+    assert -1 <= spearman[0] <= spearman[1] <= 1 and 0 <= same_sign[0] <= same_sign[1] <= 100
+    assert number(rows[0][7]) > 0  # µs / step
+    assert "- physical: " in out
+
+
+def test_levers(capsys):
+    from benchmarks import levers
+
+    levers.main(["--morph", "worm", "--variant", "base", "sphere", "--steps", "100"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == ["worm rest", "worm moving"]
+    for line in lines:
+        cells = dict(re.findall(r"(\S+) (\d+\.\d)", line.split(": ", 1)[1]))
+        assert list(cells) == ["base", "sphere"]
+        assert all(float(v) > 0 for v in cells.values())
+
+
+def test_model(capsys):
+    from benchmarks import model
+
+    model.main(["--morph", "worm", "tripod", "--steps", "300", "--repeat", "1"])
+    model.main(["bond_layout=x8", "--morph", "worm", "--steps", "300", "--repeat", "1"])
+    out = capsys.readouterr().out
+    assert "physics overrides: bond_layout=x8" in out
+    assert "| 0.042 s sim, ms |" in out  # 300 steps of 0.14 ms
+    rows = table(out)
+    assert [r[0] for r in rows] == ["worm", "tripod", "worm"]
+    (worm, tripod, worm_x8) = rows
+    assert int(worm[1]) == 5 and int(tripod[1]) == 9  # the voxels and the world
+    assert int(worm_x8[2]) < int(worm[2])  # the 8-tendon bond: fewer tendons
+    for r in rows:
+        assert int(r[2]) == int(r[3]) > 0  # one actuator per tendon
+        err_up, err_down = (float(x) for x in r[5].split("/"))
+        assert 0 <= float(r[4]) < 0.5 and 0 <= err_up < 0.5 and 0 <= err_down < 0.5
+        assert number(r[6]) >= 0
+
+
+def test_one_tree(capsys):
+    from benchmarks import one_tree
+
+    one_tree.main(["--morph", "worm", "--dt", "5.0"])
+    rows = table(capsys.readouterr().out)
+    assert [r[:2] for r in rows] == [["worm", "free bodies, euler"], ["worm", "free bodies, implicitfast"],
+                                     ["worm", "one tree, implicitfast"]]
+    by_variant = {r[1]: r for r in rows}
+    # free fall is g exactly for euler's free bodies and the one-tree model (the docstring's check)
+    assert float(by_variant["free bodies, euler"][2]) == pytest.approx(9.8, abs=1e-3)
+    assert float(by_variant["one tree, implicitfast"][2]) == pytest.approx(9.8, abs=1e-3)
+    for r in rows:
+        assert number(r[3]) > 0  # linear limit, ms
+        us, bad = (float(x) for x in r[4].split(","))
+        assert us > 0 and 0 <= bad <= 31
+
+
+def test_stability(capsys):
+    from benchmarks import stability
+
+    try:
+        stability.main(["--morph", "worm", "--dt", "1.0", "--pop", "2"])
+    finally:
+        logging.disable(logging.NOTSET)  # the script silences the divergence warnings for good
+    out = capsys.readouterr().out
+    rows = table(out)
+    assert [r[0] for r in rows] == ["worm"]
+    nd, total = (int(x) for x in rows[0][1].split("/"))
+    assert total == 4 and 0 <= nd <= 4
+    assert rows[0][2] == ("1.0 ms" if nd == 0 else "- ms")
+    damped, undamped, us = number(rows[0][3]), number(rows[0][4]), number(rows[0][5])
+    assert 0 < damped <= undamped and us > 0
+    assert re.search(r"needs \d+ steps, i\.e\. dt >= \d+\.\d\d ms", out)
+
+
+def test_convergence(capsys):
+    from benchmarks import convergence
+
+    convergence.main(["--morph", "worm", "--controller", "nonsensing", "--random", "3", "--evolved", "2",
+                      "--gens", "1", "--pop", "2", "--fast", "sim=fast,sim.n_sim=200", "--paper", "sim.n_sim=300"])
+    out = capsys.readouterr().out
+    assert "(paper: sim.n_sim=300)" in out
+    rows = table(out)
+    assert [r[:3] for r in rows] == [["worm", "nonsensing", "random"], ["worm", "nonsensing", "evolved"]]
+    for r in rows:
+        assert math.isfinite(float(r[3])) and float(r[4]) >= 0 and float(r[6]) >= 0
+    assert float(rows[0][7]) == pytest.approx(1.0, abs=0.01)  # 1e-7 of g barely moves 28 ms of distance ranks
+    assert float(rows[1][9]) >= 0  # the spread of the evolved bests
+
+
+def test_render(tmp_path, capsys, needs_gl):
+    from benchmarks import render
+
+    run = tmp_path / "run"
+    done = cli("vsr_mj.main", "experiment=smoke", f"hydra.run.dir={run}")
+    assert done.returncode == 0, done.stderr
+    render.main([str(run), "--width", "64", "--height", "48", "--frames", "3"])
+    m = re.search(r"MUJOCO_GL=\w+: (\d+\.\d) frames/s at 64x48", capsys.readouterr().out)
+    assert m and float(m.group(1)) > 0
