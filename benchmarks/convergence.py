@@ -24,9 +24,8 @@ import numpy as np
 from scipy import stats
 
 from vsr_mj.build import build
-from vsr_mj.evolution import AFPO
-
 from vsr_mj.config import compose
+from vsr_mj.evolution import AFPO
 
 
 def evolved(parts, seeds: int, n_pop: int, n_gen: int) -> np.ndarray:
@@ -54,11 +53,12 @@ def distances(overrides, theta) -> np.ndarray:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fast", default="fast",
-                    help="the sim preset compared with paper, or comma-separated overrides "
-                         "(e.g. sim.timestep_s=3.5e-4,sim.n_sim=4000)")
-    ap.add_argument("--paper", default="paper",
-                    help="the reference sim preset, or comma-separated overrides (e.g. sim.n_sim=300)")
+    ap.add_argument(
+        "--fast",
+        default="fast",
+        help="the sim preset compared with paper, or comma-separated overrides (e.g. sim.timestep_s=3.5e-4,sim.n_sim=4000)",
+    )
+    ap.add_argument("--paper", default="paper", help="the reference sim preset, or comma-separated overrides (e.g. sim.n_sim=300)")
     ap.add_argument("--random", type=int, default=30)
     ap.add_argument("--evolved", type=int, default=5)
     ap.add_argument("--gens", type=int, default=15)
@@ -70,10 +70,14 @@ def main(argv=None) -> None:
     paper_over = args.paper.split(",") if "=" in args.paper else [f"sim={args.paper}"]
     label = " ".join(fast_over)
     reference = "" if args.paper == "paper" else f" (paper: {' '.join(paper_over)})"
-    print(f"fast preset: {label}{reference}; {args.random} random + {args.evolved} evolved controllers "
-          f"({args.gens} generations of {args.pop} at {label}) per row; distances in mm")
-    print("| morph | controller | set | mean at paper | mean abs(fast - paper) | Spearman fast vs paper "
-          "| mean abs(perturbed - paper) | Spearman perturbed vs paper | evolved: mean rel. diff. fast | evolved: sd across seeds |")
+    print(
+        f"fast preset: {label}{reference}; {args.random} random + {args.evolved} evolved controllers "
+        f"({args.gens} generations of {args.pop} at {label}) per row; distances in mm"
+    )
+    print(
+        "| morph | controller | set | mean at paper | mean abs(fast - paper) | Spearman fast vs paper "
+        "| mean abs(perturbed - paper) | Spearman perturbed vs paper | evolved: mean rel. diff. fast | evolved: sd across seeds |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     t0 = time.perf_counter()
     for morph in args.morph:

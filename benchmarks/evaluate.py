@@ -29,7 +29,6 @@ from vsr_mj.config import compose
 from vsr_mj.evaluator import usable_cores
 
 
-
 class _TimedBatch:
     """A Batch whose `step` calls are timed: the evaluator's time outside MuJoCo is the rest."""
 
@@ -72,9 +71,19 @@ def profile(b, nsteps: int = 2000) -> dict[str, float]:
     finally:
         mujoco.set_mjcb_time(None)
     T = mujoco.mjtTimer
-    us = {t.name[len("mjTIMER_") :].lower(): d.timer[t].duration / nsteps * 1e6 for t in (
-        T.mjTIMER_STEP, T.mjTIMER_POS_KINEMATICS, T.mjTIMER_POS_COLLISION, T.mjTIMER_POS_MAKE,
-        T.mjTIMER_VELOCITY, T.mjTIMER_ACTUATION, T.mjTIMER_CONSTRAINT, T.mjTIMER_ADVANCE)}
+    us = {
+        t.name[len("mjTIMER_") :].lower(): d.timer[t].duration / nsteps * 1e6
+        for t in (
+            T.mjTIMER_STEP,
+            T.mjTIMER_POS_KINEMATICS,
+            T.mjTIMER_POS_COLLISION,
+            T.mjTIMER_POS_MAKE,
+            T.mjTIMER_VELOCITY,
+            T.mjTIMER_ACTUATION,
+            T.mjTIMER_CONSTRAINT,
+            T.mjTIMER_ADVANCE,
+        )
+    }
     return us
 
 
@@ -89,16 +98,16 @@ def main(argv=None) -> None:
     ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442", "block444"])
     ap.add_argument("--controller", nargs="+", default=["nonsensing", "sensing"])
     ap.add_argument("--nthread", type=int, default=None, help="Batch threads (default: all usable cores)")
-    ap.add_argument("--repeat", type=int, default=3,
-                    help="repetitions; the fastest counts")
+    ap.add_argument("--repeat", type=int, default=3, help="repetitions; the fastest counts")
     ap.add_argument("--convergence", action="store_true", help="also run benchmarks/convergence.py")
     args = ap.parse_args(argv)
 
     cores = usable_cores()
-    print(f"mujoco {mujoco.__version__}, {cores} usable cores, {args.nthread or cores} Batch threads, P = {args.pop}; "
-          f"{time.strftime('%Y-%m-%d')}")
-    print(f"Voxelyze reference (worm, one core): {VOXELYZE_WORM_MS:.0f} ms per 1.4 s evaluation, "
-          f"{VOXELYZE_WORM_STEPS / 1e3:.0f} k steps/s")
+    print(
+        f"mujoco {mujoco.__version__}, {cores} usable cores, {args.nthread or cores} Batch threads, P = {args.pop}; "
+        f"{time.strftime('%Y-%m-%d')}"
+    )
+    print(f"Voxelyze reference (worm, one core): {VOXELYZE_WORM_MS:.0f} ms per 1.4 s evaluation, {VOXELYZE_WORM_STEPS / 1e3:.0f} k steps/s")
     print(
         "| sim | morph | voxels | controller | ms / eval / core | x Voxelyze (worm) | evals / s | steps / s / core "
         "| us / step / voxel | outside MuJoCo |"

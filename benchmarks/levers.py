@@ -9,8 +9,8 @@ vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matt
 Each variant of the physics/sim config is stepped P = 31 simulations on one thread, 2,000 steps
 (--steps) at Δt = 0.14 ms: "rest" at the rest controls (the robot standing still), "moving" with
 random target sides in [0.9, 1.1] s0 drawn every 5 ms (the robot jiggling, as under a controller;
-the controls change between `Batch.step(nstep=...)` calls, so no Python runs per step). The
-README's lever table quotes these figures.
+the controls change between `Batch.step(nstep=...)` calls, so no Python runs per step).
+benchmarks/README.md ("MuJoCo levers") says how to read them.
 """
 
 from __future__ import annotations
@@ -80,8 +80,14 @@ def us_per_step(name: str, phys: dict, sim: dict, moving: bool, P: int = 31, n: 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--morph", nargs="+", default=["worm", "tripod"])
-    ap.add_argument("--variant", nargs="+", default=[v for v, _, _ in VARIANTS], choices=[v for v, _, _ in VARIANTS],
-                    metavar="VARIANT", help="only these variants (default: all)")
+    ap.add_argument(
+        "--variant",
+        nargs="+",
+        default=[v for v, _, _ in VARIANTS],
+        choices=[v for v, _, _ in VARIANTS],
+        metavar="VARIANT",
+        help="only these variants (default: all)",
+    )
     ap.add_argument("--steps", type=int, default=2000, help="timed MuJoCo steps per variant")
     args = ap.parse_args(argv)
     variants = [v for v in VARIANTS if v[0] in args.variant]

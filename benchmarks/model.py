@@ -42,8 +42,10 @@ def main(argv=None) -> None:
     physics = PhysicsConfig(**{k: _value(v) for k, v in (a.split("=", 1) for a in args.overrides)})
     sim_cfg = SimConfig(n_sim=args.steps)
     print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; physics overrides: {' '.join(args.overrides) or '(none)'}")
-    print("| morph | nbody | ntendon | nu | rest sag / side | scaling error 1.1 / 0.9 (worst bond, vs rest) "
-          f"| {sim_cfg.n_sim * sim_cfg.timestep_s:g} s sim, ms |")
+    print(
+        "| morph | nbody | ntendon | nu | rest sag / side | scaling error 1.1 / 0.9 (worst bond, vs rest) "
+        f"| {sim_cfg.n_sim * sim_cfg.timestep_s:g} s sim, ms |"
+    )
     print("|---|---|---|---|---|---|---|")
     for name in args.morph:
         r = Robot(morphology.builtin(name), physics, sim_cfg)
@@ -52,7 +54,7 @@ def main(argv=None) -> None:
         c = r.centres(q_rest)[0]
         sag = np.linalg.norm((c - c.mean(0)) - r.lattice_offsets(), axis=1).max() / r.s0
 
-        def bond_len(q):
+        def bond_len(q, r=r):
             cc = r.centres(q)[0]
             return np.linalg.norm(cc[r.bonds[:, 1]] - cc[r.bonds[:, 0]], axis=1)
 
@@ -65,9 +67,7 @@ def main(argv=None) -> None:
             t = time.perf_counter()
             settle(r, 1.0, sim)
             best = min(best, time.perf_counter() - t)
-        print(
-            f"| {name} | {m.nbody} | {m.ntendon} | {m.nu} | {sag:.3f} | {errs[0]:.4f} / {errs[1]:.4f} | {best * 1e3:.0f} |"
-        )
+        print(f"| {name} | {m.nbody} | {m.ntendon} | {m.nu} | {sag:.3f} | {errs[0]:.4f} / {errs[1]:.4f} | {best * 1e3:.0f} |")
 
 
 def _value(text: str):

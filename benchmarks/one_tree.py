@@ -33,12 +33,11 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from benchmarks.levers import jiggle
+from benchmarks.stability import DURATION_S
 from vsr_mj import morphology, stability
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot, voxel_name
-
-from benchmarks.levers import jiggle
-from benchmarks.stability import DURATION_S
 
 
 def one_tree_xml(robot: Robot) -> str:
@@ -70,8 +69,7 @@ def one_tree_xml(robot: Robot) -> str:
         free = child.find("joint")
         idx = list(child).index(free)
         child.remove(free)
-        joints = [ET.Element("joint", name=f"{names[i]}_s{a}", type="slide", axis=ax)
-                  for a, ax in zip("xyz", ("1 0 0", "0 1 0", "0 0 1"))]
+        joints = [ET.Element("joint", name=f"{names[i]}_s{a}", type="slide", axis=ax) for a, ax in zip("xyz", ("1 0 0", "0 1 0", "0 0 1"))]
         joints.append(ET.Element("joint", name=f"{names[i]}_ball", type="ball"))
         for k, jel in enumerate(joints):
             child.insert(idx + k, jel)
@@ -85,8 +83,9 @@ def one_tree_xml(robot: Robot) -> str:
 
 def compiled(xml: str, integrator: str, dt: float, rest_ctrl: np.ndarray) -> types.SimpleNamespace:
     spec = mujoco.MjSpec.from_string(xml)
-    spec.option.integrator = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
-                              "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[integrator]
+    spec.option.integrator = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[
+        integrator
+    ]
     spec.option.timestep = dt
     m = spec.compile()
     if m.nkey == 0:
@@ -135,15 +134,20 @@ def main(argv=None) -> None:
     ap.add_argument("--dt", nargs="+", type=float, default=[0.5, 1.0, 1.4, 2.0, 2.8, 3.5, 5.0, 7.0], help="ms")
     args = ap.parse_args(argv)
     print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; P = 31, one thread, random commands held 5 ms")
-    print("| morph | variant | free-fall CoM acceleration (m/s^2) | linear limit | "
-          + " | ".join(f"{dt:g} ms: us/step, diverged" for dt in args.dt) + " | ms / 1.4 s at the largest stable dt |")
+    print(
+        "| morph | variant | free-fall CoM acceleration (m/s^2) | linear limit | "
+        + " | ".join(f"{dt:g} ms: us/step, diverged" for dt in args.dt)
+        + " | ms / 1.4 s at the largest stable dt |"
+    )
     print("|---|---|---|---|" + "---|" * (len(args.dt) + 1))
     for morph in args.morph:
         robot = Robot(morphology.builtin(morph), PhysicsConfig(), SimConfig())
         rest = robot.rest_ctrl()
-        variants = {"free bodies, euler": (robot.xml, "euler"),
-                    "free bodies, implicitfast": (robot.xml, "implicitfast"),
-                    "one tree, implicitfast": (one_tree_xml(robot), "implicitfast")}
+        variants = {
+            "free bodies, euler": (robot.xml, "euler"),
+            "free bodies, implicitfast": (robot.xml, "implicitfast"),
+            "one tree, implicitfast": (one_tree_xml(robot), "implicitfast"),
+        }
         for name, (xml, integ) in variants.items():
             g = free_fall_acceleration(compiled(xml, integ, 1.4e-4, rest))
             lim = stability.stable_timestep(compiled(xml, integ, 1.4e-4, rest))

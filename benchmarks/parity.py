@@ -50,8 +50,15 @@ def read_reference(path: Path) -> list[dict]:
             try:
                 phases = np.array(r["phases_rad"].split(), dtype=float)
                 rest = np.array(r["rest_mm"].split(), dtype=float) * 1e-3
-                row = dict(morph=r["morph"], kind=r["kind"], cid=int(r["cid"]), phases=phases, rest=rest,
-                           frequency_hz=float(r["frequency_hz"]), ref_mm=float(r["distance_mm"]))
+                row = dict(
+                    morph=r["morph"],
+                    kind=r["kind"],
+                    cid=int(r["cid"]),
+                    phases=phases,
+                    rest=rest,
+                    frequency_hz=float(r["frequency_hz"]),
+                    ref_mm=float(r["distance_mm"]),
+                )
             except ValueError as e:
                 raise SystemExit(f"{path}, line {line}: {e}") from None
             if len(phases) != len(rest) or not (np.isfinite(phases).all() and np.isfinite(rest).all()):
@@ -95,8 +102,11 @@ def evaluate_rows(rows: list[dict], overrides: list[str]) -> np.ndarray:
         ev = b.evaluator.evaluate(theta)
         d = np.where(ev.diverged, np.nan, ev.fitness_mm)
         out[idx] = d
-        print(f"  {morph} f = {freq:g} Hz: {len(idx)} rows in {time.perf_counter() - t:.1f} s"
-              f"{f', {int(ev.diverged.sum())} diverged' if ev.diverged.any() else ''}", file=sys.stderr)
+        print(
+            f"  {morph} f = {freq:g} Hz: {len(idx)} rows in {time.perf_counter() - t:.1f} s"
+            f"{f', {int(ev.diverged.sum())} diverged' if ev.diverged.any() else ''}",
+            file=sys.stderr,
+        )
     return out
 
 
@@ -115,10 +125,20 @@ def summarise(rows: list[dict], mj: np.ndarray) -> list[dict]:
         best = ""
         if kind in SEARCH_KINDS and ok.any():
             best = float(sim_ok.max() / ref.max())
-        out.append(dict(morph=morph, kind=kind, n=len(idx), median_abs_ref_mm=med_ref, median_abs_mj_mm=med_mj,
-                        ratio=med_mj / med_ref, spearman=rho,
-                        same_sign=float(np.mean(np.sign(ref_ok) == np.sign(sim_ok))) if ok.any() else float("nan"),
-                        best_ratio=best, n_diverged=int((~ok).sum())))
+        out.append(
+            dict(
+                morph=morph,
+                kind=kind,
+                n=len(idx),
+                median_abs_ref_mm=med_ref,
+                median_abs_mj_mm=med_mj,
+                ratio=med_mj / med_ref,
+                spearman=rho,
+                same_sign=float(np.mean(np.sign(ref_ok) == np.sign(sim_ok))) if ok.any() else float("nan"),
+                best_ratio=best,
+                n_diverged=int((~ok).sum()),
+            )
+        )
     return out
 
 
@@ -145,8 +165,10 @@ def print_table(summary, freqs, header: str) -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for s in summary:
         div = f" ({s['n_diverged']} diverged)" if s["n_diverged"] else ""
-        print(f"| {s['morph']} | {s['kind']} | {s['n']}{div} | {s['median_abs_ref_mm']:.1f} | {s['median_abs_mj_mm']:.1f} | "
-              f"{s['ratio']:.2f} | {s['spearman']:.2f} | {100 * s['same_sign']:.0f} % | {_fmt(s['best_ratio'], '.2f')} |")
+        print(
+            f"| {s['morph']} | {s['kind']} | {s['n']}{div} | {s['median_abs_ref_mm']:.1f} | {s['median_abs_mj_mm']:.1f} | "
+            f"{s['ratio']:.2f} | {s['spearman']:.2f} | {100 * s['same_sign']:.0f} % | {_fmt(s['best_ratio'], '.2f')} |"
+        )
     if freqs:
         print()
         print("| worm, f (Hz) | n | median \\|d\\| ref (mm) | median \\|d\\| vsr_mj (mm) | ratio |")
@@ -188,8 +210,10 @@ def main(argv=None) -> list[dict]:
     t = time.perf_counter()
     mj = evaluate_rows(rows, args.overrides)
     summary = summarise(rows, mj)
-    header = (f"parity {time.strftime('%Y-%m-%d')}: {args.reference.name}, overrides: {' '.join(args.overrides) or '(none)'}; "
-              f"{len(rows)} rows in {time.perf_counter() - t:.0f} s")
+    header = (
+        f"parity {time.strftime('%Y-%m-%d')}: {args.reference.name}, overrides: {' '.join(args.overrides) or '(none)'}; "
+        f"{len(rows)} rows in {time.perf_counter() - t:.0f} s"
+    )
     print_table(summary, by_frequency(rows, mj), header)
     if args.out is not None:
         write_csv(args.out, summary)

@@ -28,16 +28,19 @@ VOXELYZE, LENGTH = "open_loop.csv", "open_loop_damping_on_length.csv"
 # (name, what it shows, overrides, reference file): first cumulative, then one at a time.
 LEVERS = [
     ("before", "the previous model: MuJoCo floor contact, x8 bonds, damper on length, c = 316 N s/m", OLD, VOXELYZE),
-    ("centre floor", "+ Voxelyze's floor force at the centres (2 E s0, mu_s 1 / mu_d 0.5, no moment), depth from s0",
-     [C316, X8, LENGTH_RATE, "physics.floor_depth=rest"], VOXELYZE),
+    (
+        "centre floor",
+        "+ Voxelyze's floor force at the centres (2 E s0, mu_s 1 / mu_d 0.5, no moment), depth from s0",
+        [C316, X8, LENGTH_RATE, "physics.floor_depth=rest"],
+        VOXELYZE,
+    ),
     ("+ depth commanded", "+ the floor depth follows the commanded side", [C316, X8, LENGTH_RATE], VOXELYZE),
     ("+ strain-rate damper", "+ the damper resists d(length - rest)/dt", [C316, X8], VOXELYZE),
     ("+ c = 224 N s/m", "+ Voxelyze's damper coefficient sqrt(m E s0) (the issue's prototype)", [X8], VOXELYZE),
     ("+ beam bonds = voxelyze", "+ 17 tendons per bond: the beam's stiffness, its damping mode by mode", [], VOXELYZE),
     ("voxelyze, depth measured", "the preset with the depth from the measured side", ["physics.floor_depth=measured"], VOXELYZE),
     ("voxelyze, MuJoCo floor", "the preset with MuJoCo's floor contact instead", ["physics.floor=mujoco"], VOXELYZE),
-    ("voxelyze, mu_s = mu_d = 1", "the preset without stick-slip (one friction coefficient)",
-     ["physics.dynamic_friction=1.0"], VOXELYZE),
+    ("voxelyze, mu_s = mu_d = 1", "the preset without stick-slip (one friction coefficient)", ["physics.dynamic_friction=1.0"], VOXELYZE),
     ("voxelyze, c = 316 N s/m", "the preset with the previous damper coefficient", [C316], VOXELYZE),
     ("physical, x8 bonds", "the physical preset with the 8-tendon bond", ["physics=physical", X8], LENGTH),
     ("physical", "the preset: damper on the actual length change only", ["physics=physical"], LENGTH),
@@ -100,18 +103,21 @@ def main(argv=None) -> None:
     print()
     print("| lever | reference | morph | ratio | Spearman | same sign | best ratio | µs / step (tripod) |")
     print("|---|---|---|---|---|---|---|---|")
-    for name, what, overrides, reference in levers:
+    for name, _what, overrides, reference in levers:
         us = "" if args.skip_timing else f"{us_per_step(overrides, nstep=args.steps, repeat=args.repeat):.1f}"
         if args.timing_only:
             print(f"| {name} | {reference} | | | | | | {us} |", flush=True)
             continue
         figs = parity_of(overrides, reference, args.morph, args.limit)
         for i, (morph, fig) in enumerate(figs.items()):
-            print(f"| {name if i == 0 else ''} | {reference if i == 0 else ''} | {morph} | {_range(fig, 'ratio')} | "
-                  f"{_range(fig, 'spearman')} | {_range(fig, 'same_sign', '{:.0%}')} | {_range(fig, 'best_ratio')} | "
-                  f"{us if i == 0 else ''} |", flush=True)
+            print(
+                f"| {name if i == 0 else ''} | {reference if i == 0 else ''} | {morph} | {_range(fig, 'ratio')} | "
+                f"{_range(fig, 'spearman')} | {_range(fig, 'same_sign', '{:.0%}')} | {_range(fig, 'best_ratio')} | "
+                f"{us if i == 0 else ''} |",
+                flush=True,
+            )
     print()
-    for name, what, overrides, reference in levers:
+    for name, what, overrides, _reference in levers:
         print(f"- {name}: {what} (`{' '.join(overrides) or 'physics=voxelyze'}`)")
 
 

@@ -1,6 +1,6 @@
 """Rendering speed: frames per second at 640x480 for a run's best, headless.
 
-    python -m benchmarks.render RUN_DIR [--width 640 --height 480 --frames 60]
+python -m benchmarks.render RUN_DIR [--width 640 --height 480 --frames 60]
 """
 
 import argparse

@@ -19,20 +19,18 @@ one MuJoCo step.
 from __future__ import annotations
 
 import argparse
-import sys
 import logging
+import sys
 import time
 
 import mujoco
 import numpy as np
 
+from benchmarks.evaluate import VOXELYZE_WORM_MS
 from vsr_mj import morphology, stability
 from vsr_mj.build import build
-from vsr_mj.config import PhysicsConfig, SimConfig
+from vsr_mj.config import PhysicsConfig, SimConfig, compose
 from vsr_mj.robot import Robot
-
-from benchmarks.evaluate import VOXELYZE_WORM_MS
-from vsr_mj.config import compose
 
 DURATION_S = 1.4
 
@@ -56,10 +54,14 @@ def main(argv=None) -> None:
     ap.add_argument("--pop", type=int, default=31, help="random controllers per controller type")
     args = ap.parse_args(argv)
     logging.disable(logging.WARNING)  # every divergence would be logged
-    print(f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; euler; {args.pop} random non-sensing + "
-          f"{args.pop} random sensing controllers per cell, 1.4 s each")
-    print("| morph | " + " | ".join(f"{dt:g} ms" for dt in args.dt) + " | largest stable (closed loop) "
-          "| linear limit, damped | linear limit, undamped | us / step (at 0.5 ms) |")
+    print(
+        f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; euler; {args.pop} random non-sensing + "
+        f"{args.pop} random sensing controllers per cell, 1.4 s each"
+    )
+    print(
+        "| morph | " + " | ".join(f"{dt:g} ms" for dt in args.dt) + " | largest stable (closed loop) "
+        "| linear limit, damped | linear limit, undamped | us / step (at 0.5 ms) |"
+    )
     print("|---|" + "---|" * (len(args.dt) + 4))
     worm_us = None
     for morph in args.morph:
@@ -76,12 +78,17 @@ def main(argv=None) -> None:
         undamped = stability.stable_timestep(robot, damped=False) * 1e3
         if morph == "worm":
             worm_us = us_ref
-        print(f"| {morph} | " + " | ".join(cells) + f" | {best if best is not None else '-'} ms | {damped:.2f} ms "
-              f"| {undamped:.2f} ms | {us_ref:.1f} |", flush=True)
+        print(
+            f"| {morph} | " + " | ".join(cells) + f" | {best if best is not None else '-'} ms | {damped:.2f} ms "
+            f"| {undamped:.2f} ms | {us_ref:.1f} |",
+            flush=True,
+        )
     if worm_us is not None:
         need = DURATION_S * worm_us * 1e-6 / (VOXELYZE_WORM_MS * 1e-3) * 1e3
-        print(f"\nA {VOXELYZE_WORM_MS:.0f} ms worm evaluation at {worm_us:.1f} us per step (closed loop, first timestep) "
-              f"needs {DURATION_S / need * 1e3:.0f} steps, i.e. dt >= {need:.2f} ms.")
+        print(
+            f"\nA {VOXELYZE_WORM_MS:.0f} ms worm evaluation at {worm_us:.1f} us per step (closed loop, first timestep) "
+            f"needs {DURATION_S / need * 1e3:.0f} steps, i.e. dt >= {need:.2f} ms."
+        )
 
 
 if __name__ == "__main__":

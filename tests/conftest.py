@@ -21,7 +21,7 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 SIM_PRESETS = ("paper", "fast")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def built(name: str, sim: str = "paper"):
     """A Robot for a built-in morphology at the default physics and a `conf/sim` preset (cached)."""
     from omegaconf import OmegaConf
@@ -34,7 +34,7 @@ def built(name: str, sim: str = "paper"):
     return Robot(morphology.builtin(name), sim=preset)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def gl_problem() -> str | None:
     """Why off-screen OpenGL does not work in this process (None when it does)."""
     from vsr_mj import gl
@@ -83,7 +83,9 @@ def cli(module, *args, cwd=None, env=None):
     out, err = io.StringIO(), io.StringIO()
     root = logging.getLogger()
     handlers, level = root.handlers[:], root.level
-    loggers = {n: (lg.disabled, lg.level, lg.propagate) for n, lg in logging.root.manager.loggerDict.items() if isinstance(lg, logging.Logger)}
+    loggers = {
+        n: (lg.disabled, lg.level, lg.propagate) for n, lg in logging.root.manager.loggerDict.items() if isinstance(lg, logging.Logger)
+    }
     argv, old_cwd, old_env = sys.argv, os.getcwd(), dict(os.environ)
     sys.argv = [module, *args]
     code = 0
@@ -119,9 +121,7 @@ def run_cli(*args, cwd=None, timeout=300, env=None):
 
     e = dict(os.environ)
     e.update(env or {})
-    return subprocess.run(
-        [sys.executable, "-m", *args], cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=e
-    )
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=e)
 
 
 def compose_main(overrides=(), config_name="config"):

@@ -12,7 +12,6 @@ import math
 import re
 
 import pytest
-
 from conftest import cli
 
 pytestmark = pytest.mark.slow
@@ -50,8 +49,9 @@ def span(cell: str) -> tuple[float, float]:
 def test_evaluate(capsys):
     from benchmarks import evaluate
 
-    evaluate.main(["--pop", "2", "--sim", "fast", "--morph", "worm", "--controller", "nonsensing", "sensing",
-                   "--repeat", "1", "--nthread", "1"])
+    evaluate.main(
+        ["--pop", "2", "--sim", "fast", "--morph", "worm", "--controller", "nonsensing", "sensing", "--repeat", "1", "--nthread", "1"]
+    )
     speed, profile = capsys.readouterr().out.split("data.timer")
     rows = table(speed)
     assert [(r[0], r[1], r[3]) for r in rows] == [("fast", "worm", "nonsensing"), ("fast", "worm", "sensing")]
@@ -71,8 +71,7 @@ def test_parity(tmp_path, capsys):
     from benchmarks import parity
 
     out = tmp_path / "parity.csv"
-    summary = parity.main(["sim.n_sim=1000", "--morph", "worm", "biped", "--kind", "random_s0", "--limit", "3",
-                           "--out", str(out)])
+    summary = parity.main(["sim.n_sim=1000", "--morph", "worm", "biped", "--kind", "random_s0", "--limit", "3", "--out", str(out)])
     printed = table(capsys.readouterr().out)
     assert [r[:2] for r in printed] == [["worm", "random_s0"], ["biped", "random_s0"]]
     with open(out, newline="") as f:
@@ -136,8 +135,11 @@ def test_one_tree(capsys):
 
     one_tree.main(["--morph", "worm", "--dt", "5.0"])
     rows = table(capsys.readouterr().out)
-    assert [r[:2] for r in rows] == [["worm", "free bodies, euler"], ["worm", "free bodies, implicitfast"],
-                                     ["worm", "one tree, implicitfast"]]
+    assert [r[:2] for r in rows] == [
+        ["worm", "free bodies, euler"],
+        ["worm", "free bodies, implicitfast"],
+        ["worm", "one tree, implicitfast"],
+    ]
     by_variant = {r[1]: r for r in rows}
     # free fall is g exactly for euler's free bodies and the one-tree model (the docstring's check)
     assert float(by_variant["free bodies, euler"][2]) == pytest.approx(9.8, abs=1e-3)
@@ -169,8 +171,26 @@ def test_stability(capsys):
 def test_convergence(capsys):
     from benchmarks import convergence
 
-    convergence.main(["--morph", "worm", "--controller", "nonsensing", "--random", "3", "--evolved", "2",
-                      "--gens", "1", "--pop", "2", "--fast", "sim=fast,sim.n_sim=200", "--paper", "sim.n_sim=300"])
+    convergence.main(
+        [
+            "--morph",
+            "worm",
+            "--controller",
+            "nonsensing",
+            "--random",
+            "3",
+            "--evolved",
+            "2",
+            "--gens",
+            "1",
+            "--pop",
+            "2",
+            "--fast",
+            "sim=fast,sim.n_sim=200",
+            "--paper",
+            "sim.n_sim=300",
+        ]
+    )
     out = capsys.readouterr().out
     assert "(paper: sim.n_sim=300)" in out
     rows = table(out)

@@ -103,9 +103,8 @@ def test_load_errors_name_the_key():
 
 
 def test_a_plugin_controller_needs_only_a_module_and_a_yaml():
-    from omegaconf import OmegaConf
-
     from conftest import ROOT
+    from omegaconf import OmegaConf
 
     node = OmegaConf.load(ROOT / "tests" / "conf" / "controller" / "constant.yaml")
     node = OmegaConf.merge(_cfg(cls=None), node)

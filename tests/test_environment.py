@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
+from conftest import compose_main
 
 from vsr_mj import environment
 from vsr_mj.build import build
 from vsr_mj.config import ConfigError
-
-from conftest import compose_main
 
 DT, N_SIM = 1.4e-4, 10_000
 

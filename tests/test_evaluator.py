@@ -4,10 +4,9 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import compose_main, group_options
 
 from vsr_mj.build import build
-
-from conftest import compose_main, group_options
 
 
 def built_for(controller="sensing", morph="worm", env="even", capacity=31, extra=()):

@@ -9,18 +9,18 @@ from vsr_mj.evolution import AFPO, Population, mutate, pareto_fronts, rank
 
 def test_pareto_fronts_on_a_hand_made_population():
     #                 A    B    C    D    E    F(=A)
-    fitness = np.array([10., 8., 8., 12., 5., 10.])
+    fitness = np.array([10.0, 8.0, 8.0, 12.0, 5.0, 10.0])
     age = np.array([5, 2, 3, 7, 0, 5])
     # B (8, 2) dominates C (8, 3); A and F are equal, so neither dominates the other.
     assert pareto_fronts(fitness, age).tolist() == [0, 0, 1, 0, 0, 0]
     # A chain: each dominated by the previous one.
-    assert pareto_fronts(np.array([3., 2., 1.]), np.array([0, 1, 2])).tolist() == [0, 1, 2]
+    assert pareto_fronts(np.array([3.0, 2.0, 1.0]), np.array([0, 1, 2])).tolist() == [0, 1, 2]
     # -inf (diverged) individuals are dominated by anyone no older.
     assert pareto_fronts(np.array([-np.inf, 1.0]), np.array([3, 3])).tolist() == [1, 0]
 
 
 def test_rank_fills_by_fronts_then_fitness_then_random():
-    fitness = np.array([10., 8., 8., 12., 5., 10., 1.])
+    fitness = np.array([10.0, 8.0, 8.0, 12.0, 5.0, 10.0, 1.0])
     age = np.array([5, 2, 3, 7, 0, 5, 9])
     firsts = set()
     for seed in range(40):

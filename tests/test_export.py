@@ -2,10 +2,9 @@
 
 import mujoco
 import numpy as np
+from conftest import built, cli
 
 from vsr_mj.robot import voxel_name
-
-from conftest import built, cli
 
 
 def test_export_cli_writes_a_loadable_file(tmp_path):

@@ -11,11 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT, cli, group_options
 from hydra import compose, initialize_config_dir
 
 from vsr_mj import config, records
-
-from conftest import ROOT, cli, group_options
 
 SMALL = ["experiment=smoke"]
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
@@ -58,8 +57,9 @@ def test_a_run_writes_complete_records(tmp_path):
 
 
 def test_the_best_replays_from_its_record(tmp_path):
-    from vsr_mj.build import build
     from omegaconf import OmegaConf
+
+    from vsr_mj.build import build
 
     assert main(*SMALL, f"hydra.run.dir={tmp_path}").returncode == 0
     best = records.read_json(tmp_path / records.BEST)
@@ -88,7 +88,9 @@ def test_sigkill_and_resume_equals_an_uninterrupted_run(tmp_path):
     assert main(*over, f"hydra.run.dir={whole}").returncode == 0
     proc = subprocess.Popen(
         [sys.executable, "-m", "vsr_mj.main", *over, f"hydra.run.dir={killed}"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     ck = killed / records.CHECKPOINT
     deadline = time.time() + 120
@@ -165,8 +167,13 @@ def test_corrupt_and_mismatched_checkpoints_are_refused(tmp_path):
 def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
     sweep = tmp_path / "sweep"
     res = main(
-        "-m", *SMALL, "morph=worm,biped", "controller=sensing,nonsensing", "seed=0,1",
-        f"hydra.sweep.dir={sweep}", f"hydra/launcher={launcher}",
+        "-m",
+        *SMALL,
+        "morph=worm,biped",
+        "controller=sensing,nonsensing",
+        "seed=0,1",
+        f"hydra.sweep.dir={sweep}",
+        f"hydra/launcher={launcher}",
     )
     assert res.returncode == 0, res.stderr[-3000:]
     runs = sorted(p.parent for p in sweep.rglob(records.RESULT))

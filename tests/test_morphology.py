@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from vsr_mj import config, morphology
 from vsr_mj.morphology import MorphologyError
-
-from conftest import ROOT
 
 
 def coords(m):

@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
-import sys
 
 import numpy as np
 import pytest
-
-from conftest import ROOT
 
 
 def _parity():
@@ -34,8 +30,9 @@ def test_summary_csv_has_one_row_per_morph_and_kind(tmp_path, capsys):
         assert float(r["spearman"]) == pytest.approx(s["spearman"], rel=1e-4) and -1 <= s["spearman"] <= 1
         assert 0 <= float(r["same_sign"]) <= 1
     # The reference distances are read from the file, not made up.
-    ref = [float(r["distance_mm"]) for r in csv.DictReader(open(parity.DEFAULT_REFERENCE))
-           if r["morph"] == "worm" and r["kind"] == "random_s0"][:4]
+    ref = [
+        float(r["distance_mm"]) for r in csv.DictReader(open(parity.DEFAULT_REFERENCE)) if r["morph"] == "worm" and r["kind"] == "random_s0"
+    ][:4]
     assert float(rows[0]["median_abs_ref_mm"]) == pytest.approx(np.median(np.abs(ref)), rel=1e-5)
     assert "| worm | search | 4 |" in capsys.readouterr().out
 

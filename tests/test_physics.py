@@ -11,14 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BUILTINS, ROOT, SIM_PRESETS, compose_main
 
 from vsr_mj import morphology
 from vsr_mj.build import build
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
 from vsr_mj.simulation import Simulation
-
-from conftest import BUILTINS, ROOT, SIM_PRESETS, compose_main
 
 S0 = 0.01
 G = 9.81
@@ -40,8 +39,7 @@ def _run(robot: Robot, sim: Simulation, seconds: float, sides=S0) -> None:
 
 
 def _bar(**physics) -> Robot:
-    return Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), PhysicsConfig(**physics),
-                 gravity=(0.0, 0.0, -G))
+    return Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), PhysicsConfig(**physics), gravity=(0.0, 0.0, -G))
 
 
 # ---------------------------------------------------------------------------- the floor
@@ -161,8 +159,10 @@ def test_the_best_reference_gaits_travel_as_in_voxelyze(preset, sim):
     for morph in BUILTINS:
         best = max((r for r in rows if r["morph"] == morph and r["kind"] == "search"), key=lambda r: float(r["distance_mm"]))
         ref = float(best["distance_mm"])
-        b = build(compose_main(["controller=nonsensing", f"morph={morph}", f"physics={preset}", f"sim={sim}",
-                                "env.gravity_norm=9.81"]), capacity=2)
+        b = build(
+            compose_main(["controller=nonsensing", f"morph={morph}", f"physics={preset}", f"sim={sim}", "env.gravity_norm=9.81"]),
+            capacity=2,
+        )
         th = _theta(best)
         d = b.evaluator.evaluate(np.stack([th, _mirrored(b.robot.morph, th)])).fitness_mm
         assert ref / 2 < d[0] < 2 * ref, (morph, ref, d[0])

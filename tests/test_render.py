@@ -5,11 +5,10 @@ import shutil
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from conftest import cli, run_cli
 from PIL import Image
 
 from vsr_mj import records, render
-
-from conftest import cli, run_cli
 
 RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
 
@@ -25,8 +24,7 @@ def run_dir(tmp_path_factory):
 @pytest.mark.slow
 def test_video_has_the_frames_and_size_asked_and_shows_a_moving_robot(run_dir, tmp_path, needs_gl):
     out = tmp_path / "clip.mp4"
-    res = cli("vsr_mj.render", str(run_dir), "--width", "160", "--height", "120", "--fps", "50",
-                  "--duration", "0.2", "--out", str(out))
+    res = cli("vsr_mj.render", str(run_dir), "--width", "160", "--height", "120", "--fps", "50", "--duration", "0.2", "--out", str(out))
     assert res.returncode == 0, res.stderr
     frames = np.stack(list(iio.imiter(out)))
     assert frames.shape == (10, 120, 160, 3)  # 0.2 s at 50 fps

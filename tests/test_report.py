@@ -4,15 +4,15 @@ import math
 
 import numpy as np
 import pytest
+from conftest import cli
 from scipy import stats
 
 from vsr_mj import records, report
 
-from conftest import cli
 
-
-def make_run(root, morph, ctrl, env, seed, fitness, validation=None, n_sim=100, gens=3, status=None, nan_traj=(), history=None,
-             config=None, sub=""):
+def make_run(
+    root, morph, ctrl, env, seed, fitness, validation=None, n_sim=100, gens=3, status=None, nan_traj=(), history=None, config=None, sub=""
+):
     """A finished run folder (under root/sub). fitness (or a validation distance) None: diverged there, status "diverged"
     and that trajectory NaN after step n_sim // 2, as are the trajectories of the scenarios in `nan_traj`; `history`: the
     best_fitness_mm per generation; `config`: more config.yaml keys, {dotted key: value}."""
@@ -33,8 +33,20 @@ def make_run(root, morph, ctrl, env, seed, fitness, validation=None, n_sim=100, 
     status = status or ("diverged" if fitness is None else "complete")
     records.write_json(d / records.RESULT, {"status": status, "fitness_mm": fitness, "validation": val})
     best = history or [-math.inf if fitness is None else fitness * (g + 1) / gens for g in range(gens)]
-    hist = [dict(generation=g, evaluations=g, simulations=g, best_fitness_mm=b, best_age=0,
-                 median_fitness_mm=0.0 if math.isfinite(b) else -math.inf, front_size=1, diverged=0, wall_s=0.0) for g, b in enumerate(best)]
+    hist = [
+        dict(
+            generation=g,
+            evaluations=g,
+            simulations=g,
+            best_fitness_mm=b,
+            best_age=0,
+            median_fitness_mm=0.0 if math.isfinite(b) else -math.inf,
+            front_size=1,
+            diverged=0,
+            wall_s=0.0,
+        )
+        for g, b in enumerate(best)
+    ]
     records.write_csv(d / records.HISTORY, records.HISTORY_COLUMNS, hist)
     t = np.arange(n_sim + 1)
     f = 0.0 if fitness is None else fitness
@@ -65,9 +77,14 @@ def synthetic(tmp_path):
         for ctrl, fits in by_ctrl.items():
             for s, f in enumerate(fits):
                 make_run(tmp_path, morph, ctrl, "even", s, f)
-    unev = {"nonsensing": [(20.0, {"flat": 22.0, "step": 18.0, "sin": 15.0}), (24.0, {"flat": 20.0, "step": 25.0, "sin": 10.0})],
-            "sensing": [(40.0, {"flat": 60.0, "step": 44.0, "sin": 30.0}), (50.0, {"flat": 55.0, "step": 70.0, "sin": 20.0}),
-                        (45.0, {"flat": 45.0, "step": 50.0, "sin": 40.0})]}
+    unev = {
+        "nonsensing": [(20.0, {"flat": 22.0, "step": 18.0, "sin": 15.0}), (24.0, {"flat": 20.0, "step": 25.0, "sin": 10.0})],
+        "sensing": [
+            (40.0, {"flat": 60.0, "step": 44.0, "sin": 30.0}),
+            (50.0, {"flat": 55.0, "step": 70.0, "sin": 20.0}),
+            (45.0, {"flat": 45.0, "step": 50.0, "sin": 40.0}),
+        ],
+    }
     for ctrl, runs in unev.items():
         for s, (f, v) in enumerate(runs):
             make_run(tmp_path, "tripod", ctrl, "uneven", s, f, v)
@@ -143,8 +160,21 @@ def test_report_writes_every_file_and_lists_broken_runs(synthetic):
     bad = make_run(root, "worm", "sensing", "even", 8, 1.0)
     (bad / records.RESULT).write_text("{ not json")
     files = report.write_report(root)
-    for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "fig2_even.png", "fig2_even.svg", "fig2_uneven.png",
-                 "fig5.png", "fig5.svg", "fig6.png", "fig6.svg", "behaviour.csv", "report.md"):
+    for name in (
+        "table2.md",
+        "table2.csv",
+        "table3.md",
+        "table3.csv",
+        "fig2_even.png",
+        "fig2_even.svg",
+        "fig2_uneven.png",
+        "fig5.png",
+        "fig5.svg",
+        "fig6.png",
+        "fig6.svg",
+        "behaviour.csv",
+        "report.md",
+    ):
         assert (root / "report" / name).exists(), name
     md = (root / "report" / "report.md").read_text()
     assert "seed9" in md and "checkpoint after generation 7" in md and "seed8" in md and "failed to read" in md
@@ -154,8 +184,15 @@ def test_report_writes_every_file_and_lists_broken_runs(synthetic):
 
 def test_report_on_a_real_smoke_sweep(tmp_path):
     sweep = tmp_path / "sweep"
-    res = cli("vsr_mj.main", "-m", "experiment=smoke", "controller=sensing,nonsensing", "seed=0,1",
-                  f"hydra.sweep.dir={sweep}", "hydra/launcher=joblib")
+    res = cli(
+        "vsr_mj.main",
+        "-m",
+        "experiment=smoke",
+        "controller=sensing,nonsensing",
+        "seed=0,1",
+        f"hydra.sweep.dir={sweep}",
+        "hydra/launcher=joblib",
+    )
     assert res.returncode == 0, res.stderr
     out = tmp_path / "rep"
     res = cli("vsr_mj.report", str(sweep), "--out", str(out))
@@ -190,9 +227,16 @@ def divergent(tmp_path):
     mk("tripod", "sensing", "uneven", 1, 50.0, {"flat": 55.0, "step": 70.0, "sin": None})
     mk("tripod", "sensing", "uneven", 2, 45.0, {"flat": 45.0, "step": 50.0, "sin": 40.0}, nan_traj={"step"})
     expected2 = {("worm", "nonsensing"): (3, 1), ("worm", "sensing"): (2, 2), ("biped", "nonsensing"): (0, 2), ("biped", "sensing"): (0, 1)}
-    expected3 = {("fitness", "nonsensing"): (2, 2), ("fitness", "sensing"): (3, 0), ("flat", "nonsensing"): (3, 1),
-                 ("flat", "sensing"): (3, 0), ("step", "nonsensing"): (1, 3), ("step", "sensing"): (2, 1),
-                 ("sin", "nonsensing"): (2, 2), ("sin", "sensing"): (2, 1)}
+    expected3 = {
+        ("fitness", "nonsensing"): (2, 2),
+        ("fitness", "sensing"): (3, 0),
+        ("flat", "nonsensing"): (3, 1),
+        ("flat", "sensing"): (3, 0),
+        ("step", "nonsensing"): (1, 3),
+        ("step", "sensing"): (2, 1),
+        ("sin", "nonsensing"): (2, 2),
+        ("sin", "sensing"): (2, 1),
+    }
     return tmp_path, expected2, expected3
 
 
@@ -313,28 +357,63 @@ def test_report_on_a_sweep_where_every_run_diverged(tmp_path):
 # ---------------------------------------------------------------------------- groups
 PAPER = {"sim.timestep_s": 1.4e-4, "sim.n_sim": 10000, "ea.n_gen": 200}
 FAST = {"sim.timestep_s": 5e-4, "sim.n_sim": 2800, "ea.n_gen": 200}
-CTRL = {"sensing": {"controller.cls": "S", "controller.params.hidden_ratio": 0.65},  # differ between controllers:
-        "nonsensing": {"controller.cls": "N", "controller.params.amplitude_m": 0.001}}  # columns, not groups
+CTRL = {
+    "sensing": {"controller.cls": "S", "controller.params.hidden_ratio": 0.65},  # differ between controllers:
+    "nonsensing": {"controller.cls": "N", "controller.params.amplitude_m": 0.001},
+}  # columns, not groups
 
 
 def test_runs_at_two_timesteps_are_not_averaged(tmp_path):
-    fits = {"paper": {"sensing": [30.0, 40.0, 50.0], "nonsensing": [10.0, 14.0]},
-            "fast": {"sensing": [5.0, 7.0, None], "nonsensing": [100.0, 120.0, 110.0]}}  # fast sensing seed 2 diverged
+    fits = {
+        "paper": {"sensing": [30.0, 40.0, 50.0], "nonsensing": [10.0, 14.0]},
+        "fast": {"sensing": [5.0, 7.0, None], "nonsensing": [100.0, 120.0, 110.0]},
+    }  # fast sensing seed 2 diverged
     for preset, sim in (("paper", PAPER), ("fast", FAST)):
         for ctrl, fs in fits[preset].items():
             for s, f in enumerate(fs):  # volatile keys differ run to run: they split nothing
-                make_run(tmp_path, "worm", ctrl, "even", s, f, sub=preset, config={**sim, **CTRL[ctrl], "sim.nthread": s + 1, "quiet": s % 2 == 0})
-        make_run(tmp_path, "tripod", "sensing", "uneven", 0, 20.0 if preset == "paper" else 2.0, {"flat": 1.0}, sub=preset, config={**sim, **CTRL["sensing"]})
+                make_run(
+                    tmp_path,
+                    "worm",
+                    ctrl,
+                    "even",
+                    s,
+                    f,
+                    sub=preset,
+                    config={**sim, **CTRL[ctrl], "sim.nthread": s + 1, "quiet": s % 2 == 0},
+                )
+        make_run(
+            tmp_path,
+            "tripod",
+            "sensing",
+            "uneven",
+            0,
+            20.0 if preset == "paper" else 2.0,
+            {"flat": 1.0},
+            sub=preset,
+            config={**sim, **CTRL["sensing"]},
+        )
     runs = report.load(tmp_path).runs
     assert report.split_keys(runs) == (["sim.timestep_s", "sim.n_sim"], {})
     gs = report.groups(runs)  # path order: fast/ before paper/
-    assert [(g.name, g.keys, len(g.runs)) for g in gs] == [("g1", {"sim.timestep_s": 5e-4, "sim.n_sim": 2800}, 7),
-                                                           ("g2", {"sim.timestep_s": 1.4e-4, "sim.n_sim": 10000}, 6)]
+    assert [(g.name, g.keys, len(g.runs)) for g in gs] == [
+        ("g1", {"sim.timestep_s": 5e-4, "sim.n_sim": 2800}, 7),
+        ("g2", {"sim.timestep_s": 1.4e-4, "sim.n_sim": 10000}, 6),
+    ]
     files = report.write_report(tmp_path)
     out = tmp_path / "report"
     assert not (out / "table2.csv").exists() and not (out / "fig5.png").exists() and not (out / "behaviour.csv").exists()
-    for name in ("table2_g1.csv", "table2_g2.md", "table3_g1.csv", "table3_g2.csv", "fig2_even_g1.png", "fig2_uneven_g2.svg",
-                 "fig5_g2.png", "fig6_g1.svg", "behaviour_g1.csv", "groups.csv"):
+    for name in (
+        "table2_g1.csv",
+        "table2_g2.md",
+        "table3_g1.csv",
+        "table3_g2.csv",
+        "fig2_even_g1.png",
+        "fig2_uneven_g2.svg",
+        "fig5_g2.png",
+        "fig6_g1.svg",
+        "behaviour_g1.csv",
+        "groups.csv",
+    ):
         assert name in files and (out / name).exists(), name
     for g, preset in (("g1", "fast"), ("g2", "paper")):
         (row,) = _csv(out / f"table2_{g}.csv")
@@ -363,12 +442,35 @@ def test_one_group_keeps_todays_file_names(tmp_path):
         for s in range(2):  # seeds, volatile keys and the controllers' own settings differ: still one group
             extra = {**PAPER, **CTRL[ctrl], "sim.nthread": s, "render.video": bool(s), "record_trajectories": True, "resume": bool(s)}
             make_run(tmp_path, "worm", ctrl, "even", s, 10.0 + s, config=extra)
-            make_run(tmp_path, "worm", ctrl, "uneven", s, 5.0 + s, {"flat": 3.0, "step": 2.0}, config={**extra, "env.validation": ["flat", "step"]})
+            make_run(
+                tmp_path,
+                "worm",
+                ctrl,
+                "uneven",
+                s,
+                5.0 + s,
+                {"flat": 3.0, "step": 2.0},
+                config={**extra, "env.validation": ["flat", "step"]},
+            )
     runs = report.load(tmp_path).runs
     assert report.split_keys(runs) == ([], {}) and len(report.groups(runs)) == 1
     files = report.write_report(tmp_path)
-    today = {"table2.md", "table2.csv", "table3.md", "table3.csv", "fig2_even.png", "fig2_even.svg", "fig2_uneven.png", "fig2_uneven.svg",
-             "fig5.png", "fig5.svg", "fig6.png", "fig6.svg", "behaviour.csv", "report.md"}
+    today = {
+        "table2.md",
+        "table2.csv",
+        "table3.md",
+        "table3.csv",
+        "fig2_even.png",
+        "fig2_even.svg",
+        "fig2_uneven.png",
+        "fig2_uneven.svg",
+        "fig5.png",
+        "fig5.svg",
+        "fig6.png",
+        "fig6.svg",
+        "behaviour.csv",
+        "report.md",
+    }
     assert set(files) == today and {p.name for p in (tmp_path / "report").iterdir()} == today
     md = (tmp_path / "report" / "report.md").read_text()
     assert "## Groups" not in md and "## Table 2" in md and "| worm | 10.5 | 0.7 | 2 (0) | 10.5 | 0.7 | 2 (0) |" in md
@@ -393,7 +495,9 @@ def test_duplicate_seeds_are_counted_once_and_listed(tmp_path):
 def test_a_cell_with_two_controller_frequencies_is_split_and_named(tmp_path):
     for s, f in enumerate([30.0, 40.0]):
         make_run(tmp_path, "worm", "sensing", "even", s, f, sub="f40", config={**CTRL["sensing"], "controller.frequency_hz": 40.0})
-        make_run(tmp_path, "worm", "nonsensing", "even", s, f / 3, sub="f40", config={**CTRL["nonsensing"], "controller.frequency_hz": 40.0})
+        make_run(
+            tmp_path, "worm", "nonsensing", "even", s, f / 3, sub="f40", config={**CTRL["nonsensing"], "controller.frequency_hz": 40.0}
+        )
     for s, f in enumerate([5.0, 7.0]):  # the same seeds at another frequency: not duplicates, not averaged with 30, 40
         make_run(tmp_path, "worm", "sensing", "even", s, f, sub="f20", config={**CTRL["sensing"], "controller.frequency_hz": 20.0})
     runs = report.load(tmp_path).runs
@@ -418,5 +522,8 @@ def test_morph_and_env_keys_must_agree_within_a_row(tmp_path):
     runs = report.load(tmp_path).runs
     assert report.split_keys(runs) == (["env.gravity_norm"], {"env.gravity_norm": ["even/worm"]})
     cells = {report.show(g.keys["env.gravity_norm"]): sorted((r.env, r.morph, r.controller) for r in g.runs) for g in report.groups(runs)}
-    assert cells == {"9.8": [("even", "worm", "sensing")], "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
-                     "(absent)": [("even", "biped", "sensing")]}  # a key a run lacks is a value of its own
+    assert cells == {
+        "9.8": [("even", "worm", "sensing")],
+        "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
+        "(absent)": [("even", "biped", "sensing")],
+    }  # a key a run lacks is a value of its own

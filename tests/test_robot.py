@@ -3,13 +3,12 @@
 import mujoco
 import numpy as np
 import pytest
+from conftest import BUILTINS, SIM_PRESETS, built
 
 from vsr_mj import morphology
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot, bond_stiffness, voxel_name
 from vsr_mj.simulation import Simulation
-
-from conftest import BUILTINS, SIM_PRESETS, built
 
 S0 = 0.01
 DELTA_S = 0.001

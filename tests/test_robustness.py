@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT, cli, compose_main, run_cli
 
 from vsr_mj import records, render, sweep
 from vsr_mj.config import ConfigError
-
-from conftest import ROOT, cli, compose_main, run_cli
 
 SMALL = ["experiment=smoke"]
 LONG = ["experiment=smoke", "ea.n_gen=150", "sim.n_sim=400"]  # some seconds: time to collide with it
@@ -31,8 +30,9 @@ def main(*overrides, cwd=None, env=None):
 
 
 def start(*overrides, **kw):
-    return subprocess.Popen([sys.executable, "-m", "vsr_mj.main", *overrides], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "vsr_mj.main", *overrides], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw
+    )
 
 
 def wait_for_generation(folder: Path, proc, gen: int = 1, timeout: float = 120) -> None:
@@ -202,13 +202,16 @@ def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
     assert target.read_bytes() == b"precious"
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
-    ({"theta": "abc"}, "not a best-individual record"),
-    ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
-    ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
-    ({"config": [1, 2]}, "not a best-individual record"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
+        ({"theta": "abc"}, "not a best-individual record"),
+        ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
+        ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
+        ({"config": [1, 2]}, "not a best-individual record"),
+    ],
+)
 def test_a_crafted_best_record_is_a_clear_error(finished_run, tmp_path, change, message, capsys):
     run = crafted(finished_run, tmp_path, **change)
     before = snapshot(run)
@@ -441,16 +444,19 @@ def test_a_sweep_render_renders_what_it_can_and_lists_the_rest(finished_run, tmp
     (bad / records.BEST).write_text('{"theta": ')
     res = cli("vsr_mj.render", str(tmp_path / "sweep"), "--no-video", "--jobs", "1")
     assert res.returncode == 1
-    assert f"could not render 1 of 2 runs" in res.stderr and f"{bad}: {bad / records.BEST}: not valid JSON" in res.stderr
+    assert "could not render 1 of 2 runs" in res.stderr and f"{bad}: {bad / records.BEST}: not valid JSON" in res.stderr
     assert (good / "strip.png").exists() or "no OpenGL backend" in res.stderr  # strips need GL
     assert (good / "trajectory.png").exists() and not (bad / "trajectory.png").exists()
 
 
-@pytest.mark.parametrize("override, message", [
-    ("out=robot.txt", "out: 'robot.txt' must be the path of an .xml file"),
-    ("physics.side_m=inf", "physics.side_m: must be a finite number, got inf"),
-    ("sim.timestep_s=0", "sim.timestep_s: must be > 0, got 0.0"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("out=robot.txt", "out: 'robot.txt' must be the path of an .xml file"),
+        ("physics.side_m=inf", "physics.side_m: must be a finite number, got inf"),
+        ("sim.timestep_s=0", "sim.timestep_s: must be > 0, got 0.0"),
+    ],
+)
 def test_bad_export_arguments_write_nothing(tmp_path, override, message):
     res = cli("vsr_mj.export", override, cwd=tmp_path)
     assert res.returncode == 2 and message in res.stderr
@@ -461,8 +467,13 @@ def test_bad_export_arguments_write_nothing(tmp_path, override, message):
 # ---------------------------------------------------------------------------- 7. ordinary files
 def test_records_honour_the_umask(tmp_path):
     run = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "vsr_mj.main", *SMALL, f"hydra.run.dir={run}"], cwd=ROOT,
-                          capture_output=True, text=True, preexec_fn=lambda: os.umask(0o027))
+    proc = subprocess.run(
+        [sys.executable, "-m", "vsr_mj.main", *SMALL, f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        preexec_fn=lambda: os.umask(0o027),
+    )
     assert proc.returncode == 0, proc.stderr
     modes = {p.name: p.stat().st_mode & 0o777 for p in run.iterdir() if p.is_file()}
     assert modes[records.RESULT] == modes[records.CHECKPOINT] == modes[records.TRAJECTORIES] == 0o640

@@ -71,8 +71,12 @@ def test_build_warns_and_the_warning_comes_true(caplog):
 
 def test_build_is_silent_at_the_presets_and_for_other_integrators(caplog):
     # (the worm's finite-difference linearisation under `discrete` exceeds 1 at 0.14 ms: noise)
-    for morph, over in (("tripod", "sim=paper"), ("tripod", "sim=fast"), ("worm", "sim.integrator=discrete"),
-                        ("worm", "sim.integrator=rk4")):
+    for morph, over in (
+        ("tripod", "sim=paper"),
+        ("tripod", "sim=fast"),
+        ("worm", "sim.integrator=discrete"),
+        ("worm", "sim.integrator=rk4"),
+    ):
         with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
             build(compose_main([f"morph={morph}", over]), 2)
     assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]

@@ -71,9 +71,7 @@ def gx_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, *, key: str = "s
     return gx
 
 
-def gravity_schedule(
-    terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float = 9.8, *, key: str = "scenario"
-) -> np.ndarray:
+def gravity_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float = 9.8, *, key: str = "scenario") -> np.ndarray:
     """The gravity vector per control step, (n_sim, 3) m/s^2, with |g(k)| = norm."""
     if not norm > 0:
         raise ConfigError(f"env.gravity_norm: must be > 0, got {norm}")

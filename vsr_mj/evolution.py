@@ -9,7 +9,7 @@ selection tie-breaks.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -90,7 +90,7 @@ class GenerationStats:
 
 
 class AFPO:
-    """Algorithm 1 of the paper (DESIGN.md §2).
+    """Algorithm 1 of the paper (docs/design.md §2).
 
     Args:
         n_params: |theta|.

@@ -165,8 +165,9 @@ FLOOR_STUCK = 3  # held: lateral position and velocity kept through the step
 
 
 @_jit
-def floor_before(qpos, qvel, pos_cols, vel_cols, body_ids, depth_sides, external, mass, k_floor, c_floor, mu_d, dt,
-                 mode, normal, held, xfrc):
+def floor_before(
+    qpos, qvel, pos_cols, vel_cols, body_ids, depth_sides, external, mass, k_floor, c_floor, mu_d, dt, mode, normal, held, xfrc
+):
     """Voxelyze's floor rule (`CalcFloorEffect`) at each voxel's centre, for the horizontal floor z = 0.
 
     A voxel whose centre is less than half its side above the floor is pushed up with
@@ -217,8 +218,7 @@ def floor_before(qpos, qvel, pos_cols, vel_cols, body_ids, depth_sides, external
 
 
 @_jit
-def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_actuator, qfrc_passive, qfrc_constraint, external, mu_s,
-                mode, normal, held):
+def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_actuator, qfrc_passive, qfrc_constraint, external, mu_s, mode, normal, held):
     """Finish a step of `floor_before`: stick voxels at rest whose lateral force is below mu_s N.
 
     The lateral force on a voxel at lateral rest is what the step just computed at its

@@ -96,10 +96,7 @@ class Progress:
         width = 24
         done = int(width * gen / max(self.total, 1))
         bar = "#" * done + "." * (width - done)
-        line = (
-            f"{self.label} [{bar}] gen {gen}/{self.total}  best {best:.1f} mm  "
-            f"{evals_per_s:.1f} evals/s  left {_duration(left_s)}"
-        )
+        line = f"{self.label} [{bar}] gen {gen}/{self.total}  best {best:.1f} mm  {evals_per_s:.1f} evals/s  left {_duration(left_s)}"
         end = "\r" if self.tty and gen < self.total else "\n"
         print(line, end=end, file=sys.stderr, flush=True)
 
@@ -371,7 +368,10 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
     )
     wall = history[-1]["wall_s"]
     diverged = sum(h["diverged"] for h in history)
-    val = "".join(f"; {k} {v['distance_mm']:.1f} mm (rho {v['rho']:.2f})" if v["rho"] is not None else f"; {k} {v['distance_mm']:.1f} mm" for k, v in validation.items())
+    val = "".join(
+        f"; {k} {v['distance_mm']:.1f} mm (rho {v['rho']:.2f})" if v["rho"] is not None else f"; {k} {v['distance_mm']:.1f} mm"
+        for k, v in validation.items()
+    )
     summary = (
         f"{label}: best {fitness:.1f} mm (age {age}) after {cfg.ea.n_gen} generations, "
         f"{ea.evaluations} evaluations ({ea.simulations} simulated, {diverged} diverged) in {_duration(wall)}{val}"

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable, Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -27,9 +26,7 @@ MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
 MAX_EXTENT = 32  # voxels along any axis
 
 # The six face directions of a cube, as lattice offsets.
-FACE_OFFSETS = np.array(
-    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.int64
-)
+FACE_OFFSETS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.int64)
 
 _CONF_MORPH = CONF_DIR / "morph"
 
@@ -100,10 +97,7 @@ class Morphology:
         where = self.index()
         slices = []
         for y in range(ey):
-            rows = [
-                "".join("#" if (x, y, z) in where else "." for x in range(ex))
-                for z in reversed(range(ez))
-            ]
+            rows = ["".join("#" if (x, y, z) in where else "." for x in range(ex)) for z in reversed(range(ez))]
             slices.append("\n".join(rows))
         return "\n\n".join(slices)
 
@@ -132,8 +126,7 @@ def from_layers(layers: Sequence[Sequence[str]], *, name: str = "custom", key: s
                     coords.append((x, y, z))
                 elif ch not in ". ":
                     raise MorphologyError(
-                        f"{key}[{y}][{r}]: unexpected character {ch!r} at column {x} "
-                        f"(use '#' for a voxel and '.' for empty)"
+                        f"{key}[{y}][{r}]: unexpected character {ch!r} at column {x} (use '#' for a voxel and '.' for empty)"
                     )
     return from_voxels(coords, name=name, key=key)
 
@@ -170,13 +163,10 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
         raise MorphologyError(f"{key}: {len(arr)} voxels, more than the bound of {MAX_VOXELS}")
     ext = arr.max(axis=0) + 1
     if (ext > MAX_EXTENT).any():
-        raise MorphologyError(
-            f"{key}: extent {tuple(int(e) for e in ext)} voxels exceeds the bound of {MAX_EXTENT} per axis"
-        )
+        raise MorphologyError(f"{key}: extent {tuple(int(e) for e in ext)} voxels exceeds the bound of {MAX_EXTENT} per axis")
     if len(arr) < 2:
         raise MorphologyError(
-            f"{key}: a single voxel has no neighbour to bond to, so nothing it commands can move it; "
-            "use at least 2 face-connected voxels"
+            f"{key}: a single voxel has no neighbour to bond to, so nothing it commands can move it; use at least 2 face-connected voxels"
         )
     order = np.lexsort((arr[:, 2], arr[:, 1], arr[:, 0]))
     arr = arr[order]

@@ -18,15 +18,12 @@ parallel processes, skipping those whose video exists (`--force` to redo them).
 
 from __future__ import annotations
 
-import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
-
 import argparse
 import concurrent.futures
 import dataclasses
 import io
 import logging
 import multiprocessing
-import os
 import sys
 from collections.abc import Collection
 from pathlib import Path
@@ -34,6 +31,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
 from vsr_mj.config import ConfigError
 
@@ -89,7 +87,10 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
     except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
         raise records.RecordError(f"{path}: not a best-individual record ({str(e).splitlines()[0]})") from None
     try:
-        scenario = check_name("--scenario" if scenario else f"{path.name}: evolution_scenario", scenario or best.get("evolution_scenario") or cfg.env.evolution)
+        scenario = check_name(
+            "--scenario" if scenario else f"{path.name}: evolution_scenario",
+            scenario or best.get("evolution_scenario") or cfg.env.evolution,
+        )
         if scenario not in (cfg.env.evolution, *cfg.env.validation):
             cfg.env.validation = [*cfg.env.validation, scenario]
         parts = build(cfg, capacity=1, nthread=1, allowed_controllers=allowed_controllers)
@@ -104,7 +105,9 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
     robot = parts.robot
     need = robot.sim.n_sim * (robot.model.nq + 10 * robot.n) * 8
     if need > REPLAY_MEMORY:
-        raise ConfigError(f"{path}: sim.n_sim = {robot.sim.n_sim}: replaying it would record {need / 2**30:.0f} GiB (at most {REPLAY_MEMORY / 2**30:.0f})")
+        raise ConfigError(
+            f"{path}: sim.n_sim = {robot.sim.n_sim}: replaying it would record {need / 2**30:.0f} GiB (at most {REPLAY_MEMORY / 2**30:.0f})"
+        )
     if scenario not in parts.gravity:
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
@@ -171,7 +174,14 @@ class FrameRenderer:
             return
         geom = scene.geoms[scene.ngeom]
         tip = origin + 0.03 * g / np.linalg.norm(g)
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.array([0.95, 0.6, 0.1, 1.0], dtype=np.float32))
+        mujoco.mjv_initGeom(
+            geom,
+            mujoco.mjtGeom.mjGEOM_ARROW,
+            np.zeros(3),
+            np.zeros(3),
+            np.eye(3).ravel(),
+            np.array([0.95, 0.6, 0.1, 1.0], dtype=np.float32),
+        )
         mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.0015, origin, tip)
         scene.ngeom += 1
 
@@ -212,7 +222,9 @@ def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fp
     fr = FrameRenderer(rep, width, height)
     try:
         with records.atomic_path(path) as tmp:
-            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error") as w:
+            with imageio.get_writer(
+                tmp, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=2, pixelformat="yuv420p", ffmpeg_log_level="error"
+            ) as w:
                 for k in steps:
                     w.append_data(fr.frame(int(k)))
     finally:
@@ -220,7 +232,9 @@ def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fp
     return Path(path)
 
 
-def check_arguments(width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None, jobs: int | None = None, out: Path | None = None) -> None:
+def check_arguments(
+    width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None, jobs: int | None = None, out: Path | None = None
+) -> None:
     """Raise ConfigError naming the render argument that is impossible, before anything is done."""
     import math
 
@@ -304,9 +318,18 @@ def outputs(run_dir: Path, scenario: str | None, evolution: str | None) -> dict[
     return paths
 
 
-def render_run(run_dir: Path, scenario: str | None = None, width: int = 640, height: int = 480, fps: float = 30.0,
-               duration: float | None = None, out: Path | None = None, video: bool = True, strip: bool = True,
-               allowed_controllers: Collection[str] = ()) -> dict[str, Path]:
+def render_run(
+    run_dir: Path,
+    scenario: str | None = None,
+    width: int = 640,
+    height: int = 480,
+    fps: float = 30.0,
+    duration: float | None = None,
+    out: Path | None = None,
+    video: bool = True,
+    strip: bool = True,
+    allowed_controllers: Collection[str] = (),
+) -> dict[str, Path]:
     """Replay a run's best and write its video, strip and trajectory plot; return the paths."""
     check_arguments(width=width, height=height, fps=fps, duration=duration, out=out)
     rep = replay(run_dir, scenario, allowed_controllers)
@@ -351,14 +374,24 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=None, help="parallel processes for a folder of runs")
     ap.add_argument("--force", action="store_true", help="re-render runs whose video exists")
     ap.add_argument(
-        "--allow-controller", action="append", default=[], metavar="CLS",
+        "--allow-controller",
+        action="append",
+        default=[],
+        metavar="CLS",
         help="import this custom controller class (package.module.Class) if a run names it: this runs that "
         "module's code, so allow only code you trust (built-in controllers need nothing)",
     )
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    kw = dict(scenario=a.scenario, width=a.width, height=a.height, fps=a.fps, duration=a.duration, video=not a.no_video,
-              allowed_controllers=tuple(a.allow_controller))
+    kw = dict(
+        scenario=a.scenario,
+        width=a.width,
+        height=a.height,
+        fps=a.fps,
+        duration=a.duration,
+        video=not a.no_video,
+        allowed_controllers=tuple(a.allow_controller),
+    )
     try:
         check_arguments(width=a.width, height=a.height, fps=a.fps, duration=a.duration, jobs=a.jobs, out=a.out)
         if a.scenario is not None:

@@ -52,8 +52,6 @@ fig5_g1.svg, behaviour_g1.csv, ...
 
 from __future__ import annotations
 
-import vsr_mj  # noqa: F401
-
 import argparse
 import dataclasses
 import io
@@ -65,6 +63,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+import vsr_mj  # noqa: F401
 from vsr_mj import records
 
 CONTROLLERS = ("nonsensing", "sensing")  # column order, as in the paper; others follow
@@ -138,7 +137,9 @@ def load(folder: Path) -> Sweep:
                 status=str(result.get("status", "complete")),
                 evolution=str(cfg.env.get("evolution", "flat" if env == "even" else env)),  # as in conf/env/
                 fitness=math.nan if fitness is None else float(fitness),
-                validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.get("validation", {}).items()},
+                validation={
+                    k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.get("validation", {}).items()
+                },
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
                 config=flat(records.fingerprint(_container(cfg), drop=("seed",))),
@@ -382,7 +383,11 @@ def table3_markdown(rows: list) -> str:
 
 def write_table_csv(path: Path, rows: list) -> None:
     cols = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["morph"]  # every row's keys
-    records.write_csv(path, cols, [{k: ("" if isinstance(v, float) and not np.isfinite(v) else v) for k, v in ((k, r.get(k, "")) for k in cols)} for r in rows])
+    records.write_csv(
+        path,
+        cols,
+        [{k: ("" if isinstance(v, float) and not np.isfinite(v) else v) for k, v in ((k, r.get(k, "")) for k in cols)} for r in rows],
+    )
 
 
 # ---------------------------------------------------------------------------- behaviours
@@ -445,7 +450,7 @@ def behaviour_panels(runs: list, env: str, measures_of) -> list[dict]:
     for morph in _order({r.morph for r in sel}, MORPHS):
         mine = [r for r in sel if r.morph == morph]
         for m in measures_of(sel):
-            key = (lambda r: f"com_{r.evolution}") if m == "fitness" else (lambda r: f"com_{m}")
+            key = (lambda r: f"com_{r.evolution}") if m == "fitness" else (lambda r, m=m: f"com_{m}")
             if not any(key(r) in r.trajectories for r in mine):
                 continue
             ctrls = _order({r.controller for r in mine}, CONTROLLERS)
@@ -523,8 +528,11 @@ def figure2(runs: list, env: str, out: Path, suffix: str = "") -> list[Path]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0][0].set_ylabel("best fitness (mm)")
-    fig.suptitle(f"Best fitness during evolution ({env} environment; mean, shaded +- 1 sd across seeds)\n"
-                 f"diverged runs and non-finite generations left out", fontsize=10)
+    fig.suptitle(
+        f"Best fitness during evolution ({env} environment; mean, shaded +- 1 sd across seeds)\n"
+        f"diverged runs and non-finite generations left out",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, out, f"fig2_{env}{suffix}")
 
@@ -549,7 +557,9 @@ def behaviour_figure(panels: list, stem: str, title: str, out: Path) -> list[Pat
             idx = [q for q, lab in enumerate(p["labels"]) if lab == c]
             k = p["spread"][f"{c}_diverged"]
             left += k
-            ax.scatter(p["xy"][idx, 0], p["xy"][idx, 1], s=18, color=COLOURS.get(c), label=f"{c} (n={len(idx)}, {k} diverged left out)", alpha=0.8)
+            ax.scatter(
+                p["xy"][idx, 0], p["xy"][idx, 1], s=18, color=COLOURS.get(c), label=f"{c} (n={len(idx)}, {k} diverged left out)", alpha=0.8
+            )
         ax.set_title(f"{p['morph']}, {p['scenario']}" + (f" ({left} diverged left out)" if left else ""), fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
@@ -561,7 +571,9 @@ def behaviour_figure(panels: list, stem: str, title: str, out: Path) -> list[Pat
     left = sum(v for p in panels for k, v in p["spread"].items() if k.endswith("_diverged"))
     import textwrap
 
-    fig.suptitle(textwrap.fill(title, int(14 * 3.6 * len(morphs))) + (f"\n{left} diverged trajectories left out" if left else ""), fontsize=10)
+    fig.suptitle(
+        textwrap.fill(title, int(14 * 3.6 * len(morphs))) + (f"\n{left} diverged trajectories left out" if left else ""), fontsize=10
+    )
     fig.tight_layout()
     return _save(fig, out, stem)
 
@@ -584,7 +596,9 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
         parts.append(_write_group(g.runs, out, suffix, files))
     if len(gs) > 1:
         keys = list(gs[0].keys)
-        rows = [{"group": g.name, **{k: show(v) for k, v in g.keys.items()}, "runs": len(g.runs), "duplicates": len(g.duplicates)} for g in gs]
+        rows = [
+            {"group": g.name, **{k: show(v) for k, v in g.keys.items()}, "runs": len(g.runs), "duplicates": len(g.duplicates)} for g in gs
+        ]
         files["groups.csv"] = records.write_csv(out / "groups.csv", ["group", *keys, "runs", "duplicates"], rows)
     files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sw, gs, parts, files))
     return files
@@ -602,9 +616,13 @@ def _write_group(runs: list, out: Path, suffix: str, files: dict) -> tuple:
             files[p.name] = p
     even_panels = behaviour_panels(runs, "even", lambda rs: ["fitness"])
     uneven_panels = behaviour_panels(runs, "uneven", lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
-    for p in behaviour_figure(even_panels, f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out):
+    for p in behaviour_figure(
+        even_panels, f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out
+    ):
         files[p.name] = p
-    for p in behaviour_figure(uneven_panels, f"fig6{suffix}", "Behaviours of the best controllers evolved on uneven ground, per validation scenario", out):
+    for p in behaviour_figure(
+        uneven_panels, f"fig6{suffix}", "Behaviours of the best controllers evolved on uneven ground, per validation scenario", out
+    ):
         files[p.name] = p
     brows = []
     for env, panels in (("even", even_panels), ("uneven", uneven_panels)):
@@ -626,21 +644,35 @@ def _markdown(sweep_dir, sw, gs, parts, files) -> str:
     dups = [d for g in gs for d in g.duplicates]
     div = [(r, diverged_in(r)) for r in runs]
     div = [(r, ms) for r, ms in div if ms]
-    lines = [f"# Report: {sweep_dir}", "",
-             f"{len(runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
-             f"{len(sw.problems)} incomplete or failed" + (f"; {len(dups)} duplicate seeds counted once." if dups else "."), ""]
+    lines = [
+        f"# Report: {sweep_dir}",
+        "",
+        f"{len(runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
+        f"{len(sw.problems)} incomplete or failed" + (f"; {len(dups)} duplicate seeds counted once." if dups else "."),
+        "",
+    ]
     many = len(gs) > 1
     if many:
         keys, where = split_keys(sw.runs)
-        lines += ["## Groups", "", "Runs are averaged and compared only within a group: the groups differ in the keys below "
-                  "(see the module docstring of vsr_mj.report for the rule).", ""]
+        lines += [
+            "## Groups",
+            "",
+            "Runs are averaged and compared only within a group: the groups differ in the keys below "
+            "(see the module docstring of vsr_mj.report for the rule).",
+            "",
+        ]
         lines += ["| group | " + " | ".join(keys) + " | runs | diverged | duplicates |", "|---|" + "---|" * (len(keys) + 3)]
         for g in gs:
             ndiv = sum(bool(diverged_in(r)) for r in g.runs)
-            lines.append(f"| {g.name} | " + " | ".join(_md(show(v)) for v in g.keys.values()) + f" | {len(g.runs)} | {ndiv} | {len(g.duplicates)} |")
+            lines.append(
+                f"| {g.name} | " + " | ".join(_md(show(v)) for v in g.keys.values()) + f" | {len(g.runs)} | {ndiv} | {len(g.duplicates)} |"
+            )
         lines.append("")
         if where:
-            lines += ["Keys of the morph, env and controller settings that split groups because runs of one row or cell differ in them:", ""]
+            lines += [
+                "Keys of the morph, env and controller settings that split groups because runs of one row or cell differ in them:",
+                "",
+            ]
             lines += [f"- `{k}`: within {', '.join(w)}" for k, w in where.items()] + [""]
     for g, (t2, t3, brows) in zip(gs, parts):
         h, suffix = ("###", f"_{g.name}") if many else ("##", "")
@@ -648,13 +680,27 @@ def _markdown(sweep_dir, sw, gs, parts, files) -> str:
             lines += [f"## Group {g.name}: {_md(label(g))}", ""]
         lines += _group_markdown(g.runs, t2, t3, brows, files, h, suffix)
     if dups:
-        lines += ["## Duplicate seeds", "", "Runs of one cell with the same seed and config are the same run: the first is counted, the other left out.", ""]
+        lines += [
+            "## Duplicate seeds",
+            "",
+            "Runs of one cell with the same seed and config are the same run: the first is counted, the other left out.",
+            "",
+        ]
         lines += [f"- `{d.path}`: the same as `{r.path}`" + (f" ({g.name})" if many else "") for g in gs for r, d in g.duplicates] + [""]
     if div:
         name = {id(r): g.name for g in gs for r in g.runs}
-        lines += ["## Diverged runs", "", "Each is left out of the measures listed (see the module docstring of vsr_mj.report for the rule).", ""]
-        lines += [f"- `{r.path}`: {', '.join(ms)}" + (f" (status: {r.status})" if r.status != "complete" else "")
-                  + (f" ({name[id(r)]})" if many else "") for r, ms in div] + [""]
+        lines += [
+            "## Diverged runs",
+            "",
+            "Each is left out of the measures listed (see the module docstring of vsr_mj.report for the rule).",
+            "",
+        ]
+        lines += [
+            f"- `{r.path}`: {', '.join(ms)}"
+            + (f" (status: {r.status})" if r.status != "complete" else "")
+            + (f" ({name[id(r)]})" if many else "")
+            for r, ms in div
+        ] + [""]
     if sw.problems:
         lines += ["## Incomplete or failed runs", ""] + [f"- `{p}`: {why}" for p, why in sw.problems] + [""]
     return "\n".join(lines)
@@ -668,17 +714,38 @@ def _group_markdown(runs, t2, t3, brows, files, h, suffix) -> list[str]:
     dcounts = Counter((r.env, r.morph, r.controller) for r in runs if diverged_in(r))
     lines = ["| env | morph | controller | runs | diverged |", "|---|---|---|---|---|"]
     lines += [f"| {e} | {m} | {c} | {n} | {dcounts[(e, m, c)]} |" for (e, m, c), n in sorted(counts.items())]
-    lines += ["", f"{h} Table 2: even environment (fitness, mm; n = runs behind each cell, (diverged) = runs left out as diverged)", "", table2_markdown(t2)]
-    lines += [f"{h} Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)", "", table3_markdown(t3)]
-    for stem, caption in (("fig2_even", "Figure 2 (even)"), ("fig2_uneven", "Figure 2 (uneven)"), ("fig5", "Figure 5"), ("fig6", "Figure 6")):
+    lines += [
+        "",
+        f"{h} Table 2: even environment (fitness, mm; n = runs behind each cell, (diverged) = runs left out as diverged)",
+        "",
+        table2_markdown(t2),
+    ]
+    lines += [
+        f"{h} Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)",
+        "",
+        table3_markdown(t3),
+    ]
+    for stem, caption in (
+        ("fig2_even", "Figure 2 (even)"),
+        ("fig2_uneven", "Figure 2 (uneven)"),
+        ("fig5", "Figure 5"),
+        ("fig6", "Figure 6"),
+    ):
         if f"{stem}{suffix}.png" in files:
             lines += [f"{h} {caption}", "", f"![{caption}]({stem}{suffix}.png)", ""]
     if brows:
-        lines += [f"{h} Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres; diverged runs left out)", ""]
+        lines += [
+            f"{h} Behaviour spread (descriptor space: mean pairwise distance within each cloud, distance between cloud centres; diverged runs left out)",
+            "",
+        ]
         keys = sorted({k for r in brows for k in r if k not in ("env", "morph", "scenario", "measure")})
         lines += ["| env | morph | scenario | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
         for r in brows:
-            lines.append(f"| {r['env']} | {r['morph']} | {r['scenario']} | " + " | ".join(str(r.get(k, "")) if k.endswith(("_n", "_diverged")) else fmt(r.get(k, math.nan), 1) for k in keys) + " |")
+            lines.append(
+                f"| {r['env']} | {r['morph']} | {r['scenario']} | "
+                + " | ".join(str(r.get(k, "")) if k.endswith(("_n", "_diverged")) else fmt(r.get(k, math.nan), 1) for k in keys)
+                + " |"
+            )
         lines.append("")
     return lines
 

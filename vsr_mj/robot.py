@@ -152,7 +152,11 @@ def validate_physics(physics: PhysicsConfig) -> None:
     """Raise ConfigError naming the `physics.*` key whose value is impossible."""
     validate(physics, PhysicsConfig, "physics.")
     for key, choices in (
-        ("collision_shape", _SHAPES), ("bond_layout", BOND_LAYOUTS), ("floor", FLOORS), ("floor_depth", FLOOR_DEPTHS), ("bond_damper", BOND_DAMPERS)
+        ("collision_shape", _SHAPES),
+        ("bond_layout", BOND_LAYOUTS),
+        ("floor", FLOORS),
+        ("floor_depth", FLOOR_DEPTHS),
+        ("bond_damper", BOND_DAMPERS),
     ):
         if getattr(physics, key) not in choices:
             raise ConfigError(f"physics.{key}: {getattr(physics, key)!r} is not one of {', '.join(choices)}")
@@ -396,10 +400,8 @@ class Robot:
                         name=f"{name}_e{axis}{q}", pos=mids[axis, q].tolist(), size=[s0 * 0.04], group=4
                     )
         for i, j in sorted(self.morph.touching_pairs()):
-            spec.add_exclude(
-                bodyname1=voxel_name(self.morph.voxels[i]), bodyname2=voxel_name(self.morph.voxels[j])
-            )
-        for b, (i, j, axis) in enumerate(self.bonds):
+            spec.add_exclude(bodyname1=voxel_name(self.morph.voxels[i]), bodyname2=voxel_name(self.morph.voxels[j]))
+        for i, j, axis in self.bonds:
             ni, nj = voxel_name(self.morph.voxels[i]), voxel_name(self.morph.voxels[j])
             for t, bt in enumerate(self.bond_tendons):
                 tname = f"bond_{ni[6:]}__{nj[6:]}_{t}"
@@ -499,7 +501,7 @@ class Robot:
             out = np.empty((len(qpos), self.n))
         return kernels.sensed_sides(qpos, self._bond_cols_i, self._bond_cols_j, self._incident, self._inv_degree, out)
 
-    def sensor(self, nsim: int, period_s: float | None = None) -> "VoxelSensor":
+    def sensor(self, nsim: int, period_s: float | None = None) -> VoxelSensor:
         """A stateful reader of (side, |v|, |a|) per voxel for `nsim` simulations."""
         if period_s is None:
             period_s = self.sim.timestep_s * self.sim.substeps
@@ -565,6 +567,15 @@ class VoxelSensor:
         r = self.robot
         P = qpos.shape[0]
         return kernels.senses(
-            qpos, qvel, r._bond_cols_i, r._bond_cols_j, r._incident, r._inv_degree, r._vel_cols,
-            self._prev[:P], self._fresh[:P], 1.0 / self.period_s, self._out[:P],
+            qpos,
+            qvel,
+            r._bond_cols_i,
+            r._bond_cols_j,
+            r._incident,
+            r._inv_degree,
+            r._vel_cols,
+            self._prev[:P],
+            self._fresh[:P],
+            1.0 / self.period_s,
+            self._out[:P],
         )

@@ -142,14 +142,37 @@ class Simulation:
         if self._depth == "measured":
             r.sensed_sides(self.qpos[:P], out=self._depth_sides[:P])
         kernels.floor_before(
-            self.qpos[:P], self.qvel[:P], self._pos_cols, self._vel_cols, r.body_ids, self._depth_sides[:P],
-            self.external, self._mass, self._floor_k, self._floor_c, self._mu_d, self.timestep_s,
-            self._mode[:P], self._normal[:P], self._held[:P], self._xfrc[:P],
+            self.qpos[:P],
+            self.qvel[:P],
+            self._pos_cols,
+            self._vel_cols,
+            r.body_ids,
+            self._depth_sides[:P],
+            self.external,
+            self._mass,
+            self._floor_k,
+            self._floor_c,
+            self._mu_d,
+            self.timestep_s,
+            self._mode[:P],
+            self._normal[:P],
+            self._held[:P],
+            self._xfrc[:P],
         )
 
     def _floor_after(self, P: int) -> None:
         act, pas, con = self._qfrc
         kernels.floor_after(
-            self.qpos[:P], self.qvel[:P], self._pos_cols, self._vel_cols, act[:P], pas[:P], con[:P],
-            self.external, self._mu_s, self._mode[:P], self._normal[:P], self._held[:P],
+            self.qpos[:P],
+            self.qvel[:P],
+            self._pos_cols,
+            self._vel_cols,
+            act[:P],
+            pas[:P],
+            con[:P],
+            self.external,
+            self._mu_s,
+            self._mode[:P],
+            self._normal[:P],
+            self._held[:P],
         )

@@ -98,6 +98,9 @@ def warn_if_unstable(robot) -> bool:
         "sim.timestep_s = %.3g ms is above this robot's stability limit of about %.3g ms "
         "(integrator %s; %d voxels): its bond modes grow, so expect diverged individuals "
         "(fitness -inf). Lower sim.timestep_s (sim=paper: 0.14 ms).",
-        robot.sim.timestep_s * 1e3, limit * 1e3, robot.sim.integrator, robot.n,
+        robot.sim.timestep_s * 1e3,
+        limit * 1e3,
+        robot.sim.integrator,
+        robot.n,
     )
     return True

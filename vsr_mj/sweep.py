@@ -65,7 +65,8 @@ class SweepCallback(Callback):
             lines = [f"  job {f['job']} ({' '.join(f['overrides'])}), exit {f['exit']}: {f['error']}" for f in failed]
             print(
                 f"vsr_mj.main: {len(failed)} job(s) of the sweep failed (listed in {sweep_dir / FAILED_JOBS}):\n" + "\n".join(lines),
-                file=sys.stderr, flush=True,
+                file=sys.stderr,
+                flush=True,
             )
             raise SystemExit(1)
         finally:

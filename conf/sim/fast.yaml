@@ -3,7 +3,7 @@
 # with margin (to 1.0-1.2 ms): benchmarks/stability.py. For open-loop controllers at 40 Hz its
 # parity with the paper's engine stays within about 10 % of `paper`'s (benchmarks/parity.py
 # sim=fast); for sensing controllers it does not hold: their evolved gaits are tied to the
-# timestep (benchmarks/convergence.py, the README's "Convergence"). Sensing results: sim=paper.
+# timestep (benchmarks/convergence.py; benchmarks/README.md, "Convergence"). Sensing results: sim=paper.
 timestep_s: 5.0e-4
 n_sim: 2800
 substeps: 1

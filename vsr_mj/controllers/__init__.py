@@ -91,9 +91,7 @@ class Controller:
         """Return `theta` as a float (P, n_params) array, or raise InvalidParameters."""
         theta = np.asarray(theta, dtype=np.float64)
         if theta.ndim != 2 or theta.shape[1] != self.n_params:
-            raise InvalidParameters(
-                f"{type(self).__name__}: expected parameters of shape (P, {self.n_params}), got {theta.shape}"
-            )
+            raise InvalidParameters(f"{type(self).__name__}: expected parameters of shape (P, {self.n_params}), got {theta.shape}")
         bad = ~np.isfinite(theta)
         if bad.any():
             p, j = np.argwhere(bad)[0]
