@@ -11,16 +11,11 @@ defaults:
   - _self_
   - experiment: null      # a preset: smoke, paper_even, paper_uneven, ...
 
-seed: 0                   # seeds the EA's only random generator
-resume: false             # continue from the checkpoint in hydra.run.dir
-quiet: false              # true: no progress bar (batch jobs)
-record_trajectories: true # save the best's CoM trajectories (for behaviour analysis)
-render:
-  plot: true              # trajectory.png at the end of the run
-  video: false            # true: also video.mp4 and strip.png (off-screen, EGL by default)
-  width: 640
-  height: 480
-  fps: 30
+# Top-level keys, with their defaults in one place (`MainConfig` in vsr_mj/config.py): seed (0,
+# seeds the EA's only random generator), resume (false: continue from the checkpoint in
+# hydra.run.dir), quiet (false: no progress bar), record_trajectories (true), render.plot (true:
+# trajectory.png at the end), render.video (false: also video.mp4 and strip.png), render.width,
+# render.height, render.fps (640, 480, 30).
 
 hydra:
   run:

@@ -31,7 +31,8 @@ def make_run(
     (d / records.CONFIG).write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
     val = {k: {"distance_mm": v, "rho": None if v is None or fitness is None else v / fitness} for k, v in (validation or {}).items()}
     status = status or ("diverged" if fitness is None else "complete")
-    records.write_json(d / records.RESULT, {"status": status, "fitness_mm": fitness, "validation": val})
+    fields = dict(summary="", age=0, evaluations=0, simulations=0, diverged=0, wall_s=0.0, fingerprint="")
+    records.write_json(d / records.RESULT, {"status": status, "fitness_mm": fitness, "validation": val, **fields})
     best = history or [-math.inf if fitness is None else fitness * (g + 1) / gens for g in range(gens)]
     hist = [
         dict(

@@ -206,10 +206,12 @@ def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
     "change, message",
     [
         ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
-        ({"theta": "abc"}, "not a best-individual record"),
+        ({"theta": "abc"}, "field theta: 'abc' is not a list"),
+        ({"evolution_scenario": None}, "field evolution_scenario: None is not a str"),
         ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
         ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
-        ({"config": [1, 2]}, "not a best-individual record"),
+        ({"config": [1, 2]}, "field config: [1, 2] is not a dict"),
+        ({"config.sim": "fast"}, "not a best-individual record"),
     ],
 )
 def test_a_crafted_best_record_is_a_clear_error(finished_run, tmp_path, change, message, capsys):
@@ -234,6 +236,25 @@ def test_report_refuses_odd_names_from_records(finished_run, tmp_path):
     (tmp_path / "sweep" / "report").symlink_to(elsewhere)
     assert report.main([str(tmp_path / "sweep")]) == 2
     assert list(elsewhere.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"status": "great"}, "field status: 'great' is not complete or diverged"),
+        ({"fitness_mm": "far"}, "field fitness_mm: 'far' is not a float | None"),
+        ({"validation": {"flat": 3.0}}, "field validation.flat: not a {distance_mm, rho} record"),
+    ],
+)
+def test_a_crafted_result_record_is_listed_not_used(finished_run, tmp_path, change, message):
+    from vsr_mj import report
+
+    run = crafted(finished_run, tmp_path / "sweep")
+    result = records.read_json(run / records.RESULT)
+    result.update(change)
+    records.write_json(run / records.RESULT, result)
+    sw = report.load(tmp_path / "sweep")
+    assert not sw.runs and message in sw.problems[0][1] and str(run / records.RESULT) in sw.problems[0][1]
 
 
 # ---------------------------------------------------------------------------- 4. divergence

@@ -46,7 +46,7 @@ def build(cfg, capacity: int, nthread: int | None = None, allowed_controllers: C
     morph = morphology.from_config(cfg.morph)
     robot = Robot(morph, cfg.physics, cfg.sim, gravity=(0.0, 0.0, -float(cfg.env.gravity_norm)))
     stability.warn_if_unstable(robot)
-    period = robot.sim.timestep_s * robot.sim.substeps
+    period = robot.control_period_s
     ctrl = controllers.load(cfg.controller, morph.n, period, allowed_controllers)
     env = cfg.env
     names = [env.evolution, *[v for v in env.validation if v != env.evolution]]

@@ -218,7 +218,7 @@ def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
     return rng, pop, history
 
 
-def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> dict:
+def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> records.Result:
     """Run (or resume) one evolutionary run into folder `out`; return the result record.
 
     Every config value is checked first; then `out` is locked (`records.FolderLock`: a second
@@ -243,7 +243,7 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> dict
         raise
 
 
-def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> dict:
+def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> records.Result:
     from vsr_mj.build import build
     from vsr_mj.evaluator import MUJOCO_WARNINGS
     from vsr_mj.evolution import AFPO
@@ -254,12 +254,10 @@ def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> dict:
         if not cfg.resume:
             raise ConfigError(f"{out} already holds a finished run; choose another hydra.run.dir (or resume=true to report it)")
         _load_checkpoint(out, fp)
-        result = records.read_json(out / records.RESULT)
-        if not isinstance(result, dict):
-            raise ConfigError(f"{out / records.RESULT}: not a result record")
-        log.info("%s: already finished: %s", label, result.get("summary", ""))
-        if result.get("status") == "diverged":
-            raise RunDiverged(result.get("summary", f"{label}: every evaluation diverged"))
+        result = records.Result.read(out / records.RESULT)
+        log.info("%s: already finished: %s", label, result.summary)
+        if result.status == "diverged":
+            raise RunDiverged(result.summary)
         return result
     has_checkpoint = (out / records.CHECKPOINT).exists()
     if has_checkpoint and not cfg.resume:
@@ -328,7 +326,7 @@ def _checkpoint(out, fp, gen, rng, pop, history, ea) -> None:
     )
 
 
-def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
+def _finish(cfg, out, parts, ea, pop, rng, history, label) -> records.Result:
     b = ea.best(pop, rng)
     theta = pop.theta[b : b + 1]
     fitness, age = float(pop.fitness[b]), int(pop.age[b])
@@ -350,22 +348,19 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
     if parts.validation:
         records.write_json(out / records.VALIDATION, {"fitness_mm": fitness, "scenarios": validation})
     resolved = recorded_config(cfg)
-    records.write_json(
-        out / records.BEST,
-        {
-            "controller": cfg.controller.name,
-            "cls": cfg.controller.cls,
-            "morph": {"name": cfg.morph.name, "voxels": parts.robot.morph.voxels},
-            "n_params": parts.controller.n_params,
-            "theta": theta[0],
-            "fitness_mm": fitness,
-            "age": age,
-            "generation": cfg.ea.n_gen,
-            "seed": cfg.seed,
-            "evolution_scenario": parts.evolution,
-            "config": resolved,  # everything needed to rebuild the robot, controller and scenario
-        },
-    )
+    records.Best(
+        controller=cfg.controller.name,
+        cls=cfg.controller.cls,
+        morph={"name": cfg.morph.name, "voxels": parts.robot.morph.voxels},
+        n_params=parts.controller.n_params,
+        theta=theta[0],
+        fitness_mm=fitness,
+        age=age,
+        generation=cfg.ea.n_gen,
+        seed=cfg.seed,
+        evolution_scenario=parts.evolution,
+        config=resolved,
+    ).write(out / records.BEST)
     wall = history[-1]["wall_s"]
     diverged = sum(h["diverged"] for h in history)
     val = "".join(
@@ -379,19 +374,19 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> dict:
     status = "complete" if np.isfinite(fitness) else "diverged"
     if status == "diverged":
         summary = f"{label}: every one of the {ea.evaluations} evaluations diverged: no result (try a smaller sim.timestep_s)"
-    result = {
-        "status": status,
-        "summary": summary,
-        "fitness_mm": fitness,
-        "age": age,
-        "validation": validation,
-        "evaluations": ea.evaluations,
-        "simulations": ea.simulations,
-        "diverged": diverged,
-        "wall_s": wall,
-        "fingerprint": _digest(fingerprint(cfg)),
-    }
-    records.write_json(out / records.RESULT, result)
+    result = records.Result(
+        status=status,
+        summary=summary,
+        fitness_mm=fitness,
+        age=age,
+        validation=validation,
+        evaluations=ea.evaluations,
+        simulations=ea.simulations,
+        diverged=diverged,
+        wall_s=wall,
+        fingerprint=_digest(fingerprint(cfg)),
+    )
+    result.write(out / records.RESULT)
     if status == "diverged":
         raise RunDiverged(summary)
     log.info("%s", summary)
@@ -415,7 +410,7 @@ def _render(cfg, out: Path, parts, replay) -> None:
             done = render.render_run(out, width=cfg.render.width, height=cfg.render.height, fps=cfg.render.fps)
             log.info("rendered %s", ", ".join(str(p) for p in done.values()))
         elif cfg.render.plot and replay.com is not None:
-            dt = parts.robot.sim.timestep_s * parts.robot.sim.substeps
+            dt = parts.robot.control_period_s
             render.write_trajectory_plot(replay.com[0], dt, out / "trajectory.png", title=f"{cfg.morph.name}, {parts.evolution}")
     except (gl.RenderBackendError, ConfigError) as e:
         log.warning("rendering skipped (the run's records are complete): %s", e)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -208,6 +209,80 @@ def read_npz(path: Path) -> dict[str, np.ndarray]:
         raise RecordError(f"{path}: no such file") from None
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as e:
         raise RecordError(f"{path}: not a readable .npz ({e})") from None
+
+
+# ---------------------------------------------------------------------------- best.json and result.json
+# Their fields are defined here, once: the run writes them, `render` and `report` read them.
+@dataclasses.dataclass
+class Best:
+    """best.json: the best individual and everything that rebuilds and replays it."""
+
+    controller: str
+    cls: str
+    morph: dict  # name, voxels
+    n_params: int
+    theta: list  # the parameters
+    fitness_mm: float | None  # None: diverged
+    age: int
+    generation: int
+    seed: int
+    evolution_scenario: str
+    config: dict  # the resolved config (without `resume`): rebuilds robot, controller, scenario
+
+    def write(self, path: Path) -> Path:
+        return write_json(path, dataclasses.asdict(self))
+
+    @classmethod
+    def read(cls, path: Path) -> Best:
+        return _read_record(cls, path, "a best-individual record")
+
+
+@dataclasses.dataclass
+class Result:
+    """result.json, written last: a run folder with it is finished (`status` complete or diverged)."""
+
+    status: str  # "complete", or "diverged" when every evaluation diverged
+    summary: str  # the log's summary line
+    fitness_mm: float | None
+    age: int
+    validation: dict  # scenario -> {"distance_mm", "rho"} (None where diverged)
+    evaluations: int
+    simulations: int
+    diverged: int
+    wall_s: float
+    fingerprint: str  # digest of the config without its volatile keys
+
+    def write(self, path: Path) -> Path:
+        return write_json(path, dataclasses.asdict(self))
+
+    @classmethod
+    def read(cls, path: Path) -> Result:
+        r = _read_record(cls, path, "a result record")
+        if r.status not in ("complete", "diverged"):
+            raise RecordError(f"{path}: field status: {r.status!r} is not complete or diverged")
+        for k, v in r.validation.items():
+            if not isinstance(v, dict) or "distance_mm" not in v:
+                raise RecordError(f"{path}: field validation.{k}: not a {{distance_mm, rho}} record")
+        return r
+
+
+_KINDS = {"str": str, "int": int, "float | None": (int, float, type(None)), "float": (int, float), "dict": dict, "list": list}
+
+
+def _read_record(cls, path: Path, what: str):
+    """`cls` from the JSON at `path`, every field present and of its type, or RecordError naming it."""
+    d = read_json(path)
+    if not isinstance(d, dict):
+        raise RecordError(f"{path}: not {what} (not a JSON object)")
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in d:
+            raise RecordError(f"{path}: not {what}: field {f.name} is missing")
+        v = d[f.name]
+        if not isinstance(v, _KINDS[str(f.type)]) or isinstance(v, bool):
+            raise RecordError(f"{path}: field {f.name}: {v!r} is not a {f.type}")
+        values[f.name] = v
+    return cls(**values)
 
 
 # ---------------------------------------------------------------------------- one writer per folder

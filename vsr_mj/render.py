@@ -78,10 +78,10 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
 
     run_dir = Path(run_dir)
     path = run_dir / records.BEST
-    best = records.read_json(path)
+    best = records.Best.read(path)
     try:
-        cfg = OmegaConf.merge(OmegaConf.structured(MainConfig), best["config"])
-        theta = np.array([best["theta"]], dtype=np.float64)
+        cfg = OmegaConf.merge(OmegaConf.structured(MainConfig), best.config)
+        theta = np.array([best.theta], dtype=np.float64)
         if theta.ndim != 2:
             raise ValueError("theta is not a list of numbers")
     except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
@@ -89,7 +89,7 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
     try:
         scenario = check_name(
             "--scenario" if scenario else f"{path.name}: evolution_scenario",
-            scenario or best.get("evolution_scenario") or cfg.env.evolution,
+            scenario or best.evolution_scenario,
         )
         if scenario not in (cfg.env.evolution, *cfg.env.validation):
             cfg.env.validation = [*cfg.env.validation, scenario]
@@ -112,7 +112,7 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
     ev = parts.evaluator.evaluate(theta, g, record_com=True, record_voxels=True)
-    dt = parts.robot.sim.timestep_s * parts.robot.sim.substeps
+    dt = parts.robot.control_period_s
     return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
 
 
@@ -413,10 +413,8 @@ def main(argv=None) -> int:
         todo, failed = [], []
         for r in runs:
             try:
-                best = records.read_json(r / records.BEST)
-                if not isinstance(best, dict):
-                    raise records.RecordError(f"{r / records.BEST}: not a best-individual record")
-                if not a.force and outputs(r, a.scenario, best.get("evolution_scenario"))["video"].exists():
+                best = records.Best.read(r / records.BEST)
+                if not a.force and outputs(r, a.scenario, best.evolution_scenario)["video"].exists():
                     print(f"skip (rendered): {r}")
                     continue
             except (records.RecordError, ConfigError) as e:

@@ -124,9 +124,9 @@ def load(folder: Path) -> Sweep:
             problems.append((d, why))
             continue
         try:
-            result = records.read_json(d / records.RESULT)
+            result = records.Result.read(d / records.RESULT)
             cfg = OmegaConf.load(d / records.CONFIG)
-            fitness = result["fitness_mm"]
+            fitness = result.fitness_mm
             env = check_name("env.name", cfg.env.name)
             run = Run(
                 path=d,
@@ -134,12 +134,10 @@ def load(folder: Path) -> Sweep:
                 controller=check_name("controller.name", cfg.controller.name),
                 env=env,
                 seed=int(cfg.seed),
-                status=str(result.get("status", "complete")),
+                status=result.status,
                 evolution=str(cfg.env.get("evolution", "flat" if env == "even" else env)),  # as in conf/env/
                 fitness=math.nan if fitness is None else float(fitness),
-                validation={
-                    k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.get("validation", {}).items()
-                },
+                validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.validation.items()},
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
                 config=flat(records.fingerprint(_container(cfg), drop=("seed",))),

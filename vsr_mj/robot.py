@@ -501,11 +501,14 @@ class Robot:
             out = np.empty((len(qpos), self.n))
         return kernels.sensed_sides(qpos, self._bond_cols_i, self._bond_cols_j, self._incident, self._inv_degree, out)
 
+    @property
+    def control_period_s(self) -> float:
+        """The time between control steps: `sim.timestep_s` times `sim.substeps` (the one place)."""
+        return self.sim.timestep_s * self.sim.substeps
+
     def sensor(self, nsim: int, period_s: float | None = None) -> VoxelSensor:
         """A stateful reader of (side, |v|, |a|) per voxel for `nsim` simulations."""
-        if period_s is None:
-            period_s = self.sim.timestep_s * self.sim.substeps
-        return VoxelSensor(self, nsim, period_s)
+        return VoxelSensor(self, nsim, self.control_period_s if period_s is None else period_s)
 
     # ------------------------------------------------------------------ state
     def rest_qpos(self) -> np.ndarray:

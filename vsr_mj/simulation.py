@@ -73,7 +73,7 @@ class Simulation:
         # is the same at any number of substeps.
         m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
         tau = m.tendon_damping[m.actuator_trnid[:, 0]] / m.actuator_gainprm[:, 0]
-        self._rate_gain = np.ascontiguousarray(tau / (self.timestep_s * self.substeps))
+        self._rate_gain = np.ascontiguousarray(tau / robot.control_period_s)
         self._pos_cols = np.ascontiguousarray(robot._pos_cols)
         self._vel_cols = np.ascontiguousarray(robot._vel_cols)
         self._P = 0

@@ -2,4 +2,3 @@
 name: uneven
 evolution: uneven
 validation: [flat, step, sin]
-gravity_norm: 9.8

@@ -4,13 +4,6 @@
 # parity with the paper's engine stays within about 10 % of `paper`'s (benchmarks/parity.py
 # sim=fast); for sensing controllers it does not hold: their evolved gaits are tied to the
 # timestep (benchmarks/convergence.py; benchmarks/README.md, "Convergence"). Sensing results: sim=paper.
+# Everything else as `paper` (the schema's defaults, `SimConfig` in vsr_mj/config.py).
 timestep_s: 5.0e-4
 n_sim: 2800
-substeps: 1
-integrator: euler
-solver: newton
-solver_iterations: 100
-solver_tolerance: 1.0e-8
-cone: pyramidal
-jacobian: auto
-nthread: null
