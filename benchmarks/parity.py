@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -178,19 +176,14 @@ def print_table(summary, freqs, header: str) -> None:
 
 
 def write_csv(path: Path, summary) -> None:
-    """Write the summary atomically, exactly COLUMNS, one row per morph x kind."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-            w.writeheader()
-            for s in summary:
-                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in s.items()})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write the summary atomically (`records.atomic_path`), exactly COLUMNS, one row per morph x kind."""
+    from vsr_mj import records
+
+    with records.atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for s in summary:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in s.items()})
 
 
 def main(argv=None) -> list[dict]:

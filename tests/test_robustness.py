@@ -133,6 +133,14 @@ def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
     assert not (sweep_dir / sweep.FAILED_JOBS).exists()
 
 
+def test_a_sweep_with_a_job_that_does_not_compose_is_refused_before_any_job_runs(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    res = main("-m", *SMALL, "morph=worm,snake", "seed=0,1", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 1
+    assert "job 2 (experiment=smoke morph=snake seed=0) does not compose: In 'config': Could not find 'morph/snake'" in res.stderr
+    assert "no job was run" in res.stderr and list(sweep_dir.rglob("*")) == []
+
+
 # ---------------------------------------------------------------------------- 3. untrusted folders
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):

@@ -36,6 +36,48 @@ def job_failed(hc: Any, code: int, message: str) -> None:
     records.write_json(Path(hc.sweep.dir) / FAILURES / f"{int(hc.job.num):06d}.json", entry)
 
 
+def _first_that_does_not_compose(config: Any, config_name: str) -> str | None:
+    """Compose every job of a basic sweep before any runs; say which job does not, or None.
+
+    A job whose overrides do not compose (`morph=worm,snake`) would otherwise stop the sweep
+    where Hydra's launcher comes to it, after the jobs before it and before those after it.
+    Other sweepers (search spaces) are left to themselves.
+    """
+    if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
+        return None
+    from hydra import compose
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    params = config.hydra.sweeper.get("params") or {}  # an experiment's sweep, as BasicSweeper reads it
+    arguments = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
+    parsed = OverridesParser.create().parse_overrides(arguments)
+    jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+    seen = set()
+    for i, job in enumerate(jobs):
+        shape = tuple(_shape(o) for o in job)  # seed=0..29 compose alike: one of them is enough
+        if shape in seen:
+            continue
+        seen.add(shape)
+        try:
+            compose(config_name=config_name, overrides=list(job))
+        except Exception as e:
+            return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}"
+    return None
+
+
+def _shape(override: str) -> str:
+    """An override with a number replaced by its type: `seed=7` -> `seed=<int>`."""
+    key, _, value = override.partition("=")
+    for kind in (int, float):
+        try:
+            kind(value)
+            return f"{key}=<{kind.__name__}>"
+        except ValueError:
+            pass
+    return override
+
+
 def failures(sweep_dir: Path) -> list[dict]:
     """The failure records of a sweep's jobs so far, by job number."""
     folder = Path(sweep_dir) / FAILURES
@@ -52,6 +94,12 @@ class SweepCallback(Callback):
             print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
+        problem = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
+        if problem:
+            print(f"vsr_mj.main: error: {problem}; no job was run", file=sys.stderr, flush=True)
+            _lock.release()
+            _lock = None
+            raise SystemExit(1)
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         global _lock
