@@ -124,11 +124,11 @@ def run_cli(*args, cwd=None, timeout=300, env=None):
     return subprocess.run([sys.executable, "-m", *args], cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=e)
 
 
-def compose_main(overrides=(), config_name="config"):
+def compose_main(overrides=(), config_name="config", return_hydra_config=False):
     """Compose `conf/config.yaml` (or another primary config) with overrides, as the CLI would."""
     from vsr_mj.config import compose
 
-    return compose(overrides, config_name)
+    return compose(overrides, config_name, return_hydra_config)
 
 
 def group_options(group: str) -> list[str]:

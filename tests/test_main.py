@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, cli, group_options
-from hydra import compose, initialize_config_dir
+from conftest import ROOT, cli, compose_main, group_options
 
-from vsr_mj import config, records
+from vsr_mj import records
 
 SMALL = ["experiment=smoke"]
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
@@ -185,9 +184,7 @@ def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
 
 @pytest.mark.parametrize("experiment", group_options("experiment"))
 def test_every_experiment_file_composes(experiment):
-    config.register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", [f"experiment={experiment}"], return_hydra_config=True)
+    cfg = compose_main([f"experiment={experiment}"], return_hydra_config=True)
     assert cfg.ea.n_pop >= 1 and cfg.sim.n_sim >= 1
     if experiment.startswith("paper"):
         assert cfg.hydra.mode.name == "MULTIRUN"

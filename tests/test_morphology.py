@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from hydra import compose, initialize_config_dir
+from conftest import compose_main
 from omegaconf import OmegaConf
 
-from vsr_mj import config, morphology
+from vsr_mj import morphology
 from vsr_mj.morphology import MorphologyError
 
 
@@ -81,9 +80,7 @@ def test_bad_layers_name_the_problem():
 
 
 def _compose(overrides):
-    config.register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="export", overrides=overrides)
+    return compose_main(overrides, config_name="export")
 
 
 def test_user_morphology_from_overrides():

@@ -301,7 +301,7 @@ def _finite_numbers(key: str, node: Any) -> None:
         raise ConfigError(f"{key}: must be a finite number, got {node!r}")
 
 
-def compose(overrides=(), config_name: str = "config"):
+def compose(overrides=(), config_name: str = "config", return_hydra_config: bool = False):
     """Compose a shipped primary config (`config`, `export`) with overrides, as the CLI would.
 
     The one compose helper of tests, benchmarks and library users; user config folders come in
@@ -312,4 +312,4 @@ def compose(overrides=(), config_name: str = "config"):
 
     register()
     with initialize_config_module(config_module="vsr_mj.conf", version_base="1.3"):
-        return hydra_compose(config_name=config_name, overrides=list(overrides))
+        return hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
