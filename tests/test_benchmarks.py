@@ -210,3 +210,35 @@ def test_render(tmp_path, capsys, needs_gl):
     render.main([str(run), "--width", "64", "--height", "48", "--frames", "3"])
     m = re.search(r"MUJOCO_GL=\w+: (\d+\.\d) frames/s at 64x48", capsys.readouterr().out)
     assert m and float(m.group(1)) > 0
+
+
+def test_step_cost(capsys):
+    from benchmarks import step_cost
+
+    rows = step_cost.main(["--morph", "worm", "--steps", "200", "--repeat", "1"])
+    assert [r["variant"] for r in rows] == list(step_cost.VARIANTS)
+    by = {r["variant"]: r for r in rows}
+    # worm: 3 bonds of 17 tendons (beam) or 8 (x8), one actuator per tendon unless springs
+    assert (by["as built"]["ntendon"], by["as built"]["nu"]) == (51, 51)
+    assert (by["springs"]["ntendon"], by["springs"]["nu"]) == (51, 0)
+    assert (by["x8"]["ntendon"], by["no bonds"]["ntendon"]) == (24, 0)
+    assert all(r["us_step"] > 0 and r["pos_kinematics"] > 0 for r in rows)
+    assert len(table(capsys.readouterr().out)) == 4
+
+
+def test_step_cost_springs_hold_the_rest_shape():
+    """The `springs` variant is the same robot: at its rest lengths it stays at rest, as built does."""
+    import mujoco
+    import numpy as np
+
+    from benchmarks import step_cost
+
+    for name in ("as built", "springs"):
+        m = step_cost.variant("worm", name)
+        m.opt.gravity[:] = 0.0
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        q0 = d.qpos.copy()
+        for _ in range(2000):
+            mujoco.mj_step(m, d)
+        assert np.abs(d.qpos - q0).max() < 1e-6, name

@@ -1,0 +1,112 @@
+"""Where a MuJoCo step's time goes, per bond model: the ceiling each lever of issue 14 can reach.
+
+    python -m benchmarks.step_cost [--morph worm biped tripod block442 block444] [--steps 20000] [--repeat 3]
+
+For each morphology, one `MjData` stepped with `mj_step` at the paper's Δt (0.14 ms, euler), the
+robot floating at its rest controls (gravity off: MuJoCo's share only; vsr_mj's floor and damper
+kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for four bond models:
+
+* `as built`: the model vsr_mj simulates (`bond_layout=beam`, 17 tendons per bond, each driven by
+  a position actuator whose control is the tendon's rest length);
+* `springs`: the same tendons as passive springs (stiffness, `springlength` = the rest length),
+  no actuators: the cost if the controls were written as spring rest lengths instead;
+* `x8`: `bond_layout=x8` as built (8 tendons per bond);
+* `no bonds`: the voxels' free bodies alone, the floor under any bond model.
+
+Reported: microseconds per step (wall, the fastest of --repeat) and MuJoCo's `data.timer` per
+stage, and microseconds per step per voxel (the scaling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+from vsr_mj import morphology
+from vsr_mj.config import PhysicsConfig
+from vsr_mj.robot import Robot
+
+STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
+VARIANTS = ("as built", "springs", "x8", "no bonds")
+
+
+def variant(morph: str, name: str) -> mujoco.MjModel:
+    """The compiled model of `morph` for bond model `name` (see the module docstring)."""
+    r = Robot(morphology.builtin(morph), PhysicsConfig(bond_layout="x8" if name == "x8" else "beam"))
+    if name in ("as built", "x8"):
+        return r.model
+    spec = mujoco.MjSpec.from_string(r.xml)
+    rest = np.array(spec.keys[0].ctrl)
+    gains = [a.gainprm[0] for a in spec.actuators]
+    for a in list(spec.actuators):
+        spec.delete(a)
+    spec.keys[0].ctrl = []
+    if name == "springs":
+        for t, k, L in zip(spec.tendons, gains, rest):
+            t.stiffness = [k, 0.0, 0.0]  # linear spring (MuJoCo 4: polynomial coefficients)
+            t.springlength = [L, L]
+    else:
+        for t in list(spec.tendons):
+            spec.delete(t)
+    return spec.compile()
+
+
+def time_steps(models: list[mujoco.MjModel], steps: int, repeat: int) -> list[tuple[float, dict[str, float]]]:
+    """Per model: (wall microseconds per step, {stage: microseconds per step}) of its fastest repetition.
+
+    The models are timed in turn, repetition by repetition, so that the machine's drifts (these
+    machines vary by 15-50 % over minutes) fall on all of them alike: compare ratios.
+    """
+    datas = []
+    for m in models:
+        m.opt.gravity[:] = 0.0
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        for _ in range(100):
+            mujoco.mj_step(m, d)
+        datas.append(d)
+    best = [(np.inf, {}) for _ in models]
+    for _ in range(repeat):
+        for i, (m, d) in enumerate(zip(models, datas)):
+            for t in d.timer:
+                t.duration, t.number = 0.0, 0
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                mujoco.mj_step(m, d)
+            wall = (time.perf_counter() - t0) / steps * 1e6
+            if wall < best[i][0]:
+                best[i] = (wall, {s: d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{s.upper()}")].duration / steps * 1e6 for s in STAGES})
+    return best
+
+
+def main(argv=None) -> list[dict]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442", "block444"])
+    ap.add_argument("--variant", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    ap.add_argument("--steps", type=int, default=20000, help="steps per timed simulation")
+    ap.add_argument("--repeat", type=int, default=3, help="timed simulations; the fastest counts")
+    args = ap.parse_args(argv)
+    print(f"mujoco {mujoco.__version__}; one MjData, mj_step, dt 0.14 ms, euler; {time.strftime('%Y-%m-%d')}")
+    print("| morph | voxels | bonds | ntendon | nu | us / step | us / step / voxel | " + " | ".join(STAGES) + " |")
+    print("|---|---|---|---|---|---|---|" + "---|" * len(STAGES))
+    rows = []
+    for morph in args.morph:
+        n = morphology.builtin(morph).n
+        models = [variant(morph, name) for name in args.variant]
+        for name, m, (wall, stages) in zip(args.variant, models, time_steps(models, args.steps, args.repeat)):
+            rows.append(dict(morph=morph, variant=name, voxels=n, ntendon=m.ntendon, nu=m.nu, us_step=wall, **stages))
+            print(
+                f"| {morph} | {n} | {name} | {m.ntendon} | {m.nu} | {wall:.2f} | {wall / n:.2f} | "
+                + " | ".join(f"{stages[s]:.2f}" for s in STAGES)
+                + " |",
+                flush=True,
+            )
+    return rows
+
+
+if __name__ == "__main__":
+    sys.exit(0 if main() else 1)
