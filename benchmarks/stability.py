@@ -53,7 +53,15 @@ def main(argv=None) -> None:
     ap.add_argument("--dt", nargs="+", type=float, default=[0.5, 0.7, 1.0, 1.2, 1.4, 1.7, 2.0], help="ms")
     ap.add_argument("--pop", type=int, default=31, help="random controllers per controller type")
     args = ap.parse_args(argv)
+    before = logging.root.manager.disable
     logging.disable(logging.WARNING)  # every divergence would be logged
+    try:
+        _table(args)
+    finally:
+        logging.disable(before)
+
+
+def _table(args) -> None:
     print(
         f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; euler; {args.pop} random non-sensing + "
         f"{args.pop} random sensing controllers per cell, 1.4 s each"

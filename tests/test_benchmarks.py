@@ -153,10 +153,9 @@ def test_one_tree(capsys):
 def test_stability(capsys):
     from benchmarks import stability
 
-    try:
-        stability.main(["--morph", "worm", "--dt", "1.0", "--pop", "2"])
-    finally:
-        logging.disable(logging.NOTSET)  # the script silences the divergence warnings for good
+    before = logging.root.manager.disable
+    stability.main(["--morph", "worm", "--dt", "1.0", "--pop", "2"])
+    assert logging.root.manager.disable == before  # the script silences divergence warnings only while it runs
     out = capsys.readouterr().out
     rows = table(out)
     assert [r[0] for r in rows] == ["worm"]

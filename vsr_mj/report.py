@@ -628,7 +628,7 @@ def _write_group(runs: list, out: Path, suffix: str, files: dict) -> tuple:
             brows.append({"env": env, "morph": p["morph"], "scenario": p["scenario"], "measure": p["measure"], **p["spread"]})
     head = ("env", "morph", "scenario", "measure")
     cols = sorted({k for r in brows for k in r}, key=lambda k: (head.index(k) if k in head else len(head), k))
-    records.write_csv(out / f"behaviour{suffix}.csv", cols or ["env"], [{k: r.get(k, "") for k in cols} for r in brows])
+    write_table_csv(out / f"behaviour{suffix}.csv", [{k: r.get(k, "") for k in cols} for r in brows])  # non-finite: empty
     files[f"behaviour{suffix}.csv"] = out / f"behaviour{suffix}.csv"
     return t2, t3, brows
 
