@@ -50,13 +50,13 @@ def jiggle(batch, robot: Robot, steps: int, timestep_s: float, rng, moving: bool
     """Step `batch` (of timestep `timestep_s`) for `steps` steps, with random target sides in
     [0.9, 1.1] s0 of `robot` drawn every HOLD_S (or the controls left as they are if not
     `moving`). Returns which simulations raised an error."""
-    ctrl = batch.bind("ctrl")
-    P = ctrl.shape[0]
+    springs = batch.expand("tendon_lengthspring")  # the controls: the bond springs' rest lengths
+    P = springs.shape[0]
     hold = max(1, int(round(HOLD_S / timestep_s)))
     failed = np.zeros(P, dtype=bool)
     for k in range(0, steps, hold):
         if moving:
-            robot.controls(rng.uniform(0.9 * robot.s0, 1.1 * robot.s0, (P, robot.n)), out=ctrl)
+            springs[:] = robot.controls(rng.uniform(0.9 * robot.s0, 1.1 * robot.s0, (P, robot.n)))[:, :, None]
         try:
             batch.step(nstep=min(hold, steps - k))
         except mjbatch.SimulationError as e:

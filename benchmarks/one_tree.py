@@ -8,7 +8,7 @@ body), so the bond damping comes out wrong (a drag against the world). Here the 
 model is re-nested along a spanning tree of its bonds (the root voxel keeps its free joint; every
 other voxel gets 3 slide joints and a ball joint relative to its parent), which keeps every
 bond between a parent and its child when the bond graph is a tree (the worm, biped and tripod).
-The physics is the same (the same bodies, geoms, sites, tendons and actuators); only the
+The physics is the same (the same bodies, geoms, sites and tendon springs); only the
 coordinates differ. Printed per morphology:
   * the CoM acceleration of the robot falling freely (no contacts, no global damping): it must
     be g = 9.8 m/s^2 exactly;
@@ -81,7 +81,7 @@ def one_tree_xml(robot: Robot) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def compiled(xml: str, integrator: str, dt: float, rest_ctrl: np.ndarray) -> types.SimpleNamespace:
+def compiled(xml: str, integrator: str, dt: float) -> types.SimpleNamespace:
     spec = mujoco.MjSpec.from_string(xml)
     spec.option.integrator = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[
         integrator
@@ -91,7 +91,6 @@ def compiled(xml: str, integrator: str, dt: float, rest_ctrl: np.ndarray) -> typ
     if m.nkey == 0:
         spec.add_key(name="rest", qpos=list(m.qpos0))
         m = spec.compile()
-        m.key_ctrl[0] = rest_ctrl
     return types.SimpleNamespace(model=m, rest_key=0)  # what vsr_mj.stability needs of a robot
 
 
@@ -142,18 +141,17 @@ def main(argv=None) -> None:
     print("|---|---|---|---|" + "---|" * (len(args.dt) + 1))
     for morph in args.morph:
         robot = Robot(morphology.builtin(morph), PhysicsConfig(), SimConfig())
-        rest = robot.rest_ctrl()
         variants = {
             "free bodies, euler": (robot.xml, "euler"),
             "free bodies, implicitfast": (robot.xml, "implicitfast"),
             "one tree, implicitfast": (one_tree_xml(robot), "implicitfast"),
         }
         for name, (xml, integ) in variants.items():
-            g = free_fall_acceleration(compiled(xml, integ, 1.4e-4, rest))
-            lim = stability.stable_timestep(compiled(xml, integ, 1.4e-4, rest))
+            g = free_fall_acceleration(compiled(xml, integ, 1.4e-4))
+            lim = stability.stable_timestep(compiled(xml, integ, 1.4e-4))
             cells, best = [], None
             for dt in args.dt:
-                us, bad = moving(compiled(xml, integ, dt * 1e-3, rest), robot)
+                us, bad = moving(compiled(xml, integ, dt * 1e-3), robot)
                 cells.append(f"{us:.1f}, {bad}")
                 if bad == 0:
                     best = (dt, us)

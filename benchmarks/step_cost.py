@@ -6,10 +6,10 @@ For each morphology, one `MjData` stepped with `mj_step` at the paper's Δt (0.1
 robot floating at its rest controls (gravity off: MuJoCo's share only; vsr_mj's floor and damper
 kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for four bond models:
 
-* `as built`: the model vsr_mj simulates (`bond_layout=beam`, 17 tendons per bond, each driven by
-  a position actuator whose control is the tendon's rest length);
-* `springs`: the same tendons as passive springs (stiffness, `springlength` = the rest length),
-  no actuators: the cost if the controls were written as spring rest lengths instead;
+* `as built`: the model vsr_mj simulates (`bond_layout=beam`, 17 tendons per bond, each a spring
+  whose rest length, `springlength`, is the control);
+* `actuators`: the same tendons driven by position actuators (control = rest length), as the
+  model was before: the same forces, plus MuJoCo's actuation stage;
 * `x8`: `bond_layout=x8` as built (8 tendons per bond);
 * `no bonds`: the voxels' free bodies alone, the floor under any bond model.
 
@@ -31,7 +31,7 @@ from vsr_mj.config import PhysicsConfig
 from vsr_mj.robot import Robot
 
 STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
-VARIANTS = ("as built", "springs", "x8", "no bonds")
+VARIANTS = ("as built", "actuators", "x8", "no bonds")
 
 
 def variant(morph: str, name: str) -> mujoco.MjModel:
@@ -40,15 +40,15 @@ def variant(morph: str, name: str) -> mujoco.MjModel:
     if name in ("as built", "x8"):
         return r.model
     spec = mujoco.MjSpec.from_string(r.xml)
-    rest = np.array(spec.keys[0].ctrl)
-    gains = [a.gainprm[0] for a in spec.actuators]
-    for a in list(spec.actuators):
-        spec.delete(a)
-    spec.keys[0].ctrl = []
-    if name == "springs":
-        for t, k, L in zip(spec.tendons, gains, rest):
-            t.stiffness = [k, 0.0, 0.0]  # linear spring (MuJoCo 4: polynomial coefficients)
-            t.springlength = [L, L]
+    if name == "actuators":
+        rest = []
+        for t in spec.tendons:
+            act = spec.add_actuator(name=t.name, target=t.name, trntype=mujoco.mjtTrn.mjTRN_TENDON)
+            act.set_to_position(kp=t.stiffness[0])
+            act.ctrllimited = False
+            rest.append(t.springlength[0])
+            t.stiffness = [0.0, 0.0, 0.0]
+        spec.keys[0].ctrl = rest
     else:
         for t in list(spec.tendons):
             spec.delete(t)

@@ -124,7 +124,7 @@ def test_model(capsys):
     assert int(worm[1]) == 5 and int(tripod[1]) == 9  # the voxels and the world
     assert int(worm_x8[2]) < int(worm[2])  # the 8-tendon bond: fewer tendons
     for r in rows:
-        assert int(r[2]) == int(r[3]) > 0  # one actuator per tendon
+        assert int(r[2]) > 0 and int(r[3]) == 0  # tendons, springs with no actuators
         err_up, err_down = (float(x) for x in r[5].split("/"))
         assert 0 <= float(r[4]) < 0.5 and 0 <= err_up < 0.5 and 0 <= err_down < 0.5
         assert number(r[6]) >= 0
@@ -217,27 +217,29 @@ def test_step_cost(capsys):
     rows = step_cost.main(["--morph", "worm", "--steps", "200", "--repeat", "1"])
     assert [r["variant"] for r in rows] == list(step_cost.VARIANTS)
     by = {r["variant"]: r for r in rows}
-    # worm: 3 bonds of 17 tendons (beam) or 8 (x8), one actuator per tendon unless springs
-    assert (by["as built"]["ntendon"], by["as built"]["nu"]) == (51, 51)
-    assert (by["springs"]["ntendon"], by["springs"]["nu"]) == (51, 0)
+    # worm: 3 bonds of 17 tendons (beam) or 8 (x8); springs as built, one actuator per tendon otherwise
+    assert (by["as built"]["ntendon"], by["as built"]["nu"]) == (51, 0)
+    assert (by["actuators"]["ntendon"], by["actuators"]["nu"]) == (51, 51)
     assert (by["x8"]["ntendon"], by["no bonds"]["ntendon"]) == (24, 0)
     assert all(r["us_step"] > 0 and r["pos_kinematics"] > 0 for r in rows)
     assert len(table(capsys.readouterr().out)) == 4
 
 
-def test_step_cost_springs_hold_the_rest_shape():
-    """The `springs` variant is the same robot: at its rest lengths it stays at rest, as built does."""
+def test_step_cost_actuators_are_the_same_robot():
+    """Driven by actuators at the springs' rest lengths, the robot moves exactly as with springs."""
     import mujoco
     import numpy as np
 
     from benchmarks import step_cost
 
-    for name in ("as built", "springs"):
+    traj = []
+    for name in ("as built", "actuators", "no bonds"):
         m = step_cost.variant("worm", name)
-        m.opt.gravity[:] = 0.0
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, 0)
-        q0 = d.qpos.copy()
-        for _ in range(2000):
+        d.qpos[2::7] += np.array([0.0, 1e-3, 0.0, -1e-3])  # bend it: the bonds must push back
+        for _ in range(500):
             mujoco.mj_step(m, d)
-        assert np.abs(d.qpos - q0).max() < 1e-6, name
+        traj.append(d.qpos.copy())
+    np.testing.assert_allclose(traj[0], traj[1], rtol=0, atol=1e-9)
+    assert np.abs(traj[0] - traj[2]).max() > 1e-4  # the bonds did act on the bent worm

@@ -92,10 +92,8 @@ def test_an_unstable_individual_is_flagged_and_others_are_unaffected():
     b = built_for("sensing", extra=["sim.n_sim=400"], capacity=4)
     th = b.controller.random(np.random.default_rng(2), 4)
     clean = b.evaluator.evaluate(th).fitness_mm
-    gain = b.evaluator.batch.expand("actuator_gainprm")
-    gain[2, :, 0] = 1e13  # absurd stiffness for simulation 2 only
-    bias = b.evaluator.batch.expand("actuator_biasprm")
-    bias[2, :, 1] = -1e13
+    stiffness = b.evaluator.batch.expand("tendon_stiffness")
+    stiffness[2] = 1e13  # absurd bond springs for simulation 2 only
     ev = b.evaluator.evaluate(th)
     assert ev.diverged.tolist() == [False, False, True, False]
     assert ev.fitness_mm[2] == -np.inf and "step" in ev.messages[2]

@@ -1,5 +1,7 @@
 """MJCF export: the CLI, the file's contents, and a bit-identical reload."""
 
+import copy
+
 import mujoco
 import numpy as np
 from conftest import built, cli
@@ -18,8 +20,10 @@ def test_export_cli_writes_a_loadable_file(tmp_path):
     for v in r.morph.voxels:
         assert m.body(voxel_name(v)).id >= 1
     key = m.key("rest")
-    np.testing.assert_array_equal(key.ctrl, r.rest_ctrl())
-    np.testing.assert_allclose(key.ctrl, r.controls(np.full((1, r.n), r.s0))[0], rtol=5e-6)  # XML keeps 6 digits
+    rest = m.tendon_lengthspring[:, 0]  # the springs at rest: every voxel at s0
+    np.testing.assert_allclose(rest, r.rest_lengths(), rtol=5e-6)  # XML keeps 6 digits
+    np.testing.assert_allclose(rest, r.controls(np.full((1, r.n), r.s0))[0], rtol=5e-6)
+    np.testing.assert_array_equal(m.tendon_stiffness, r.model.tendon_stiffness)
     np.testing.assert_array_equal(key.qpos, r.rest_qpos())
     assert list(tmp_path.glob("sub/.*tmp")) == []  # nothing half-written left behind
 
@@ -28,14 +32,15 @@ def test_exported_model_simulates_bit_for_bit(tmp_path):
     r = built("biped")
     path = r.export(tmp_path / "biped.xml")
     loaded = mujoco.MjModel.from_xml_path(str(path))
+    mine = copy.copy(r.model)  # its springs are rewritten below: leave the shared robot's alone
     rng = np.random.default_rng(3)
-    datas = [mujoco.MjData(r.model), mujoco.MjData(loaded)]
-    for m, d in zip((r.model, loaded), datas):
+    datas = [mujoco.MjData(mine), mujoco.MjData(loaded)]
+    for m, d in zip((mine, loaded), datas):
         mujoco.mj_resetDataKeyframe(m, d, m.key("rest").id)
     for _ in range(2000):
         ctrl = r.controls(r.s0 + rng.uniform(-0.001, 0.001, (1, r.n)))[0]
-        for m, d in zip((r.model, loaded), datas):
-            d.ctrl[:] = ctrl
+        for m, d in zip((mine, loaded), datas):
+            m.tendon_lengthspring[:] = ctrl[:, None]  # the controls: the springs' rest lengths
             mujoco.mj_step(m, d)
     np.testing.assert_array_equal(datas[0].qpos, datas[1].qpos)
     np.testing.assert_array_equal(datas[0].qvel, datas[1].qvel)

@@ -46,7 +46,7 @@ def test_model_matches_adjacency(name):
     m = r.model
     nb = len(r.morph.bonds())
     assert m.nbody == r.n + 1 and m.njnt == r.n  # world + one free body per voxel
-    assert m.ntendon == m.nu == r.tendons_per_bond * nb
+    assert m.ntendon == r.tendons_per_bond * nb and m.nu == 0  # springs whose rest length is the control
     for v in r.morph.voxels:
         assert m.body(voxel_name(v)).id > 0
     for b, (i, j, _) in enumerate(r.bonds):
@@ -55,7 +55,7 @@ def test_model_matches_adjacency(name):
             sites = m.wrap_objid[adr : adr + m.tendon_num[t]]
             bodies = {int(m.site_bodyid[s]) for s in sites}
             assert bodies == {r.body_ids[i], r.body_ids[j]}
-            assert m.actuator_trnid[t, 0] == t and m.actuator_trntype[t] == mujoco.mjtTrn.mjTRN_TENDON
+            assert m.tendon_stiffness[t] > 0 and m.tendon_damping[t] >= 0
 
 
 def _contact_pairs(robot, qpos):
@@ -201,7 +201,7 @@ def test_sensed_side_follows_the_body_not_the_command():
     expected = S0 + force / (5e6 * S0)  # each bond carries the whole pull
     np.testing.assert_allclose(sensed, expected, rtol=2e-3)
     assert sensed.min() > S0 * 1.009  # a 1 % stretch the command knows nothing of
-    assert np.all(r.controls(np.full((1, r.n), S0)) == d.ctrl[:1])  # the command stayed at s0
+    assert np.all(r.controls(np.full((1, r.n), S0)) == d.lengths[:1])  # the command stayed at s0
 
 
 def test_sensed_side_tracks_commanded_expansion_when_free():
@@ -268,8 +268,8 @@ def test_controls_map_sides_to_bond_rest_lengths():
     mujoco.mj_resetDataKeyframe(r.model, d, r.rest_key)
     mujoco.mj_forward(r.model, d)
     np.testing.assert_allclose(r.controls(np.full((1, r.n), S0))[0], d.ten_length, rtol=1e-5)
-    np.testing.assert_allclose(r.rest_ctrl(), d.ten_length, rtol=1e-5)
-    out = np.empty((1, r.model.nu))
+    np.testing.assert_allclose(r.rest_lengths(), d.ten_length, rtol=1e-5)
+    out = np.empty((1, r.model.ntendon))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
 
 

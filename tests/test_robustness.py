@@ -289,8 +289,7 @@ def test_diverged_individuals_have_nan_after_the_step_and_the_others_are_untouch
     b = build(compose_main(["controller=sensing", "sim.n_sim=300"]), 3)
     th = b.controller.random(np.random.default_rng(2), 3)
     clean = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
-    gain, bias = b.evaluator.batch.expand("actuator_gainprm"), b.evaluator.batch.expand("actuator_biasprm")
-    gain[1, :, 0], bias[1, :, 1] = 1e13, -1e13  # simulation 1 blows up
+    b.evaluator.batch.expand("tendon_stiffness")[1] = 1e13  # simulation 1's bond springs blow it up
     ev = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
     assert ev.diverged.tolist() == [False, True, False]
     k = int(ev.messages[1].split()[1].rstrip(":"))

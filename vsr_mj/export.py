@@ -2,7 +2,9 @@
 
 Any Hydra override of the `morph`, `physics` and `sim` groups applies. The file loads with
 `mujoco.MjModel.from_xml_path` and opens in MuJoCo's viewer (`python -m mujoco.viewer
---mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0. What the file cannot
+--mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0, and its bond tendons
+are springs at their rest lengths (the controls: vsr_mj sets each tendon's `springlength`
+every control step; the file has no actuators). What the file cannot
 hold is `vsr_mj.simulation`'s part of the physics: at the default `physics.floor=centre` the
 floor is vsr_mj's force law, so in a bare MuJoCo the robot falls through it (export with
 `physics.floor=mujoco` for a file that stands on MuJoCo's own floor contact), and the

@@ -145,7 +145,7 @@ def rest_rate(rest, prev, gain, out):
 
     gain[t] = tau_t / control period, tau_t = c_t / k_t of tendon t.
 
-    The controls of a `strain_rate` bond damper: a position actuator k (ctrl - length) on a
+    The controls of a `strain_rate` bond damper: a spring k (rest - length) on a
     tendon of damping c = tau k gives k (rest - length) - c (d length/dt - d rest/dt).
     """
     P, nu = rest.shape
@@ -222,7 +222,7 @@ def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_actuator, qfrc_passive, qfr
     """Finish a step of `floor_before`: stick voxels at rest whose lateral force is below mu_s N.
 
     The lateral force on a voxel at lateral rest is what the step just computed at its
-    pre-step state (bond actuators and dampers, viscosity, voxel contacts) plus `external`.
+    pre-step state (bond springs and dampers, viscosity, voxel contacts) plus `external`.
     Below mu_s N it sticks (Voxelyze zeroes its lateral force), as does every FLOOR_STUCK
     voxel: its lateral position is restored and its lateral velocity zeroed. Above, it breaks
     away and keeps the step's motion (no friction this step, as in Voxelyze).

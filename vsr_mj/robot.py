@@ -4,8 +4,10 @@ Physical model
 --------------
 Each voxel is one body with a free joint, a box geom of side s0 and mass rho*s0^3 (1 kg by
 default). Each pair of face-adjacent voxels (a *bond*) is held by spatial tendons between sites
-on the two voxels, each driven by a `position` actuator whose control is the tendon's rest
-length. The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section normal to
+on the two voxels, each a spring (MuJoCo's tendon `stiffness` and `springlength`) whose rest
+length is the control: `vsr_mj.simulation` writes it per simulation every control step (the
+Batch's `tendon_lengthspring`), so there are no actuators (MuJoCo's actuation stage, a fifth of
+a step, is skipped: `benchmarks/step_cost.py`). The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section normal to
 the bond axis (and, for the `beam` layout's axis tendon, at the centres).
 
 A Voxelyze bond is an Euler-Bernoulli beam of length s0 and square section s0^2: stretch
@@ -405,18 +407,18 @@ class Robot:
             ni, nj = voxel_name(self.morph.voxels[i]), voxel_name(self.morph.voxels[j])
             for t, bt in enumerate(self.bond_tendons):
                 tname = f"bond_{ni[6:]}__{nj[6:]}_{t}"
-                tendon = spec.add_tendon(name=tname, damping=[bt.damping_n_s_m, 0, 0], group=4, width=s0 * 0.02)
+                rest = float(np.sqrt(s0**2 + bt.lateral2_m2))  # its bond at the rest distance s0
+                tendon = spec.add_tendon(
+                    name=tname,
+                    stiffness=[bt.stiffness_n_m, 0.0, 0.0],  # a linear spring
+                    springlength=[rest, rest],
+                    damping=[bt.damping_n_s_m, 0, 0],
+                    group=4,
+                    width=s0 * 0.02,
+                )
                 tendon.wrap_site(f"{ni}_c" if bt.qi < 0 else f"{ni}_e{axis}{bt.qi}")
                 tendon.wrap_site(f"{nj}_c" if bt.qj < 0 else f"{nj}_e{axis}{bt.qj}")
-                act = spec.add_actuator(name=tname, target=tname, trntype=mujoco.mjtTrn.mjTRN_TENDON)
-                act.set_to_position(kp=bt.stiffness_n_m)
-                act.ctrllimited = False
-                act.ctrlrange = [0.0, 0.0]
-        spec.add_key(
-            name="rest",
-            qpos=self._initial_qpos(spec).tolist(),
-            ctrl=np.sqrt(s0**2 + self._lateral2).tolist(),  # every bond at its rest distance s0
-        )
+        spec.add_key(name="rest", qpos=self._initial_qpos(spec).tolist())
         return spec
 
     def _initial_qpos(self, spec: mujoco.MjSpec) -> np.ndarray:
@@ -449,7 +451,7 @@ class Robot:
         for i, x in enumerate(incident):
             self._incident[i, : len(x)] = x
         self._inv_degree = 1.0 / np.array([len(x) for x in incident], dtype=np.float64)
-        assert m.nu == nb * self.tendons_per_bond
+        assert m.ntendon == nb * self.tendons_per_bond and m.nu == 0
         self.rest_key = m.key("rest").id
 
     # ------------------------------------------------------------------ control
@@ -459,19 +461,19 @@ class Robot:
         return self.morph.n
 
     def controls(self, sides: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Actuator controls (tendon rest lengths) for target voxel sides.
+        """The controls (tendon rest lengths) for target voxel sides.
 
         Args:
             sides: (P, n) target sides, m.
-            out: optional (P, nu) array to write into.
+            out: optional (P, ntendon) array to write into.
 
         Returns:
-            (P, nu) controls; the T tendons of bond b (`tendons_per_bond`) are columns
+            (P, ntendon) rest lengths; the T tendons of bond b (`tendons_per_bond`) are columns
             Tb..Tb+T-1, each sqrt(L^2 + l^2) for the bond's rest distance L = (s_i + s_j) / 2
             and the tendon's fixed lateral site spacing l.
         """
         if out is None:
-            out = np.empty((sides.shape[0], self.model.nu))
+            out = np.empty((sides.shape[0], self.model.ntendon))
         return kernels.controls(np.asarray(sides, dtype=np.float64), self._tendon_i, self._tendon_j, self._lateral2, out)
 
     # ------------------------------------------------------------------ sensing
@@ -515,9 +517,9 @@ class Robot:
         """The keyframe `rest`'s qpos, (nq,)."""
         return self.model.key_qpos[self.rest_key].copy()
 
-    def rest_ctrl(self) -> np.ndarray:
-        """The keyframe `rest`'s controls (every voxel at s0), (nu,)."""
-        return self.model.key_ctrl[self.rest_key].copy()
+    def rest_lengths(self) -> np.ndarray:
+        """The tendons' rest lengths with every voxel at s0 (the model's `springlength` as built), (ntendon,)."""
+        return self.controls(np.full((1, self.n), self.s0))[0]
 
     def lattice_offsets(self) -> np.ndarray:
         """Rest voxel positions relative to their mean, (n, 3), m."""

@@ -14,6 +14,9 @@ pieces of the paper's engine are not MuJoCo's and are done here, every MuJoCo st
 - The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the controls carry
   tau d(rest)/dt on top of the rest lengths (`kernels.rest_rate`).
 
+The controls are the bond tendons' rest lengths, written into the Batch's per-simulation
+`tendon_lengthspring` (the tendons are springs; the model has no actuators).
+
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
 the tests, the benchmarks) steps it through this class, so the physics is the same everywhere.
 """
@@ -38,7 +41,8 @@ class Simulation:
         nthread: Batch threads (>= 1).
 
     Attributes:
-        qpos, qvel, ctrl: live (nsim, ...) state arrays of the Batch.
+        qpos, qvel: live (nsim, ...) state arrays of the Batch.
+        lengths: (nsim, ntendon) the controls in force: each tendon's rest length (m).
         external: (n, 3) force applied at every voxel's centre besides the floor's (N),
             the same for all simulations (e.g. the uneven gravity's); zero after `reset`.
     """
@@ -48,7 +52,9 @@ class Simulation:
         self.nsim = int(nsim)
         self.batch = mjbatch.Batch(robot.model, self.nsim, int(nthread))
         b = self.batch
-        self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
+        self._spring = b.expand("tendon_lengthspring")  # (nsim, ntendon, 2), live
+        self.lengths = np.empty((self.nsim, robot.model.ntendon))
         self._xfrc = b.bind("xfrc_applied")
         phys, p = robot.physics, robot.params
         self.floor = phys.floor == "centre"
@@ -61,7 +67,7 @@ class Simulation:
         self._floor_k, self._floor_c = p.floor_stiffness_n_m, p.floor_damping_n_s_m
         self._mu_s, self._mu_d = phys.static_friction, phys.dynamic_friction
         self._depth = phys.floor_depth
-        n, nu = robot.n, robot.model.nu
+        n, nu = robot.n, robot.model.ntendon
         self._mode = np.zeros((self.nsim, n), dtype=np.int8)
         self._normal = np.zeros((self.nsim, n))
         self._held = np.zeros((self.nsim, n, 2))
@@ -72,7 +78,7 @@ class Simulation:
         # The rest length's rate is spread over a control period, so the kick c * delta(rest)
         # is the same at any number of substeps.
         m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
-        tau = m.tendon_damping[m.actuator_trnid[:, 0]] / m.actuator_gainprm[:, 0]
+        tau = m.tendon_damping / m.tendon_stiffness
         self._rate_gain = np.ascontiguousarray(tau / robot.control_period_s)
         self._pos_cols = np.ascontiguousarray(robot._pos_cols)
         self._vel_cols = np.ascontiguousarray(robot._vel_cols)
@@ -85,8 +91,10 @@ class Simulation:
         self.batch.reset(np.arange(P), keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._xfrc[:P] = 0.0
         self.external[:] = 0.0
-        self._prev_rest[:P] = r.rest_ctrl()
-        self._rest[:P] = r.rest_ctrl()
+        self._prev_rest[:P] = r.rest_lengths()
+        self._rest[:P] = r.rest_lengths()
+        self.lengths[:P] = self._rest[:P]
+        self._push(P)
         self._depth_sides[:P] = r.s0
 
     def set_sides(self, sides: np.ndarray) -> None:
@@ -99,9 +107,10 @@ class Simulation:
         r = self.robot
         if self._rate:
             r.controls(sides, out=self._rest[:P])
-            kernels.rest_rate(self._rest[:P], self._prev_rest[:P], self._rate_gain, self.ctrl[:P])
+            kernels.rest_rate(self._rest[:P], self._prev_rest[:P], self._rate_gain, self.lengths[:P])
         else:
-            r.controls(sides, out=self.ctrl[:P])
+            r.controls(sides, out=self.lengths[:P])
+        self._push(P)
         if self._depth == "commanded":
             self._depth_sides[:P] = sides
 
@@ -134,8 +143,13 @@ class Simulation:
             if self.floor:
                 self._floor_after(P)
         if self._rate:  # the rest-rate term lasts one control period: sides held still have none
-            self.ctrl[:P] = self._rest[:P]
+            self.lengths[:P] = self._rest[:P]
+            self._push(P)
         return failed
+
+    def _push(self, P: int) -> None:
+        """The controls into the springs of simulations 0..P-1 (both ends of `springlength`)."""
+        self._spring[:P] = self.lengths[:P, :, None]
 
     def _floor_before(self, P: int) -> None:
         r = self.robot
