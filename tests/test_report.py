@@ -152,6 +152,25 @@ def test_mds_has_one_point_per_run_and_is_deterministic():
     assert s["between_centres"] == pytest.approx(np.linalg.norm(desc[:4].mean(0) - desc[4:].mean(0)))
 
 
+# The files of a report on one group of runs (today's names, no group suffix).
+ONE_GROUP_FILES = (
+    "table2.md",
+    "table2.csv",
+    "table3.md",
+    "table3.csv",
+    "fig2_even.png",
+    "fig2_even.svg",
+    "fig2_uneven.png",
+    "fig2_uneven.svg",
+    "fig5.png",
+    "fig5.svg",
+    "fig6.png",
+    "fig6.svg",
+    "behaviour.csv",
+    "report.md",
+)
+
+
 def test_report_writes_every_file_and_lists_broken_runs(synthetic):
     root, _ = synthetic
     broken = root / "worm-even-sensing" / "seed9"
@@ -161,21 +180,7 @@ def test_report_writes_every_file_and_lists_broken_runs(synthetic):
     bad = make_run(root, "worm", "sensing", "even", 8, 1.0)
     (bad / records.RESULT).write_text("{ not json")
     files = report.write_report(root)
-    for name in (
-        "table2.md",
-        "table2.csv",
-        "table3.md",
-        "table3.csv",
-        "fig2_even.png",
-        "fig2_even.svg",
-        "fig2_uneven.png",
-        "fig5.png",
-        "fig5.svg",
-        "fig6.png",
-        "fig6.svg",
-        "behaviour.csv",
-        "report.md",
-    ):
+    for name in ONE_GROUP_FILES:
         assert (root / "report" / name).exists(), name
     md = (root / "report" / "report.md").read_text()
     assert "seed9" in md and "checkpoint after generation 7" in md and "seed8" in md and "failed to read" in md
@@ -456,22 +461,7 @@ def test_one_group_keeps_todays_file_names(tmp_path):
     runs = report.load(tmp_path).runs
     assert report.split_keys(runs) == ([], {}) and len(report.groups(runs)) == 1
     files = report.write_report(tmp_path)
-    today = {
-        "table2.md",
-        "table2.csv",
-        "table3.md",
-        "table3.csv",
-        "fig2_even.png",
-        "fig2_even.svg",
-        "fig2_uneven.png",
-        "fig2_uneven.svg",
-        "fig5.png",
-        "fig5.svg",
-        "fig6.png",
-        "fig6.svg",
-        "behaviour.csv",
-        "report.md",
-    }
+    today = set(ONE_GROUP_FILES)
     assert set(files) == today and {p.name for p in (tmp_path / "report").iterdir()} == today
     md = (tmp_path / "report" / "report.md").read_text()
     assert "## Groups" not in md and "## Table 2" in md and "| worm | 10.5 | 0.7 | 2 (0) | 10.5 | 0.7 | 2 (0) |" in md
