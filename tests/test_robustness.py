@@ -141,6 +141,18 @@ def test_a_sweep_with_a_job_that_does_not_compose_is_refused_before_any_job_runs
     assert "no job was run" in res.stderr and list(sweep_dir.rglob("*")) == []
 
 
+def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp_path, monkeypatch):
+    import hydra
+
+    calls = []
+    real = hydra.compose
+    monkeypatch.setattr(hydra, "compose", lambda *a, **kw: calls.append(kw["overrides"]) or real(*a, **kw))
+    res = main("-m", *SMALL, "ea.n_gen=0", "seed=0,1,2", "controller=sensing,nonsensing", f"hydra.sweep.dir={tmp_path / 's'}")
+    assert res.returncode == 0, res.stderr
+    assert len(list((tmp_path / "s").rglob(records.RESULT))) == 6
+    assert sorted(c[-1] for c in calls) == ["controller=nonsensing", "controller=sensing"]  # seeds: one each
+
+
 # ---------------------------------------------------------------------------- 3. untrusted folders
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):

@@ -73,6 +73,11 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def is_finite_number(v: Any) -> bool:
+    """A finite int or float (not a bool, not None, not a string)."""
+    return _is_number(v) and math.isfinite(v)
+
+
 def validate(cfg: Any, schema: type, prefix: str = "") -> None:
     """Check every numeric key of `cfg` against `schema`: a finite number in the field's `Range`.
 
@@ -101,7 +106,7 @@ def validate(cfg: Any, schema: type, prefix: str = "") -> None:
             continue
         if value is None:
             continue
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_finite_number(value):
             raise ConfigError(f"{key}: must be a finite number, got {value!r}")
         rng = f.metadata.get("range")
         why = rng.violated(value) if rng else None
@@ -283,7 +288,7 @@ def validate_main(cfg: Any) -> None:
         check_name(f"scenarios.{k}", k)
         _finite_numbers(f"scenarios.{k}", cfg.scenarios[k])
     for k, v in (cfg.controller.params or {}).items():
-        if _is_number(v) and not math.isfinite(v):
+        if _is_number(v) and not is_finite_number(v):
             raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")
 
 
@@ -297,7 +302,7 @@ def _finite_numbers(key: str, node: Any) -> None:
     elif isinstance(node, (list, tuple, ListConfig)):
         for i, v in enumerate(node):
             _finite_numbers(f"{key}[{i}]", v)
-    elif _is_number(node) and not math.isfinite(node):
+    elif _is_number(node) and not is_finite_number(node):
         raise ConfigError(f"{key}: must be a finite number, got {node!r}")
 
 

@@ -143,10 +143,6 @@ def _is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _is_float(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-
-
 def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
     """(rng, population, history) from a checkpoint, every field checked against the config.
 
@@ -166,7 +162,7 @@ def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
         raise bad("theta", f"must be {n_pop} lists (ea.n_pop) of {n_params} numbers (|theta| of {ctrl.describe()})")
     for i, t in enumerate(theta):
         for j, v in enumerate(t):
-            if not _is_float(v):
+            if not config.is_finite_number(v):
                 raise bad(f"theta[{i}][{j}]", f"must be a finite number, got {v!r}")
     theta = np.array(theta, dtype=np.float64)
     lo, hi = ctrl.bounds()
@@ -178,7 +174,7 @@ def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
     if not (isinstance(fitness, list) and len(fitness) == n_pop):
         raise bad("fitness", f"must be a list of {n_pop} numbers (null: diverged)")
     for i, v in enumerate(fitness):
-        if v is not None and not _is_float(v):
+        if v is not None and not config.is_finite_number(v):
             raise bad(f"fitness[{i}]", f"must be a finite number or null, got {v!r}")
     if not (isinstance(age, list) and len(age) == n_pop and all(_is_int(a) and 0 <= a <= gen for a in age)):
         raise bad("age", f"must be a list of {n_pop} integers in [0, generation = {gen}]")
@@ -208,7 +204,7 @@ def _restore(path: Path, ck: dict, cfg: DictConfig, ctrl) -> tuple:
                     raise bad(f"history[{i}].{k}", f"must be an integer >= 0, got {v!r}")
             elif v is None and k in ("best_fitness_mm", "median_fitness_mm"):
                 row[k] = -np.inf  # written as null: every individual had diverged
-            elif not _is_float(v):
+            elif not config.is_finite_number(v):
                 raise bad(f"history[{i}].{k}", f"must be a finite number, got {v!r}")
         if row["generation"] != i:
             raise bad(f"history[{i}].generation", f"must be {i}, got {row['generation']}")
