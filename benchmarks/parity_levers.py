@@ -42,6 +42,25 @@ LEVERS = [
     ("voxelyze, MuJoCo floor", "the preset with MuJoCo's floor contact instead", ["physics.floor=mujoco"], VOXELYZE),
     ("voxelyze, mu_s = mu_d = 1", "the preset without stick-slip (one friction coefficient)", ["physics.dynamic_friction=1.0"], VOXELYZE),
     ("voxelyze, c = 316 N s/m", "the preset with the previous damper coefficient", [C316], VOXELYZE),
+    (
+        "voxelyze, beam13 bonds",
+        "the preset with 13 tendons per bond (the beam without its edges)",
+        ["physics.bond_layout=beam13"],
+        VOXELYZE,
+    ),
+    ("voxelyze, sim=coarse", "the preset at dt = 1 ms (euler, 1,400 steps)", ["sim=coarse"], VOXELYZE),
+    (
+        "voxelyze, discrete 1 ms",
+        "the preset at dt = 1 ms with MuJoCo's implicit `discrete` integrator",
+        ["sim=coarse", "sim.integrator=discrete"],
+        VOXELYZE,
+    ),
+    (
+        "voxelyze, discrete 2 ms",
+        "the preset at dt = 2 ms with `discrete` (700 steps)",
+        ["sim.integrator=discrete", "sim.timestep_s=0.002", "sim.n_sim=700"],
+        VOXELYZE,
+    ),
     ("physical, x8 bonds", "the physical preset with the 8-tendon bond", ["physics=physical", X8], LENGTH),
     ("physical", "the preset: damper on the actual length change only", ["physics=physical"], LENGTH),
 ]

@@ -4,12 +4,13 @@
 
 For each morphology, one `MjData` stepped with `mj_step` at the paper's Δt (0.14 ms, euler), the
 robot floating at its rest controls (gravity off: MuJoCo's share only; vsr_mj's floor and damper
-kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for four bond models:
+kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for five bond models:
 
 * `as built`: the model vsr_mj simulates (`bond_layout=beam`, 17 tendons per bond, each a spring
   whose rest length, `springlength`, is the control);
 * `actuators`: the same tendons driven by position actuators (control = rest length), as the
   model was before: the same forces, plus MuJoCo's actuation stage;
+* `beam13`: `bond_layout=beam13` as built (13 tendons per bond: the beam without its edges);
 * `x8`: `bond_layout=x8` as built (8 tendons per bond);
 * `no bonds`: the voxels' free bodies alone, the floor under any bond model.
 
@@ -31,13 +32,14 @@ from vsr_mj.config import PhysicsConfig
 from vsr_mj.robot import Robot
 
 STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
-VARIANTS = ("as built", "actuators", "x8", "no bonds")
+VARIANTS = ("as built", "actuators", "beam13", "x8", "no bonds")
+_LAYOUT = {"x8": "x8", "beam13": "beam13"}  # the variants that are another bond layout, as built
 
 
 def variant(morph: str, name: str) -> mujoco.MjModel:
     """The compiled model of `morph` for bond model `name` (see the module docstring)."""
-    r = Robot(morphology.builtin(morph), PhysicsConfig(bond_layout="x8" if name == "x8" else "beam"))
-    if name in ("as built", "x8"):
+    r = Robot(morphology.builtin(morph), PhysicsConfig(bond_layout=_LAYOUT.get(name, "beam")))
+    if name in ("as built", *_LAYOUT):
         return r.model
     spec = mujoco.MjSpec.from_string(r.xml)
     if name == "actuators":

@@ -220,9 +220,19 @@ def test_step_cost(capsys):
     # worm: 3 bonds of 17 tendons (beam) or 8 (x8); springs as built, one actuator per tendon otherwise
     assert (by["as built"]["ntendon"], by["as built"]["nu"]) == (51, 0)
     assert (by["actuators"]["ntendon"], by["actuators"]["nu"]) == (51, 51)
-    assert (by["x8"]["ntendon"], by["no bonds"]["ntendon"]) == (24, 0)
+    assert (by["beam13"]["ntendon"], by["x8"]["ntendon"], by["no bonds"]["ntendon"]) == (39, 24, 0)
     assert all(r["us_step"] > 0 and r["pos_kinematics"] > 0 for r in rows)
-    assert len(table(capsys.readouterr().out)) == 4
+    assert len(table(capsys.readouterr().out)) == 5
+
+
+def test_gym_env(capsys):
+    pytest.importorskip("gymnasium")
+    from benchmarks import gym_env
+
+    rows = gym_env.main(["--morph", "worm", "--sim", "fast", "--pop", "4", "--steps", "100", "--repeat", "1"])
+    assert [r["runner"] for r in rows] == ["evaluator", "vector env, repeat 1", "vector env, repeat 10"]
+    assert rows[0]["x"] == 1.0 and all(r["steps_s"] > 0 and r["us"] > 0 for r in rows)
+    assert len(table(capsys.readouterr().out)) == 3
 
 
 def test_step_cost_actuators_are_the_same_robot():

@@ -63,7 +63,7 @@ def test_static_friction_holds_below_mu_s_and_slides_at_mu_d_above(push):
     sim = _sim(r)
     _run(r, sim, 0.2)  # settle on the floor
     x0 = r.com(sim.qpos)[0, 0]
-    sim.external[:, 0] = push * 1.0 * G * r.physics.static_friction  # N = m g per voxel, m = 1 kg
+    sim.external[:, :, 0] = push * 1.0 * G * r.physics.static_friction  # N = m g per voxel, m = 1 kg
     t = 0.1
     _run(r, sim, t)
     dx = r.com(sim.qpos)[0, 0] - x0
@@ -96,7 +96,7 @@ def test_the_floor_force_acts_at_the_centre_with_no_moment():
         r = _bar(floor=floor)
         sim = _sim(r)
         _run(r, sim, 0.2)
-        sim.external[:, 0] = 1.5 * G  # slide both voxels along +x
+        sim.external[:, :, 0] = 1.5 * G  # slide both voxels along +x
         spin = 0.0
         for _ in range(10):
             _run(r, sim, 0.01)

@@ -107,6 +107,38 @@ def test_beam_bond_matches_voxelyzes_beam():
     assert _no_other_couplings(c, critical) and np.all(np.linalg.eigvalsh(c) > 0)
 
 
+def test_beam13_bond_drops_the_edges_and_keeps_all_but_bending():
+    beam, k = bond_stiffness(PhysicsConfig()), bond_stiffness(PhysicsConfig(bond_layout="beam13"))
+    r = Robot(morphology.builtin("worm"), PhysicsConfig(bond_layout="beam13"))
+    assert r.tendons_per_bond == 13 and {t.family for t in r.bond_tendons} == {"face", "space", "axis"}
+    for i in (0, 1, 2, 3):  # stretch, shear, torsion exactly as the beam's
+        assert k[i, i] == pytest.approx(beam[i, i], rel=1e-9)
+    assert k[2, 4] == pytest.approx(beam[2, 4], rel=1e-9)  # the coupling too
+    assert k[4, 4] == pytest.approx(0.873 * beam[4, 4], rel=0.01)  # bending: what 13 tendons leave
+    assert _no_other_couplings(k, 5e6 * S0) and np.all(np.linalg.eigvalsh(k) > 0)
+    c = bond_stiffness(PhysicsConfig(bond_layout="beam13"), damping=True)
+    assert c[0, 0] == pytest.approx(np.sqrt(5e6 * S0)) and np.all(np.linalg.eigvalsh(c) > 0)
+
+
+def test_held_sides_step_like_sides_set_again():
+    """Without a new `set_sides`, a step holds the last sides: the rest-rate term acts once."""
+    r = built("biped")
+    a, b = rest_data(r), rest_data(r)
+    sides = S0 + np.random.default_rng(0).uniform(-DELTA_S, DELTA_S, (1, r.n))
+    for sim in (a, b):
+        sim.set_sides(sides)
+        assert not sim.step()
+    for _ in range(50):
+        a.set_sides(sides)  # the same sides again: no rate term
+        assert not a.step() and not b.step()
+    assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
+    c = rest_data(r)  # a step with the rate term every time moves differently
+    for k in range(51):
+        c.set_sides(sides + (k % 2) * 1e-4)
+        c.step()
+    assert not np.array_equal(c.qpos, a.qpos)
+
+
 def test_x8_bond_matches_the_beams_stretch_and_cantilever():
     k = bond_stiffness(PhysicsConfig(bond_layout="x8"))
     e_s0 = 5e6 * S0
@@ -125,8 +157,8 @@ def test_stretch_stiffness_on_the_simulation():
     d = rest_data(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # off the floor
     force = 5.0  # 1 % strain: small enough for the linear stiffness to hold
-    d.external[0, 0] = -force
-    d.external[1, 0] = force
+    d.external[:, 0, 0] = -force
+    d.external[:, 1, 0] = force
     hold(r, d, S0, 0.3)
     stretch = bond_distances(r, d)[0] - S0
     assert stretch == pytest.approx(force / (5e6 * S0), rel=0.01)
@@ -194,8 +226,8 @@ def test_sensed_side_follows_the_body_not_the_command():
     d = rest_data(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     force = 5.0
-    d.external[0, 0] = -force
-    d.external[-1, 0] = force
+    d.external[:, 0, 0] = -force
+    d.external[:, -1, 0] = force
     hold(r, d, S0, 0.3)
     sensed = r.sensed_sides(d.qpos)[0]
     expected = S0 + force / (5e6 * S0)  # each bond carries the whole pull

@@ -82,6 +82,16 @@ def test_build_is_silent_at_the_presets_and_for_other_integrators(caplog):
     assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]
 
 
+def test_a_timestep_at_the_edge_of_stability_is_warned_about(caplog):
+    """sim=coarse (1 ms) is stable for the tripod (limit 1.02 ms) by too little: warned; the worm's is 1.3 ms."""
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+        build(compose_main(["morph=worm", "sim=coarse"]), 2)
+        assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]
+        build(compose_main(["morph=tripod", "sim=coarse"]), 2)
+    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.stability"]
+    assert len(warned) == 1 and "sim.timestep_s = 1 ms is within 10 % of this robot's stability limit" in warned[0]
+
+
 def test_integrators_that_cannot_be_linearised_still_build_and_run():
     parts = build(compose_main(["morph=worm", "controller=nonsensing", "sim.integrator=rk4", "sim.n_sim=50"]), 2)
     ev = parts.evaluator.evaluate(parts.controller.random(np.random.default_rng(0), 2))

@@ -135,8 +135,10 @@ class PhysicsConfig:
     youngs_modulus_pa: float = num(5.0e6, gt=0)
     poisson_ratio: float = num(0.35, gt=-1.0, lt=0.5)  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
     # The tendons of a bond (vsr_mj/robot.py): `x8`, 8 face diagonals (stretch and cantilever
-    # of the beam; shear 50 %, bending 75 %), or `beam`, 17 tendons matching Voxelyze's beam in
-    # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it).
+    # of the beam; shear 50 %, bending 75 %), `beam`, 17 tendons matching Voxelyze's beam in
+    # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it), or
+    # `beam13`, the beam without its 4 edge tendons (bending 83 %; 0.8x the step, but the biped
+    # and tripod miss the parity targets: benchmarks/README.md, "Physics levers").
     bond_layout: str = "beam"
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
     link_damping_ratio: float = num(1.0, ge=0)
@@ -197,8 +199,14 @@ class EnvConfig:
 
     name: str = MISSING
     evolution: str = MISSING  # a key of `scenarios`
-    validation: List[str] = dataclasses.field(default_factory=list)
+    validation: List[str] = dataclasses.field(default_factory=list)  # keys of `scenarios` or of `terrains`
     gravity_norm: float = num(9.8, gt=0)  # m/s^2
+    # The ground of evolution (vsr_mj/terrain.py): a mapping with a `type` (flat, hilly, steppy,
+    # slope) and its parameters in voxel sides; `flat` is the paper's floor.
+    terrain: Dict[str, Any] = dataclasses.field(default_factory=lambda: {"type": "flat"})
+    # Validation terrains by name: a `validation` entry naming one replays the best on it, in the
+    # evolution's gravity scenario (an entry naming a scenario keeps the evolution's terrain).
+    terrains: Dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
@@ -287,6 +295,14 @@ def validate_main(cfg: Any) -> None:
     for k in cfg.scenarios or {}:
         check_name(f"scenarios.{k}", k)
         _finite_numbers(f"scenarios.{k}", cfg.scenarios[k])
+    from vsr_mj import terrain
+
+    terrain.check(cfg.env.terrain, "env.terrain")
+    for k, spec in (cfg.env.terrains or {}).items():
+        check_name(f"env.terrains.{k}", k)
+        terrain.check(spec, f"env.terrains.{k}")
+        if k in (cfg.scenarios or {}):
+            raise ConfigError(f"env.terrains.{k}: {k!r} also names a gravity scenario; give the terrain another name")
     for k, v in (cfg.controller.params or {}).items():
         if _is_number(v) and not is_finite_number(v):
             raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")

@@ -84,8 +84,9 @@ def gravity_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float
     return g
 
 
-def scenario(scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8) -> np.ndarray:
+def scenario(scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8, terrains: Mapping[str, Any] = ()) -> np.ndarray:
     """Look up scenario `name` in the `scenarios` config and return its (n_sim, 3) schedule."""
     if name not in scenarios:
-        raise ConfigError(f"env: unknown scenario {name!r}; `scenarios` defines {', '.join(sorted(scenarios))}")
+        also = f", `env.terrains` {', '.join(sorted(terrains))}" if terrains else ""
+        raise ConfigError(f"env: unknown scenario {name!r}; `scenarios` defines {', '.join(sorted(scenarios))}{also}")
     return gravity_schedule(scenarios[name], n_sim, norm, key=f"scenarios.{name}")

@@ -188,10 +188,10 @@ class Evaluator:
             kernels.clip(sides, self._lo, self._hi)
             sim.set_sides(sides)
             if dg is not None:
-                sim.external[:] = self._mass[:, None] * dg[k]
+                sim.external[:P] = self._mass[:, None] * dg[k]
             for i, why in sim.step(step_ids).items():
                 messages[int(i)] = f"step {k}: {why}"
-            if self._warning[:P, :, 1].any():
+            if kernels.any_warning(self._warning, P):
                 for i in np.flatnonzero(self._warning[:P, :, 1].any(axis=1) & active):
                     w = np.flatnonzero(self._warning[i, :, 1])
                     names = ", ".join(mujoco.mjtWarning(int(j)).name for j in w)

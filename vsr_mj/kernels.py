@@ -157,6 +157,47 @@ def rest_rate(rest, prev, gain, out):
     return out
 
 
+@_jit
+def drive(sides, tendon_i, tendon_j, lateral2, gain, rate, rest, prev, lengths, spring):
+    """The bonds' controls for target sides, written into the springs: `controls`, then `rest_rate`.
+
+    rest = controls(sides); with `rate`, lengths = rest + gain (rest - prev) and prev <- rest,
+    else lengths = rest; both ends of each tendon's `springlength` (spring[p, t, 0:2]) <- lengths.
+
+    Args:
+        sides: (P, n). tendon_i, tendon_j, lateral2: as `controls`. gain: (nu,) as `rest_rate`.
+        rate: bool. rest, prev, lengths: (P, nu), written. spring: (P, nu, 2), written.
+    """
+    controls(sides, tendon_i, tendon_j, lateral2, rest)
+    if rate:
+        rest_rate(rest, prev, gain, lengths)
+    else:
+        lengths[:, :] = rest
+    springs(lengths, spring)
+    return spring
+
+
+@_jit
+def springs(lengths, spring):
+    """spring[p, t, 0] = spring[p, t, 1] = lengths[p, t]: a linear spring of rest length `lengths`."""
+    P, nu = lengths.shape
+    for p in range(P):
+        for t in range(nu):
+            spring[p, t, 0] = lengths[p, t]
+            spring[p, t, 1] = lengths[p, t]
+    return spring
+
+
+@_jit
+def any_warning(warning, P):
+    """Whether any of the first P simulations' MuJoCo warning counters (nsim, nwarn, 2) is set."""
+    for p in range(P):
+        for w in range(warning.shape[1]):
+            if warning[p, w, 1] != 0:
+                return True
+    return False
+
+
 # Floor contact modes of a voxel during one step (`floor_before` / `floor_after`).
 FLOOR_FREE = 0  # not touching: no floor force
 FLOOR_SLIDING = 1  # sliding: normal force and dynamic friction against its lateral velocity
@@ -180,7 +221,7 @@ def floor_before(
         qpos: (P, nq); qvel: (P, nv), lateral velocities of stopping voxels zeroed.
         pos_cols, vel_cols: (n, 3) columns of each voxel's centre and linear velocity.
         body_ids: (n,) MuJoCo body of each voxel. depth_sides: (P, n) sides setting the depth (m).
-        external: (n, 3) other applied force per voxel (N), e.g. the uneven gravity's.
+        external: (P, n, 3) other applied force per voxel (N), e.g. the uneven gravity's.
         mass: (n,) kg. k_floor N/m, c_floor N s/m, mu_d, dt s.
         mode: (P, n) int8, written. normal: (P, n) elastic normal force N, written.
         held: (P, n, 2) lateral position before the step, written. xfrc: (P, nbody, 6), written
@@ -190,7 +231,7 @@ def floor_before(
     for p in range(P):
         for i in range(n):
             b = body_ids[i]
-            fx, fy, fz = external[i, 0], external[i, 1], external[i, 2]
+            fx, fy, fz = external[p, i, 0], external[p, i, 1], external[p, i, 2]
             pen = 0.5 * depth_sides[p, i] - qpos[p, pos_cols[i, 2]]
             m = FLOOR_FREE
             nf = 0.0
@@ -218,11 +259,12 @@ def floor_before(
 
 
 @_jit
-def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_actuator, qfrc_passive, qfrc_constraint, external, mu_s, mode, normal, held):
+def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_passive, qfrc_constraint, external, mu_s, mode, normal, held):
     """Finish a step of `floor_before`: stick voxels at rest whose lateral force is below mu_s N.
 
     The lateral force on a voxel at lateral rest is what the step just computed at its
-    pre-step state (bond springs and dampers, viscosity, voxel contacts) plus `external`.
+    pre-step state (bond springs and dampers, viscosity, voxel contacts) plus `external` (the
+    model has no actuators).
     Below mu_s N it sticks (Voxelyze zeroes its lateral force), as does every FLOOR_STUCK
     voxel: its lateral position is restored and its lateral velocity zeroed. Above, it breaks
     away and keeps the step's motion (no friction this step, as in Voxelyze).
@@ -235,10 +277,124 @@ def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_actuator, qfrc_passive, qfr
             m = mode[p, i]
             if m == FLOOR_AT_REST:
                 cx, cy = vel_cols[i, 0], vel_cols[i, 1]
-                fx = qfrc_actuator[p, cx] + qfrc_passive[p, cx] + qfrc_constraint[p, cx] + external[i, 0]
-                fy = qfrc_actuator[p, cy] + qfrc_passive[p, cy] + qfrc_constraint[p, cy] + external[i, 1]
+                fx = qfrc_passive[p, cx] + qfrc_constraint[p, cx] + external[p, i, 0]
+                fy = qfrc_passive[p, cy] + qfrc_constraint[p, cy] + external[p, i, 1]
                 limit = mu_s * normal[p, i]
                 if fx * fx + fy * fy < limit * limit:
+                    m = FLOOR_STUCK
+            if m == FLOOR_STUCK:
+                qpos[p, pos_cols[i, 0]] = held[p, i, 0]
+                qpos[p, pos_cols[i, 1]] = held[p, i, 1]
+                qvel[p, vel_cols[i, 0]] = 0.0
+                qvel[p, vel_cols[i, 1]] = 0.0
+    return qpos
+
+
+@_jit
+def terrain_at(heights, x0, y0, inv_dx, inv_dy, x, y):
+    """(h, dh/dx, dh/dy) at (x, y): bilinear in heights[r, c] at (x0 + c dx, y0 + r dy).
+
+    Outside the grid the edge continues (the height of the nearest edge point, no slope across it).
+    """
+    nrow, ncol = heights.shape
+    fx = (x - x0) * inv_dx
+    fy = (y - y0) * inv_dy
+    outx = fx < 0.0 or fx > ncol - 1
+    outy = fy < 0.0 or fy > nrow - 1
+    fx = min(max(fx, 0.0), ncol - 1.0)
+    fy = min(max(fy, 0.0), nrow - 1.0)
+    c = min(int(fx), ncol - 2)
+    r = min(int(fy), nrow - 2)
+    tx, ty = fx - c, fy - r
+    h00, h01 = heights[r, c], heights[r, c + 1]
+    h10, h11 = heights[r + 1, c], heights[r + 1, c + 1]
+    h = (1.0 - ty) * ((1.0 - tx) * h00 + tx * h01) + ty * ((1.0 - tx) * h10 + tx * h11)
+    gx = 0.0 if outx else ((1.0 - ty) * (h01 - h00) + ty * (h11 - h10)) * inv_dx
+    gy = 0.0 if outy else ((1.0 - tx) * (h10 - h00) + tx * (h11 - h01)) * inv_dy
+    return h, gx, gy
+
+
+@_jit
+def floor_before_terrain(
+    qpos, qvel, pos_cols, vel_cols, body_ids, depth_sides, external, mass, k_floor, c_floor, mu_d, dt, mode, normal, held, xfrc,
+    heights, x0, y0, inv_dx, inv_dy, unit_normal,
+):  # fmt: skip
+    """`floor_before` on a terrain: the rule in the tangent plane of the surface under each centre.
+
+    The centre's distance from the plane, d = (z - h) n_z, replaces its height z; the normal force
+    k (0.5 side - d) - c v.n acts along the unit normal n; a sliding voxel feels mu_d N against
+    its velocity in the plane. A voxel counts as at rest when its horizontal velocity is zero (a
+    held voxel keeps its x, y, as on the flat floor).
+
+    Args: as `floor_before`, and the terrain grid (`terrain_at`); unit_normal: (P, n, 3), written.
+    """
+    P, n = depth_sides.shape
+    for p in range(P):
+        for i in range(n):
+            b = body_ids[i]
+            fx, fy, fz = external[p, i, 0], external[p, i, 1], external[p, i, 2]
+            x, y, z = qpos[p, pos_cols[i, 0]], qpos[p, pos_cols[i, 1]], qpos[p, pos_cols[i, 2]]
+            h, gx, gy = terrain_at(heights, x0, y0, inv_dx, inv_dy, x, y)
+            nz = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+            nx, ny = -gx * nz, -gy * nz
+            unit_normal[p, i, 0], unit_normal[p, i, 1], unit_normal[p, i, 2] = nx, ny, nz
+            pen = 0.5 * depth_sides[p, i] - (z - h) * nz
+            m = FLOOR_FREE
+            nf = 0.0
+            if pen > 0.0:
+                nf = k_floor * pen
+                vx, vy, vz = qvel[p, vel_cols[i, 0]], qvel[p, vel_cols[i, 1]], qvel[p, vel_cols[i, 2]]
+                vn = vx * nx + vy * ny + vz * nz
+                f = nf - c_floor * vn
+                fx += f * nx
+                fy += f * ny
+                fz += f * nz
+                tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+                speed = math.sqrt(tx * tx + ty * ty + tz * tz)
+                if vx == 0.0 and vy == 0.0:
+                    m = FLOOR_AT_REST
+                elif mu_d * nf * dt < mass[i] * speed:
+                    m = FLOOR_SLIDING
+                    fx -= mu_d * nf * tx / speed
+                    fy -= mu_d * nf * ty / speed
+                    fz -= mu_d * nf * tz / speed
+                else:
+                    m = FLOOR_STUCK
+                    qvel[p, vel_cols[i, 0]] = 0.0
+                    qvel[p, vel_cols[i, 1]] = 0.0
+                held[p, i, 0] = x
+                held[p, i, 1] = y
+            mode[p, i] = m
+            normal[p, i] = nf
+            xfrc[p, b, 0], xfrc[p, b, 1], xfrc[p, b, 2] = fx, fy, fz
+    return xfrc
+
+
+@_jit
+def floor_after_terrain(
+    qpos, qvel, pos_cols, vel_cols, qfrc_passive, qfrc_constraint, external, mu_s, mode, normal, held, gravity, mass, unit_normal
+):
+    """`floor_after` on a terrain: a voxel at rest sticks while the force on it along the surface,
+    gravity included, is below mu_s N.
+
+    Args: as `floor_after`, and gravity: (3,) the model's (m/s^2); mass: (n,);
+        unit_normal: (P, n, 3) from `floor_before_terrain`.
+    """
+    P, n = mode.shape
+    for p in range(P):
+        for i in range(n):
+            m = mode[p, i]
+            if m == FLOOR_AT_REST:
+                cx, cy, cz = vel_cols[i, 0], vel_cols[i, 1], vel_cols[i, 2]
+                fx = qfrc_passive[p, cx] + qfrc_constraint[p, cx] + external[p, i, 0] + mass[i] * gravity[0]
+                fy = qfrc_passive[p, cy] + qfrc_constraint[p, cy] + external[p, i, 1] + mass[i] * gravity[1]
+                fz = qfrc_passive[p, cz] + qfrc_constraint[p, cz] + external[p, i, 2] + mass[i] * gravity[2]
+                nx, ny, nz = unit_normal[p, i, 0], unit_normal[p, i, 1], unit_normal[p, i, 2]
+                fn = fx * nx + fy * ny + fz * nz
+                tx, ty, tz = fx - fn * nx, fy - fn * ny, fz - fn * nz
+                t2 = tx * tx + ty * ty + tz * tz
+                limit = mu_s * normal[p, i]
+                if t2 < limit * limit:
                     m = FLOOR_STUCK
             if m == FLOOR_STUCK:
                 qpos[p, pos_cols[i, 0]] = held[p, i, 0]

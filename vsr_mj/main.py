@@ -334,7 +334,7 @@ def _finish(cfg, out, parts, ea, pop, rng, history, label) -> records.Result:
     if replay.com is not None:
         trajectories[f"com_{parts.evolution}"] = replay.com[0]
     for name in parts.validation:
-        v = ev.evaluate(theta, parts.gravity[name], record_com=cfg.record_trajectories)
+        v = parts.evaluator_for(name).evaluate(theta, parts.gravity[name], record_com=cfg.record_trajectories)
         d = float(v.fitness_mm[0])
         validation[name] = {"distance_mm": d, "rho": d / fitness if fitness not in (0.0,) and np.isfinite(fitness) else None}
         if v.com is not None:

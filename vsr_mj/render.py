@@ -44,6 +44,13 @@ REPLAY_MEMORY = 8 * 2**30  # bytes a replay may record (positions of every step)
 CHECK_M = 0.01  # floor check size (models/arena.xml: 2x2 checks per tile, 50 tiles per metre)
 
 
+def colour_voxels(model: mujoco.MjModel, geoms: np.ndarray, sides: np.ndarray, s0: float, delta: float) -> None:
+    """Colour the voxels' geoms by their commanded sides: red expanded, blue contracted, grey at s0."""
+    u = np.clip((sides - s0) / delta, -1.0, 1.0)[:, None]
+    model.geom_rgba[geoms, :3] = np.where(u >= 0, REST + u * (EXPANDED - REST), REST - u * (CONTRACTED - REST))
+    model.geom_rgba[geoms, 3] = 1.0
+
+
 @dataclasses.dataclass
 class Replay:
     """The best individual of a run, re-simulated with full records.
@@ -111,7 +118,7 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
     if scenario not in parts.gravity:
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
-    ev = parts.evaluator.evaluate(theta, g, record_com=True, record_voxels=True)
+    ev = parts.evaluator_for(scenario).evaluate(theta, g, record_com=True, record_voxels=True)
     dt = parts.robot.control_period_s
     return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
 
@@ -128,7 +135,7 @@ class FrameRenderer:
     def __init__(self, rep: Replay, width: int, height: int):
         backend = gl.require()
         self.rep = rep
-        robot = rep.parts.robot
+        robot = rep.parts.robot_for(rep.scenario)  # the case's terrain is in its model
         self.model, self.data = robot.model, mujoco.MjData(robot.model)
         self.geoms = np.array([self.model.body_geomadr[b] for b in robot.body_ids])
         self.s0 = robot.s0
@@ -144,6 +151,7 @@ class FrameRenderer:
             ) from None
         self.width, self.height = width, height
         self.tilted = bool(np.any(rep.gravity[:, 0] != 0))
+        self.terrain = robot.terrain
 
     def close(self) -> None:
         self.renderer.close()
@@ -154,11 +162,7 @@ class FrameRenderer:
         k = min(k, self.last)  # a diverged replay shows its last finite state from then on
         d.qpos[:] = rep.qpos[k]
         mujoco.mj_forward(m, d)
-        side = rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)]
-        u = np.clip((side - self.s0) / self.delta, -1.0, 1.0)[:, None]
-        rgb = np.where(u >= 0, REST + u * (EXPANDED - REST), REST - u * (CONTRACTED - REST))
-        m.geom_rgba[self.geoms, :3] = rgb
-        m.geom_rgba[self.geoms, 3] = 1.0
+        colour_voxels(m, self.geoms, rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)], self.s0, self.delta)
         self.renderer.update_scene(d, camera="track")
         g = rep.gravity[min(k, len(rep.gravity) - 1)]
         if self.tilted:
@@ -194,6 +198,8 @@ class FrameRenderer:
         lines = [f"t = {t:.2f} s   distance = {dx:+.1f} mm" + ("   DIVERGED" if k == self.last < len(rep.sides) else "")]
         if not short:
             lines.append(f"{rep.scenario}: g_x = {g[0]:+.2f} m/s^2   floor checks {CHECK_M * 100:.0f} cm")
+            if self.terrain is not None:
+                lines.append(f"terrain: {self.terrain.describe()}")
         im = Image.fromarray(img)
         draw = ImageDraw.Draw(im)
         y = 6

@@ -320,12 +320,13 @@ def table2(runs: list) -> list[dict]:
     return rows
 
 
-def table3(runs: list) -> list[dict]:
-    """Rows of Table 3 (env uneven): per (measure, morph), per controller mean/sd/n/diverged/rho, p-value.
+def table3(runs: list, env: str = "uneven") -> list[dict]:
+    """Rows of Table 3 (env uneven, or any env with validation cases: a terrain's, e.g. `hilly`):
+    per (measure, morph), per controller mean/sd/n/diverged/rho, p-value.
 
     rho = mean distance / mean fitness over the runs kept in the distance cell whose fitness is kept too.
     """
-    uneven = [r for r in runs if r.env == "uneven"]
+    uneven = [r for r in runs if r.env == env]
     ctrls = _order({r.controller for r in uneven}, CONTROLLERS)
     scenarios = _order({s for r in uneven for s in r.validation}, ("flat", "step", "sin"))
     rows = []
@@ -375,8 +376,19 @@ def table2_markdown(rows: list) -> str:
     return _table_markdown(rows, ["morph"], [_MEAN, _SD, _N], "No even-environment runs.")
 
 
-def table3_markdown(rows: list) -> str:
-    return _table_markdown(rows, ["measure", "morph"], [_MEAN, _SD, _RHO, _N], "No uneven-environment runs.")
+def table3_markdown(rows: list, env: str = "uneven") -> str:
+    return _table_markdown(rows, ["measure", "morph"], [_MEAN, _SD, _RHO, _N], f"No {env}-environment runs.")
+
+
+def validated_envs(runs: list) -> list[str]:
+    """The environments of Table 3 and Figure 6: `uneven` (always, as the paper's) and every other
+    environment but `even` that some run has (terrain environments validate on other terrains)."""
+    return _order({"uneven"} | {r.env for r in runs if r.env != "even"}, ("uneven",))
+
+
+def env_stem(stem: str, env: str) -> str:
+    """table3, fig6 for the paper's uneven environment; table3_hilly, fig6_hilly for the others."""
+    return stem if env == "uneven" else f"{stem}_{env}"
 
 
 def write_table_csv(path: Path, rows: list) -> None:
@@ -603,27 +615,35 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
 
 
 def _write_group(runs: list, out: Path, suffix: str, files: dict) -> tuple:
-    """One group's tables, figures and behaviour.csv, file names with `suffix`, into `files`; (t2, t3, brows)."""
-    t2, t3 = table2(runs), table3(runs)
-    for name, rows, md in (("table2", t2, table2_markdown), ("table3", t3, table3_markdown)):
-        files[f"{name}{suffix}.md"] = records.write_text(out / f"{name}{suffix}.md", md(rows))
+    """One group's tables, figures and behaviour.csv, file names with `suffix`, into `files`;
+    (t2, {env: t3}, brows)."""
+    envs = validated_envs(runs)
+    t2, t3 = table2(runs), {env: table3(runs, env) for env in envs}
+    tables = [("table2", t2, table2_markdown(t2))] + [(env_stem("table3", e), t3[e], table3_markdown(t3[e], e)) for e in envs]
+    for name, rows, md in tables:
+        files[f"{name}{suffix}.md"] = records.write_text(out / f"{name}{suffix}.md", md)
         write_table_csv(out / f"{name}{suffix}.csv", rows)
         files[f"{name}{suffix}.csv"] = out / f"{name}{suffix}.csv"
-    for env in ("even", "uneven"):
+    for env in ("even", *envs):
         for p in figure2(runs, env, out, suffix):
             files[p.name] = p
-    even_panels = behaviour_panels(runs, "even", lambda rs: ["fitness"])
-    uneven_panels = behaviour_panels(runs, "uneven", lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
+    panels_of = {"even": behaviour_panels(runs, "even", lambda rs: ["fitness"])}
     for p in behaviour_figure(
-        even_panels, f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out
+        panels_of["even"], f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out
     ):
         files[p.name] = p
-    for p in behaviour_figure(
-        uneven_panels, f"fig6{suffix}", "Behaviours of the best controllers evolved on uneven ground, per validation scenario", out
-    ):
-        files[p.name] = p
+    for env in envs:
+        panels_of[env] = behaviour_panels(runs, env, lambda rs: _order({s for r in rs for s in r.validation}, ("flat", "step", "sin")))
+        ground = "uneven ground" if env == "uneven" else f"the {env} environment"
+        for p in behaviour_figure(
+            panels_of[env],
+            f"{env_stem('fig6', env)}{suffix}",
+            f"Behaviours of the best controllers evolved on {ground}, per validation case",
+            out,
+        ):
+            files[p.name] = p
     brows = []
-    for env, panels in (("even", even_panels), ("uneven", uneven_panels)):
+    for env, panels in panels_of.items():
         for p in panels:
             brows.append({"env": env, "morph": p["morph"], "scenario": p["scenario"], "measure": p["measure"], **p["spread"]})
     head = ("env", "morph", "scenario", "measure")
@@ -718,17 +738,17 @@ def _group_markdown(runs, t2, t3, brows, files, h, suffix) -> list[str]:
         "",
         table2_markdown(t2),
     ]
-    lines += [
-        f"{h} Table 3: uneven environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)",
-        "",
-        table3_markdown(t3),
-    ]
-    for stem, caption in (
-        ("fig2_even", "Figure 2 (even)"),
-        ("fig2_uneven", "Figure 2 (uneven)"),
-        ("fig5", "Figure 5"),
-        ("fig6", "Figure 6"),
-    ):
+    for env, rows in t3.items():
+        if env != "uneven" and not rows:
+            continue
+        lines += [
+            f"{h} Table 3: {env} environment (mm; rho = mean distance / mean fitness over the cell's runs; n (diverged) as in Table 2)",
+            "",
+            table3_markdown(rows, env),
+        ]
+    figures = [("fig2_even", "Figure 2 (even)")] + [(f"fig2_{e}", f"Figure 2 ({e})") for e in t3] + [("fig5", "Figure 5")]
+    figures += [(env_stem("fig6", e), "Figure 6" if e == "uneven" else f"Figure 6 ({e})") for e in t3]
+    for stem, caption in figures:
         if f"{stem}{suffix}.png" in files:
             lines += [f"{h} {caption}", "", f"![{caption}]({stem}{suffix}.png)", ""]
     if brows:

@@ -21,6 +21,11 @@ k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
   on each side face), the 4 space diagonals through the axis, the 4 straight edge tendons and
   one weak axis tendon between the centres; their stiffnesses solve stretch, shear and torsion
   exactly and give the beam's bending (95 %) and coupling. 17 tendons per bond.
+- `bond_layout: beam13`: the `beam` without its edge tendons (13 per bond): the face and space
+  diagonals and the axis tendon solve stretch, shear and torsion exactly at the offset h
+  (0.54 s0) where the axis tendon keeps 0.05 E s0; bending is then 87 % of `beam`'s (83 % of the
+  beam's), which no h fixes with these families. A MuJoCo step costs about 0.8x `beam`'s, but
+  the legged robots miss the parity targets with it (`benchmarks/parity_levers.py`).
 - `bond_layout: x8`: h = s0/2, the 8 face diagonals alone at 45 degrees, k = E s0/4 each:
   stretch and the cantilever compliance (tip deflection under a tip load) exactly, shear 50 %,
   bending 75 %, torsion 5x. Fewer tendons, but legs and overhangs sway too easily: the biped and
@@ -112,7 +117,7 @@ _SHAPES = ("box", "sphere")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
 BOND_DAMPERS = ("strain_rate", "length_rate")
-BOND_LAYOUTS = ("x8", "beam")
+BOND_LAYOUTS = ("x8", "beam", "beam13")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,6 +256,25 @@ class BondTendon:
 _AXIS_STIFFNESS = 0.05
 
 
+def _solve_families(fams, h: float, s0: float, targets) -> dict[str, float]:
+    """Stiffness of each of three tendon families (each tendon alike) for (stretch, shear, torsion)."""
+    unit = {f: _family_stiffness(f, h, s0) for f in fams}
+    a = np.array([[unit[f][0, 0], unit[f][2, 2], unit[f][3, 3]] for f in fams]).T
+    return dict(zip(fams, (float(k) for k in np.linalg.solve(a, targets))))
+
+
+def _bisect(f, lo: float, hi: float, iterations: int = 60) -> float:
+    """The root of f in [lo, hi] (f changes sign there), by bisection: deterministic to the bit."""
+    flo = f(lo)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if (f(mid) > 0) == (flo > 0):
+            lo, flo = mid, f(mid)
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
     """The tendons of one bond: (lateral site offset h in m, the tendons).
 
@@ -275,13 +299,18 @@ def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
         h = s0 / 2.0
         stiff, damp = {"face": e * s0 / 4.0}, {"face": c_axial / 4.0}
     else:
-        h = s0 / math.sqrt(3.0)
-        fams = ("face", "space", "edge")
-        unit = {f: _family_stiffness(f, h, s0) for f in (*fams, "axis")}
-        a = np.array([[unit[f][0, 0], unit[f][2, 2], unit[f][3, 3]] for f in fams]).T
         g_j_l = e / (2.0 * (1.0 + physics.poisson_ratio)) * s0**4 / 6.0 / s0
         k_axis = _AXIS_STIFFNESS * e * s0
-        stiff = dict(zip(fams, np.linalg.solve(a, [e * s0 - k_axis, e * s0, g_j_l])))
+        if physics.bond_layout == "beam":
+            h = s0 / math.sqrt(3.0)
+            fams = ("face", "space", "edge")
+            stiff = _solve_families(fams, h, s0, [e * s0 - k_axis, e * s0, g_j_l])
+        else:  # beam13: no edges; the offset h is where the axis tendon's share is k_axis
+            fams = ("face", "space", "axis")
+            targets = [e * s0, e * s0, g_j_l]
+            h = s0 * _bisect(lambda x: _solve_families(fams, x * s0, s0, targets)["axis"] - k_axis, 0.4, 0.9)
+            stiff = _solve_families(fams, h, s0, targets)
+        unit = {f: _family_stiffness(f, h, s0) for f in ("face", "space", "edge", "axis")}
         stiff["axis"] = k_axis
         inertia = mass * s0**2 / 6.0
         c_torsion = 0.5 * physics.link_damping_ratio * math.sqrt(g_j_l * inertia)
@@ -289,6 +318,7 @@ def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
         c_face, c_space = np.linalg.solve(b, [c_axial, c_torsion])
         c_rest = c_axial - c_face * unit["face"][0, 0] - c_space * unit["space"][0, 0]
         damp = {"face": c_face, "space": c_space, "edge": 0.0, "axis": c_rest}
+        damp = {f: damp[f] for f in stiff}
         if min(damp.values()) < 0:
             raise ConfigError(f"physics: the beam layout cannot realise this damping ({damp})")
     lateral2 = {"face": (2 * h) ** 2, "space": 2 * (2 * h) ** 2, "edge": 0.0, "axis": 0.0}
@@ -328,8 +358,10 @@ class Robot:
         physics: PhysicsConfig | None = None,
         sim: SimConfig | None = None,
         gravity: tuple[float, float, float] = DEFAULT_GRAVITY,
+        terrain=None,
     ):
         self.morph = morph
+        self.terrain = terrain  # a vsr_mj.terrain.Terrain, or None for the flat floor
         self.physics = to_object(physics if physics is not None else PhysicsConfig(), PhysicsConfig)
         self.sim = to_object(sim if sim is not None else SimConfig(), SimConfig)
         validate_sim(self.sim)
@@ -367,6 +399,8 @@ class Robot:
         floor.solref = list(p.contact_solref)
         if self.physics.floor == "centre":  # vsr_mj.simulation applies the floor's force
             floor.contype = floor.conaffinity = 0
+        if self.terrain is not None:
+            self._add_terrain(spec, floor)
 
         mids = _edge_midpoints(self.site_offset_m)
         ext = np.array(self.morph.extent)
@@ -420,6 +454,40 @@ class Robot:
                 tendon.wrap_site(f"{nj}_c" if bt.qj < 0 else f"{nj}_e{axis}{bt.qj}")
         spec.add_key(name="rest", qpos=self._initial_qpos(spec).tolist())
         return spec
+
+    def _add_terrain(self, spec: mujoco.MjSpec, floor) -> None:
+        """The terrain as a MuJoCo height field in place of the floor plane (which stays, hidden).
+
+        MuJoCo stores elevations normalised to [0, 1] times size[2] above the geom's z, so the
+        geom sits at the lowest height and size[2] spans to the highest; rows run along +y.
+        With `floor: mujoco` the voxels collide with it; with `centre` it only draws.
+        """
+        t = self.terrain
+        x_min, x_max, y_min, y_max = t.extent
+        lo, hi = float(t.heights.min()), float(t.heights.max())
+        span = max(hi - lo, 1e-6)
+        nrow, ncol = t.heights.shape
+        spec.add_hfield(
+            name="terrain",
+            size=[0.5 * (x_max - x_min), 0.5 * (y_max - y_min), span, 0.5 * self.s0],
+            nrow=nrow,
+            ncol=ncol,
+            userdata=((t.heights - lo) / span).ravel().tolist(),
+        )
+        ground = spec.worldbody.add_geom(
+            name="terrain",
+            type=mujoco.mjtGeom.mjGEOM_HFIELD,
+            hfieldname="terrain",
+            pos=[0.5 * (x_min + x_max), 0.5 * (y_min + y_max), lo],
+            material="terrain",
+            friction=list(floor.friction),
+            solref=list(floor.solref),
+        )
+        if self.physics.floor == "centre":
+            ground.contype = ground.conaffinity = 0
+        floor.contype = floor.conaffinity = 0
+        floor.rgba = [0.0, 0.0, 0.0, 0.0]
+        floor.material = ""
 
     def _initial_qpos(self, spec: mujoco.MjSpec) -> np.ndarray:
         qpos = []

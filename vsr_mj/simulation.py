@@ -10,7 +10,9 @@ pieces of the paper's engine are not MuJoCo's and are done here, every MuJoCo st
   Friction is Coulomb with sticking: a voxel at lateral rest is held while the lateral force on
   it is below mu_s N (its lateral position and velocity are kept through the step); a sliding one
   feels mu_d N against its motion and is stopped, not reversed, when that would stop it within
-  the step. The floor is horizontal at z = 0; its height and normal enter only the two kernels.
+  the step. The floor is horizontal at z = 0, or a terrain's height field (`vsr_mj.terrain`):
+  then `kernels.floor_before_terrain` / `floor_after_terrain` take its height and normal under
+  each centre, and the robot is lifted onto it if it starts on it.
 - The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the controls carry
   tau d(rest)/dt on top of the rest lengths (`kernels.rest_rate`).
 
@@ -43,8 +45,8 @@ class Simulation:
     Attributes:
         qpos, qvel: live (nsim, ...) state arrays of the Batch.
         lengths: (nsim, ntendon) the controls in force: each tendon's rest length (m).
-        external: (n, 3) force applied at every voxel's centre besides the floor's (N),
-            the same for all simulations (e.g. the uneven gravity's); zero after `reset`.
+        external: (nsim, n, 3) force applied at every voxel's centre besides the floor's (N),
+            per simulation (e.g. the uneven gravity's); zero after `reset`.
     """
 
     def __init__(self, robot, nsim: int, nthread: int):
@@ -59,10 +61,10 @@ class Simulation:
         phys, p = robot.physics, robot.params
         self.floor = phys.floor == "centre"
         if self.floor:  # outputs must be bound before the first call
-            self._qfrc = (b.bind("qfrc_actuator"), b.bind("qfrc_passive"), b.bind("qfrc_constraint"))
+            self._qfrc = (b.bind("qfrc_passive"), b.bind("qfrc_constraint"))  # the model has no actuators
         self.substeps = robot.sim.substeps
         self.timestep_s = robot.sim.timestep_s
-        self.external = np.zeros((robot.n, 3))
+        self.external = np.zeros((self.nsim, robot.n, 3))
         self._mass = np.ascontiguousarray(robot.model.body_mass[robot.body_ids])
         self._floor_k, self._floor_c = p.floor_stiffness_n_m, p.floor_damping_n_s_m
         self._mu_s, self._mu_d = phys.static_friction, phys.dynamic_friction
@@ -80,22 +82,36 @@ class Simulation:
         m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
         tau = m.tendon_damping / m.tendon_stiffness
         self._rate_gain = np.ascontiguousarray(tau / robot.control_period_s)
+        self._rest_pending = False  # the springs still hold a rest-rate term that has had its step
+        self.terrain = robot.terrain if self.floor else None  # with `floor: mujoco` the height field collides
+        self._unit_normal = np.zeros((self.nsim, n, 3))
+        self._gravity = np.array(robot.model.opt.gravity)
+        self._lift = self._lift_onto_terrain(robot)
         self._pos_cols = np.ascontiguousarray(robot._pos_cols)
         self._vel_cols = np.ascontiguousarray(robot._vel_cols)
         self._P = 0
 
     def reset(self, P: int) -> None:
         """Put simulations 0..P-1 at the robot's rest keyframe (every voxel commanded s0)."""
-        r = self.robot
         self._P = P
-        self.batch.reset(np.arange(P), keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self._xfrc[:P] = 0.0
-        self.external[:] = 0.0
-        self._prev_rest[:P] = r.rest_lengths()
-        self._rest[:P] = r.rest_lengths()
-        self.lengths[:P] = self._rest[:P]
-        self._push(P)
-        self._depth_sides[:P] = r.s0
+        self._bind(P)
+        self.restart(np.arange(P))
+        self._rest_pending = False
+
+    def restart(self, ids: np.ndarray) -> None:
+        """Put simulations `ids` (among the P of `reset`) back at the rest keyframe; the others run on."""
+        r = self.robot
+        self.batch.reset(ids, keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        if self._lift:
+            self.qpos[np.ix_(ids, r._pos_cols[:, 2])] += self._lift
+        self._xfrc[ids] = 0.0
+        self.external[ids] = 0.0
+        rest = r.rest_lengths()
+        self._prev_rest[ids] = rest
+        self._rest[ids] = rest
+        self.lengths[ids] = rest
+        self._spring[ids] = rest[:, None]
+        self._depth_sides[ids] = r.s0
 
     def set_sides(self, sides: np.ndarray) -> None:
         """Command target sides (P, n) (m) until the next call: the controls of the bonds.
@@ -104,13 +120,8 @@ class Simulation:
         `step` only (one control period), so call it every control step, as the evaluator does.
         """
         P = self._P
-        r = self.robot
-        if self._rate:
-            r.controls(sides, out=self._rest[:P])
-            kernels.rest_rate(self._rest[:P], self._prev_rest[:P], self._rate_gain, self.lengths[:P])
-        else:
-            r.controls(sides, out=self.lengths[:P])
-        self._push(P)
+        kernels.drive(sides, *self._drive_args)
+        self._rest_pending = False
         if self._depth == "commanded":
             self._depth_sides[:P] = sides
 
@@ -124,14 +135,17 @@ class Simulation:
             simulation -> MuJoCo's error message, for those that failed (they stop there).
         """
         P, b = self._P, self.batch
-        if ids is None and P < self.nsim:
-            ids = np.arange(P)
+        if ids is None:
+            ids = self._all
         failed: dict[int, str] = {}
+        if self._rest_pending:  # sides held since the last step: the rest-rate term is over
+            self._push(P)
+            self._rest_pending = False
         for _ in range(self.substeps):
             if self.floor:
                 self._floor_before(P)
             else:
-                self._xfrc[:P, self.robot.body_ids, :3] = self.external
+                self._xfrc[:P, self.robot.body_ids, :3] = self.external[:P]
             try:
                 b.step(ids, nstep=1)
             except mjbatch.SimulationError as e:
@@ -144,49 +158,60 @@ class Simulation:
                 self._floor_after(P)
         if self._rate:  # the rest-rate term lasts one control period: sides held still have none
             self.lengths[:P] = self._rest[:P]
-            self._push(P)
+            self._rest_pending = True  # into the springs at the next step, unless `set_sides` comes first
         return failed
 
     def _push(self, P: int) -> None:
         """The controls into the springs of simulations 0..P-1 (both ends of `springlength`)."""
-        self._spring[:P] = self.lengths[:P, :, None]
+        kernels.springs(self.lengths[:P], self._spring[:P])
+
+    def _bind(self, P: int) -> None:
+        """The per-step kernels' arguments for simulations 0..P-1, sliced once per `reset`."""
+        r, pas_con = self.robot, tuple(x[:P] for x in self._qfrc) if self.floor else ()
+        q, v, cols = self.qpos[:P], self.qvel[:P], (self._pos_cols, self._vel_cols)
+        mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
+        self._before_args = (
+            q, v, *cols, r.body_ids, self._depth_sides[:P], self.external[:P], self._mass,
+            self._floor_k, self._floor_c, self._mu_d, self.timestep_s, mode, normal, held, self._xfrc[:P],
+        )  # fmt: skip
+        self._all = np.arange(P) if P < self.nsim else None  # the ids of `step`: None is all
+        self._after_args = (q, v, *cols, *pas_con, self.external[:P], self._mu_s, mode, normal, held)
+        t = self.terrain
+        if t is not None:
+            self._before_args += (t.heights, t.x0, t.y0, 1.0 / t.dx, 1.0 / t.dy, self._unit_normal[:P])
+            self._after_args += (self._gravity, self._mass, self._unit_normal[:P])
+        self._drive_args = (
+            r._tendon_i, r._tendon_j, r._lateral2, self._rate_gain, self._rate,
+            self._rest[:P], self._prev_rest[:P], self.lengths[:P], self._spring[:P],
+        )  # fmt: skip
 
     def _floor_before(self, P: int) -> None:
-        r = self.robot
         if self._depth == "measured":
-            r.sensed_sides(self.qpos[:P], out=self._depth_sides[:P])
-        kernels.floor_before(
-            self.qpos[:P],
-            self.qvel[:P],
-            self._pos_cols,
-            self._vel_cols,
-            r.body_ids,
-            self._depth_sides[:P],
-            self.external,
-            self._mass,
-            self._floor_k,
-            self._floor_c,
-            self._mu_d,
-            self.timestep_s,
-            self._mode[:P],
-            self._normal[:P],
-            self._held[:P],
-            self._xfrc[:P],
-        )
+            self.robot.sensed_sides(self.qpos[:P], out=self._depth_sides[:P])
+        if self.terrain is None:
+            kernels.floor_before(*self._before_args)
+        else:
+            kernels.floor_before_terrain(*self._before_args)
 
     def _floor_after(self, P: int) -> None:
-        act, pas, con = self._qfrc
-        kernels.floor_after(
-            self.qpos[:P],
-            self.qvel[:P],
-            self._pos_cols,
-            self._vel_cols,
-            act[:P],
-            pas[:P],
-            con[:P],
-            self.external,
-            self._mu_s,
-            self._mode[:P],
-            self._normal[:P],
-            self._held[:P],
-        )
+        if self.terrain is None:
+            kernels.floor_after(*self._after_args)
+        else:
+            kernels.floor_after_terrain(*self._after_args)
+
+    def _lift_onto_terrain(self, robot) -> float:
+        """How far to raise the rest pose so that the robot stands on the terrain under it (m).
+
+        0 on flat ground (the default: a terrain starts ahead of the robot). Otherwise the
+        highest terrain point under the bottom layer's footprint, so no voxel starts inside it.
+        """
+        t = robot.terrain
+        if t is None:
+            return 0.0
+        q = robot.rest_qpos()
+        c = q[robot._pos_cols]  # (n, 3)
+        bottom = c[np.isclose(c[:, 2], c[:, 2].min())]
+        u = np.linspace(-0.5, 0.5, 5) * robot.s0
+        xs = (bottom[:, 0, None, None] + u[None, :, None]).repeat(5, axis=2)
+        ys = (bottom[:, 1, None, None] + u[None, None, :]).repeat(5, axis=1)
+        return float(t.height(xs, ys).max())

@@ -30,6 +30,9 @@ MAX_CHECKED_DOFS = 600
 # in position (and its finite-difference linearisation through the solver is too noisy to judge);
 # MuJoCo cannot linearise `rk4`.
 CHECKED_INTEGRATORS = ("euler", "implicit", "implicitfast")
+# A timestep within this factor of the limit is stable but barely damps the stiffest modes
+# (the tripod at 1 ms, its limit 1.02 ms, rings for seconds after a step change): warned too.
+MARGIN = 1.1
 
 
 def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = True) -> float:
@@ -73,7 +76,8 @@ def stable_timestep(robot, *, damped: bool = True, lo: float = 1e-5, hi: float =
 
 
 def warn_if_unstable(robot) -> bool:
-    """Log a warning naming `sim.timestep_s` if the robot's timestep is linearly unstable.
+    """Log a warning naming `sim.timestep_s` if the robot's timestep is linearly unstable, or
+    stable by less than `MARGIN`.
 
     Only `CHECKED_INTEGRATORS` are checked, and robots of at most `MAX_CHECKED_DOFS` degrees of
     freedom (100 voxels).
@@ -87,10 +91,24 @@ def warn_if_unstable(robot) -> bool:
     if robot.model.nv > MAX_CHECKED_DOFS:
         log.debug("%d dofs: timestep stability not checked (limit %d)", robot.model.nv, MAX_CHECKED_DOFS)
         return False
+    dt = robot.sim.timestep_s
     try:
         if is_stable(robot):
-            return False
-        limit = stable_timestep(robot, hi=robot.sim.timestep_s, rel=0.05)
+            if is_stable(robot, dt * MARGIN):
+                return False
+            limit = stable_timestep(robot, lo=dt, hi=dt * MARGIN, rel=0.02)
+            log.warning(
+                "sim.timestep_s = %.3g ms is within %.0f %% of this robot's stability limit of about %.3g ms "
+                "(integrator %s; %d voxels): its stiffest bond modes are barely damped, so bodies ring "
+                "and some individuals may diverge. Lower sim.timestep_s for this robot.",
+                dt * 1e3,
+                (MARGIN - 1.0) * 100,
+                limit * 1e3,
+                robot.sim.integrator,
+                robot.n,
+            )
+            return True
+        limit = stable_timestep(robot, hi=dt, rel=0.05)
     except mujoco.FatalError as e:  # a model MuJoCo cannot linearise
         log.debug("timestep stability not checked: %s", e)
         return False

@@ -1,0 +1,299 @@
+"""Gymnasium environments on vsr_mj's robots, for learning controllers (`pip install 'vsr_mj[gym]'`).
+
+    import gymnasium
+    import vsr_mj.gym  # registers vsr_mj/VoxelRobot-v0
+
+    env = gymnasium.make("vsr_mj/VoxelRobot-v0", overrides=["morph=biped", "env=hilly"])
+    envs = gymnasium.make_vec("vsr_mj/VoxelRobot-v0", num_envs=32, vectorization_mode="vector_entry_point")
+
+The world is the one `python -m vsr_mj.main` composes from the same Hydra overrides (morph,
+physics, sim, env: its evolution scenario's gravity and its terrain), stepped by the evaluator's
+`vsr_mj.simulation.Simulation`, so a policy meets the same physics as an evolved controller.
+
+- Observation (3n + 1,): the sensing controller's inputs (eq. 3): each voxel's sensed side (m),
+  speed (m/s) and acceleration (m/s^2), voxel by voxel, then the drive sin(2 pi f k dt) of the
+  next control step (f: `controller.frequency_hz`).
+- Action (n,) in [-1, 1]: the target sides s0 + delta_s a (eq. 2, `controller.delta_s_m`).
+- Reward: the centre of mass's +x progress during the step, in mm (an episode's return is the
+  evaluator's fitness of the same controls).
+- Episode: `sim.n_sim` control steps; each env step holds its action for `action_repeat` of
+  them (which must divide n_sim), so an episode is n_sim / action_repeat steps, then truncated. A
+  copy whose simulation diverges (a MuJoCo error or warning, a non-finite state) terminates
+  with reward 0, a zero observation and `info["diverged"]`.
+- `render_mode="rgb_array"`: the run videos' off-screen camera and colours (`vsr_mj.render`).
+
+`VoxelRobotVectorEnv` steps P copies on one `mujoco.batch.Batch` (next-step autoreset); copy i
+is bit for bit the single env given the same actions, at any number of Batch threads.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from vsr_mj import kernels
+from vsr_mj.config import ConfigError, compose
+
+ENV_ID = "vsr_mj/VoxelRobot-v0"
+
+
+class _World:
+    """P copies of one robot's world, each with its own clock, on one Simulation."""
+
+    def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None):
+        from vsr_mj.build import build
+        from vsr_mj.evaluator import _route_mujoco_warnings, usable_cores
+
+        cfg = cfg if cfg is not None else compose(list(overrides))
+        if isinstance(action_repeat, bool) or not isinstance(action_repeat, (int, np.integer)) or action_repeat < 1:
+            raise ConfigError(f"action_repeat: must be an integer >= 1, got {action_repeat!r}")
+        n_sim = int(cfg.sim.n_sim)
+        if n_sim % action_repeat:
+            raise ConfigError(f"action_repeat: {action_repeat} does not divide sim.n_sim = {n_sim}")
+        _route_mujoco_warnings()
+        nthread = min(nthread or cfg.sim.nthread or usable_cores(), P)
+        parts = build(cfg, capacity=1, nthread=1)  # the wiring; its own evaluator is not used
+        self.cfg, self.robot, self.P = cfg, parts.robot, P
+        from vsr_mj.simulation import Simulation
+
+        self.sim = Simulation(self.robot, P, nthread)
+        self.sensor = self.robot.sensor(P)
+        self.n_sim, self.repeat = n_sim, int(action_repeat)
+        self.steps = n_sim // self.repeat
+        c = cfg.controller
+        self.s0, self.delta_s = float(cfg.physics.side_m), float(c.delta_s_m)
+        self.omega_dt = 2.0 * np.pi * float(c.frequency_hz) * self.robot.control_period_s
+        g = parts.gravity[parts.evolution]
+        dg = g - np.array(self.robot.model.opt.gravity)
+        self.dg = dg if dg.any() else None
+        self._mass = self.robot.model.body_mass[self.robot.body_ids]
+        n = self.robot.n
+        self.n_obs = 3 * n + 1
+        self.k = np.zeros(P, dtype=np.int64)  # each copy's control step
+        self.alive = np.ones(P, dtype=bool)
+        self.senses = np.zeros((P, n, 3))
+        self.sides = np.full((P, n), self.s0)
+        self._warning = self.sim.batch.warning
+        self.sim.reset(P)
+
+    def restart(self, ids: np.ndarray) -> None:
+        self.sim.restart(ids)
+        self.sensor.reset(ids)
+        self._warning[ids] = 0
+        self.k[ids] = 0
+        self.alive[ids] = True
+        self.sides[ids] = self.s0
+        self.senses[ids] = self.sensor.read(self.sim.qpos[: self.P], self.sim.qvel[: self.P])[ids]
+
+    def observe(self) -> np.ndarray:
+        obs = np.empty((self.P, self.n_obs))
+        obs[:, :-1] = self.senses.reshape(self.P, -1)
+        obs[:, -1] = np.sin(self.omega_dt * self.k)
+        obs[~self.alive] = 0.0
+        return obs
+
+    def step(self, actions: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hold `actions` (P, n) for `repeat` control steps on the live copies among `ids`.
+
+        Returns:
+            (reward mm (P,), diverged now (P,) bool); copies outside `ids` get 0 and False.
+        """
+        P, sim, r = self.P, self.sim, self.robot
+        qpos, qvel = sim.qpos[:P], sim.qvel[:P]
+        run = np.zeros(P, dtype=bool)
+        run[ids] = True
+        run &= self.alive
+        reward = np.zeros(P)
+        diverged = np.zeros(P, dtype=bool)
+        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        hold = np.where(run[:, None], self.s0 + self.delta_s * a, self.sides)  # idle copies hold still
+        x0 = r.com(qpos)[:, 0]
+        for _ in range(self.repeat):
+            live = np.flatnonzero(run & ~diverged)
+            if not len(live):
+                break
+            self.sides[live] = hold[live]
+            sim.set_sides(self.sides)
+            if self.dg is not None:
+                sim.external[:P] = self._mass[None, :, None] * self.dg[np.minimum(self.k, self.n_sim - 1)][:, None, :]
+            failed = sim.step(live if len(live) < P else None)
+            bad = np.zeros(P, dtype=bool)
+            bad[list(failed)] = True
+            if kernels.any_warning(self._warning, P):
+                bad |= self._warning[:P, :, 1].any(axis=1)
+            bad |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+            diverged |= bad & run
+            self.k[live] += 1
+            senses = self.sensor.read(qpos, qvel)
+            self.senses[live] = senses[live]
+        x1 = r.com(qpos)[:, 0]
+        ok = run & ~diverged
+        reward[ok] = (x1[ok] - x0[ok]) * 1e3
+        self.alive &= ~diverged
+        return reward, diverged
+
+
+def _spaces(world: _World) -> tuple[spaces.Box, spaces.Box]:
+    n = world.robot.n
+    low = np.concatenate([np.zeros(3 * n), [-1.0]])  # sides, speeds and accelerations are >= 0
+    high = np.concatenate([np.full(3 * n, np.inf), [1.0]])
+    obs = spaces.Box(low, high, (world.n_obs,), np.float64)
+    act = spaces.Box(-1.0, 1.0, (world.robot.n,), np.float64)
+    return obs, act
+
+
+class _Renderer:
+    """Off-screen frames of copy `i`, as the run videos draw them."""
+
+    def __init__(self, world: _World, width: int, height: int):
+        import mujoco
+
+        from vsr_mj import gl
+
+        gl.require()
+        self.world, self.mujoco = world, mujoco
+        m = world.robot.model
+        self.model, self.data = m, mujoco.MjData(m)
+        self.geoms = np.array([m.body_geomadr[b] for b in world.robot.body_ids])
+        vis = m.vis.global_
+        vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+        self.renderer = mujoco.Renderer(m, height, width)
+
+    def frame(self, i: int = 0) -> np.ndarray:
+        from vsr_mj.render import colour_voxels
+
+        w = self.world
+        self.data.qpos[:] = w.sim.qpos[i]
+        self.mujoco.mj_forward(self.model, self.data)
+        colour_voxels(self.model, self.geoms, w.sides[i], w.s0, w.delta_s)
+        self.renderer.update_scene(self.data, camera="track")
+        return self.renderer.render().copy()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+class VoxelRobotEnv(gymnasium.Env):
+    """One voxel robot (see the module docstring).
+
+    Args:
+        overrides: Hydra overrides of vsr_mj's config (`["morph=biped", "env=hilly"]`).
+        cfg: a composed config instead of `overrides`.
+        action_repeat: control steps per env step (divides sim.n_sim).
+        render_mode: None or "rgb_array"; width, height: its frame size.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, overrides: Sequence[str] = (), *, cfg=None, action_repeat: int = 1, render_mode=None, width=320, height=240):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
+        self._world = _World(overrides, cfg, 1, action_repeat, 1)
+        self.observation_space, self.action_space = _spaces(self._world)
+        self.render_mode, self._size, self._renderer = render_mode, (width, height), None
+        self.robot = self._world.robot
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._world.restart(np.arange(1))
+        return self._world.observe()[0], {"step": 0}
+
+    def step(self, action):
+        w = self._world
+        if not w.alive[0] or w.k[0] >= w.n_sim:
+            raise RuntimeError("step() after the episode ended: call reset()")
+        reward, diverged = w.step(np.asarray(action, dtype=np.float64)[None], np.arange(1))
+        info = {"step": int(w.k[0]) // w.repeat, "diverged": bool(diverged[0])}
+        truncated = bool(w.k[0] >= w.n_sim) and not diverged[0]
+        return w.observe()[0], float(reward[0]), bool(diverged[0]), truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = _Renderer(self._world, *self._size)
+        return self._renderer.frame(0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class VoxelRobotVectorEnv(VectorEnv):
+    """`num_envs` copies of one voxel robot on one Batch, next-step autoreset.
+
+    Args: as `VoxelRobotEnv`, and num_envs; nthread: Batch threads (default: `sim.nthread`,
+        else the usable cores, at most num_envs).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        overrides: Sequence[str] = (),
+        *,
+        cfg=None,
+        action_repeat: int = 1,
+        nthread: int | None = None,
+        render_mode=None,
+        width=320,
+        height=240,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ConfigError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
+        self.num_envs = int(num_envs)
+        self._world = _World(overrides, cfg, self.num_envs, action_repeat, nthread)
+        self.single_observation_space, self.single_action_space = _spaces(self._world)
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.render_mode, self._size, self._renderer = render_mode, (width, height), None
+        self._done = np.zeros(self.num_envs, dtype=bool)
+        self.robot = self._world.robot
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._world.restart(np.arange(self.num_envs))
+        self._done[:] = False
+        return self._world.observe(), {}
+
+    def step(self, actions):
+        w, P = self._world, self.num_envs
+        restart = np.flatnonzero(self._done)
+        if len(restart):
+            w.restart(restart)
+        running = np.flatnonzero(~self._done)
+        reward, diverged = w.step(np.asarray(actions, dtype=np.float64).reshape(P, -1), running)
+        truncated = (w.k >= w.n_sim) & ~diverged
+        truncated[restart] = False
+        terminated = diverged.copy()
+        self._done = terminated | truncated
+        return w.observe(), reward, terminated, truncated, {"diverged": diverged}
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = _Renderer(self._world, *self._size)
+        return tuple(self._renderer.frame(i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def register() -> None:
+    """Register `vsr_mj/VoxelRobot-v0` with gymnasium (done on import; idempotent)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="vsr_mj.gym:VoxelRobotEnv", vector_entry_point="vsr_mj.gym:VoxelRobotVectorEnv")
+
+
+register()
