@@ -14,8 +14,6 @@
              rgb1="0.82 0.82 0.80" rgb2="0.62 0.63 0.66" mark="none"/>
     <material name="floor" texture="checker" texrepeat="50 50" texuniform="true" reflectance="0"/>
     <material name="voxel" rgba="0.30 0.55 0.85 1" specular="0.2"/>
-    <!-- A terrain's height field (vsr_mj/terrain.py), when the environment has one. -->
-    <material name="terrain" texture="checker" texrepeat="50 50" texuniform="true" rgba="0.85 0.80 0.70 1" reflectance="0"/>
   </asset>
   <worldbody>
     <light name="sun" pos="0 -1 2" dir="0 0.5 -1" directional="true" castshadow="true"/>

@@ -253,3 +253,17 @@ def test_step_cost_actuators_are_the_same_robot():
         traj.append(d.qpos.copy())
     np.testing.assert_allclose(traj[0], traj[1], rtol=0, atol=1e-9)
     assert np.abs(traj[0] - traj[2]).max() > 1e-4  # the bonds did act on the bent worm
+
+
+def test_presets_replays_a_runs_best_at_each_preset(tmp_path, capsys):
+    from benchmarks import presets
+
+    run = tmp_path / "run"
+    res = cli("vsr_mj.main", "experiment=smoke", "morph=worm", "controller=nonsensing", "sim=coarse", f"hydra.run.dir={run}")
+    assert res.returncode == 0, res.stderr
+    rows = presets.main([str(run), "--sim", "coarse", "fast"])
+    (row,) = rows
+    assert row["evolved"] == "custom"  # smoke's n_sim = 200 is no preset's
+    assert row["coarse"] != row["fast"] and all(math.isfinite(row[s]) for s in ("coarse", "fast"))
+    body = table(capsys.readouterr().out)
+    assert len(body) == 2 and body[0][1] == "custom" and body[1][2] == "1"

@@ -147,3 +147,22 @@ def test_terrain_runs_validate_on_other_terrains_and_their_records_rebuild_the_t
     again = render.replay(run, "steps2")
     assert again.fitness_mm == val["steps2"]["distance_mm"]
     assert not np.array_equal(rep.parts.robot_for("steps2").terrain.heights, rep.parts.robot.terrain.heights)
+
+
+@pytest.mark.slow
+def test_the_report_tabulates_terrain_environments_and_their_validation_grounds(tmp_path):
+    from vsr_mj import report
+
+    sweep = tmp_path / "sweep"
+    base = ["experiment=smoke", "morph=worm", "env=hilly", "sim=fast", "ea.n_gen=1", "env.terrain.start=-2"]
+    for ctrl in ("nonsensing", "sensing"):
+        for seed in (0, 1):
+            res = cli("vsr_mj.main", *base, f"controller={ctrl}", f"seed={seed}", f"hydra.run.dir={sweep / f'{ctrl}{seed}'}")
+            assert res.returncode == 0, res.stderr
+    files = report.write_report(sweep)
+    rows = {(r["measure"], r["morph"]): r for r in report.table3(report.load(sweep).runs, "hilly")}
+    assert set(m for m, _ in rows) == {"fitness", "hills1", "hills2", "hills3", "flat_ground"}
+    assert rows[("hills2", "worm")]["sensing_n"] == 2 and np.isfinite(rows[("hills2", "worm")]["nonsensing_rho"])
+    assert "table3_hilly.md" in files and "fig6_hilly.png" in files and "fig2_hilly.png" in files
+    md = (sweep / "report" / "report.md").read_text()
+    assert "Table 3: hilly environment" in md and "| hills1 | worm |" in md

@@ -202,8 +202,8 @@ class EnvConfig:
     validation: List[str] = dataclasses.field(default_factory=list)  # keys of `scenarios` or of `terrains`
     gravity_norm: float = num(9.8, gt=0)  # m/s^2
     # The ground of evolution (vsr_mj/terrain.py): a mapping with a `type` (flat, hilly, steppy,
-    # slope) and its parameters in voxel sides; `flat` is the paper's floor.
-    terrain: Dict[str, Any] = dataclasses.field(default_factory=lambda: {"type": "flat"})
+    # slope) and its parameters in voxel sides; `flat` (or null) is the paper's floor.
+    terrain: Optional[Dict[str, Any]] = dataclasses.field(default_factory=lambda: {"type": "flat"})
     # Validation terrains by name: a `validation` entry naming one replays the best on it, in the
     # evolution's gravity scenario (an entry naming a scenario keeps the evolution's terrain).
     terrains: Dict[str, Any] = dataclasses.field(default_factory=dict)

@@ -474,6 +474,18 @@ class Robot:
             ncol=ncol,
             userdata=((t.heights - lo) / span).ravel().tolist(),
         )
+        # The floor's 1 cm checks, stretched over the height field: one texture repeat is 2 x 2 checks.
+        tile = 2.0 * 0.01
+        spec.add_texture(
+            name="terrain",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            width=64,
+            height=64,
+            rgb1=[0.80, 0.72, 0.56],
+            rgb2=[0.52, 0.46, 0.36],
+        )
+        spec.add_material(name="terrain", textures=["", "terrain"], texrepeat=[(x_max - x_min) / tile, (y_max - y_min) / tile])
         ground = spec.worldbody.add_geom(
             name="terrain",
             type=mujoco.mjtGeom.mjGEOM_HFIELD,
@@ -488,6 +500,9 @@ class Robot:
         floor.contype = floor.conaffinity = 0
         floor.rgba = [0.0, 0.0, 0.0, 0.0]
         floor.material = ""
+        camera = spec.camera("track")  # higher and steeper than on flat ground: hills in front hide less
+        camera.pos = [0.0, -0.13, 0.08]
+        camera.alt.xyaxes = [1.0, 0.0, 0.0, 0.0, 0.6, 1.0]
 
     def _initial_qpos(self, spec: mujoco.MjSpec) -> np.ndarray:
         qpos = []
