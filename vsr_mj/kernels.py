@@ -259,6 +259,15 @@ def floor_before(
 
 
 @_jit
+def _hold(qpos, qvel, pos_cols, vel_cols, held, p, i):
+    """Hold voxel i of simulation p where it was before the step: lateral position back, lateral velocity 0."""
+    qpos[p, pos_cols[i, 0]] = held[p, i, 0]
+    qpos[p, pos_cols[i, 1]] = held[p, i, 1]
+    qvel[p, vel_cols[i, 0]] = 0.0
+    qvel[p, vel_cols[i, 1]] = 0.0
+
+
+@_jit
 def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_passive, qfrc_constraint, external, mu_s, mode, normal, held):
     """Finish a step of `floor_before`: stick voxels at rest whose lateral force is below mu_s N.
 
@@ -283,10 +292,7 @@ def floor_after(qpos, qvel, pos_cols, vel_cols, qfrc_passive, qfrc_constraint, e
                 if fx * fx + fy * fy < limit * limit:
                     m = FLOOR_STUCK
             if m == FLOOR_STUCK:
-                qpos[p, pos_cols[i, 0]] = held[p, i, 0]
-                qpos[p, pos_cols[i, 1]] = held[p, i, 1]
-                qvel[p, vel_cols[i, 0]] = 0.0
-                qvel[p, vel_cols[i, 1]] = 0.0
+                _hold(qpos, qvel, pos_cols, vel_cols, held, p, i)
     return qpos
 
 
@@ -397,8 +403,5 @@ def floor_after_terrain(
                 if t2 < limit * limit:
                     m = FLOOR_STUCK
             if m == FLOOR_STUCK:
-                qpos[p, pos_cols[i, 0]] = held[p, i, 0]
-                qpos[p, pos_cols[i, 1]] = held[p, i, 1]
-                qvel[p, vel_cols[i, 0]] = 0.0
-                qvel[p, vel_cols[i, 1]] = 0.0
+                _hold(qpos, qvel, pos_cols, vel_cols, held, p, i)
     return qpos
