@@ -166,3 +166,32 @@ def test_the_report_tabulates_terrain_environments_and_their_validation_grounds(
     assert "table3_hilly.md" in files and "fig6_hilly.png" in files and "fig2_hilly.png" in files
     md = (sweep / "report" / "report.md").read_text()
     assert "Table 3: hilly environment" in md and "| hills1 | worm |" in md
+
+
+def test_the_camera_sees_the_terrain_in_place_of_the_floor(needs_gl):
+    """Segmentation of the tracking camera: a terrain robot's ground is the height field, drawn."""
+    m = morphology.builtin("tripod")
+    shares = {}
+    for name, ground in (("flat", None), ("hilly", terrain.build({"type": "hilly", "height": 1, "wavelength": 6, "start": -5}, S0, 5))):
+        r = Robot(m, terrain=ground)
+        d = mujoco.MjData(r.model)
+        mujoco.mj_resetDataKeyframe(r.model, d, r.rest_key)
+        mujoco.mj_forward(r.model, d)
+        seg = mujoco.Renderer(r.model, 90, 120)
+        try:
+            seg.enable_segmentation_rendering()
+            seg.update_scene(d, camera="track")
+            ids = seg.render()[:, :, 0]
+        finally:
+            seg.close()
+        shares[name] = {g: float(np.mean(ids == r.model.geom(g).id)) for g in ("floor", "terrain") if _has_geom(r.model, g)}
+    assert shares["flat"]["floor"] > 0.2 and "terrain" not in shares["flat"]
+    assert shares["hilly"]["terrain"] > 0.2 and shares["hilly"]["floor"] == 0.0  # the plane is hidden
+
+
+def _has_geom(model, name: str) -> bool:
+    try:
+        model.geom(name)
+        return True
+    except KeyError:
+        return False
