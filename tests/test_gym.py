@@ -112,3 +112,28 @@ def test_bad_arguments_are_clear_errors(kwargs, message):
         vg.VoxelRobotEnv(**kwargs)
     with pytest.raises(ConfigError, match="num_envs: must be an integer >= 1"):
         vg.VoxelRobotVectorEnv(0, SHORT)
+
+
+def test_a_diverging_copy_terminates_and_restarts_while_the_others_run_on():
+    # 5 ms is 4x the worm's stability limit: its bond modes blow up within a few steps
+    venv = vg.VoxelRobotVectorEnv(3, ["morph=worm", "sim.timestep_s=0.005", "sim.n_sim=400"])
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        obs, reward, term, trunc, info = venv.step(rng.uniform(-1, 1, (3, 4)))
+        if term.any():
+            break
+    assert term.any() and np.array_equal(info["diverged"], term) and not trunc.any()
+    i = int(np.flatnonzero(term)[0])
+    assert reward[i] == 0.0 and np.all(obs[i] == 0.0)
+    obs, reward, term, trunc, _ = venv.step(np.zeros((3, 4)))  # next-step autoreset of copy i
+    assert not term[i] and reward[i] == 0.0 and obs[i, -1] == 0.0 and np.allclose(obs[i, 0:-1:3], 0.01)
+
+
+def test_non_finite_or_misshapen_actions_are_refused():
+    env = vg.VoxelRobotEnv(SHORT)
+    env.reset()
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        env.step(np.array([0.0, np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="expected 4 numbers"):
+        env.step(np.zeros(3))

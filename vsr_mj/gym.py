@@ -109,7 +109,12 @@ class _World:
         run &= self.alive
         reward = np.zeros(P)
         diverged = np.zeros(P, dtype=bool)
-        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (P, r.n):
+            raise ValueError(f"action: expected {r.n} numbers per copy, got shape {a.shape[1:] if a.ndim > 1 else a.shape}")
+        if not np.isfinite(a[ids]).all():
+            raise ValueError("action: NaN or infinite values; actions are target sides in [-1, 1]")
+        a = np.clip(a, -1.0, 1.0)
         hold = np.where(run[:, None], self.s0 + self.delta_s * a, self.sides)  # idle copies hold still
         x0 = r.com(qpos)[:, 0]
         for _ in range(self.repeat):
