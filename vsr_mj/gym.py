@@ -71,6 +71,7 @@ class _World:
         dg = g - np.array(self.robot.model.opt.gravity)
         self.dg = dg if dg.any() else None
         self._mass = self.robot.model.body_mass[self.robot.body_ids]
+        self._x_cols = self.robot._pos_cols[:, 0]  # qpos columns of the voxels' x: the CoM's x is their mean
         n = self.robot.n
         self.n_obs = 3 * n + 1
         self.k = np.zeros(P, dtype=np.int64)  # each copy's control step
@@ -96,8 +97,8 @@ class _World:
         obs[~self.alive] = 0.0
         return obs
 
-    def step(self, actions: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Hold `actions` (P, n) for `repeat` control steps on the live copies among `ids`.
+    def step(self, actions: np.ndarray, ids) -> tuple[np.ndarray, np.ndarray]:
+        """Hold `actions` (P, n) for `repeat` control steps on the live copies among `ids` (indices or a slice).
 
         Returns:
             (reward mm (P,), diverged now (P,) bool); copies outside `ids` get 0 and False.
@@ -107,37 +108,45 @@ class _World:
         run = np.zeros(P, dtype=bool)
         run[ids] = True
         run &= self.alive
-        reward = np.zeros(P)
-        diverged = np.zeros(P, dtype=bool)
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (P, r.n):
             raise ValueError(f"action: expected {r.n} numbers per copy, got shape {a.shape[1:] if a.ndim > 1 else a.shape}")
         if not np.isfinite(a[ids]).all():
             raise ValueError("action: NaN or infinite values; actions are target sides in [-1, 1]")
-        a = np.clip(a, -1.0, 1.0)
-        hold = np.where(run[:, None], self.s0 + self.delta_s * a, self.sides)  # idle copies hold still
-        x0 = r.com(qpos)[:, 0]
+        everyone = bool(run.all())  # the common case: every copy steps, no index lists
+        if everyone:
+            self.sides[:] = self.s0 + self.delta_s * np.clip(a, -1.0, 1.0)
+        else:
+            self.sides[run] = self.s0 + self.delta_s * np.clip(a[run], -1.0, 1.0)  # idle copies hold still
+        diverged = np.zeros(P, dtype=bool)
+        x0 = qpos[:, self._x_cols].mean(axis=1)
         for _ in range(self.repeat):
-            live = np.flatnonzero(run & ~diverged)
-            if not len(live):
-                break
-            self.sides[live] = hold[live]
+            if not everyone:
+                live = np.flatnonzero(run & ~diverged)
+                if not len(live):
+                    break
             sim.set_sides(self.sides)
             if self.dg is not None:
                 sim.external[:P] = self._mass[None, :, None] * self.dg[np.minimum(self.k, self.n_sim - 1)][:, None, :]
-            failed = sim.step(live if len(live) < P else None)
-            bad = np.zeros(P, dtype=bool)
-            bad[list(failed)] = True
+            failed = sim.step(None if everyone else live)
+            bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+            if failed:
+                bad[list(failed)] = True
             if kernels.any_warning(self._warning, P):
                 bad |= self._warning[:P, :, 1].any(axis=1)
-            bad |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-            diverged |= bad & run
-            self.k[live] += 1
             senses = self.sensor.read(qpos, qvel)
-            self.senses[live] = senses[live]
-        x1 = r.com(qpos)[:, 0]
+            if everyone:
+                self.k += 1
+                self.senses[:] = senses
+            else:
+                self.k[live] += 1
+                self.senses[live] = senses[live]
+            if bad.any():
+                diverged |= bad & run
+                everyone = False
+        x1 = qpos[:, self._x_cols].mean(axis=1)
         ok = run & ~diverged
-        reward[ok] = (x1[ok] - x0[ok]) * 1e3
+        reward = np.where(ok, (x1 - x0) * 1e3, 0.0)
         self.alive &= ~diverged
         return reward, diverged
 
@@ -271,10 +280,12 @@ class VoxelRobotVectorEnv(VectorEnv):
 
     def step(self, actions):
         w, P = self._world, self.num_envs
-        restart = np.flatnonzero(self._done)
-        if len(restart):
+        if self._done.any():
+            restart = np.flatnonzero(self._done)
             w.restart(restart)
-        running = np.flatnonzero(~self._done)
+            running = np.flatnonzero(~self._done)
+        else:
+            restart, running = np.empty(0, dtype=np.int64), slice(None)
         reward, diverged = w.step(np.asarray(actions, dtype=np.float64).reshape(P, -1), running)
         truncated = (w.k >= w.n_sim) & ~diverged
         truncated[restart] = False
