@@ -35,9 +35,6 @@ class Built:
 
     def robot_for(self, name: str) -> Robot:
         """The robot in the world of evolution or validation case `name` (its terrain drawn)."""
-        t = self.terrain.get(name, self.robot.terrain)
-        if t is self.robot.terrain:
-            return self.robot
         return self.evaluator_for(name).robot
 
     def evaluator_for(self, name: str) -> Evaluator:
@@ -81,7 +78,7 @@ def build(cfg, capacity: int, nthread: int | None = None, allowed_controllers: C
     for name in names:
         if name in terrains and name != env.evolution:  # a validation terrain, in the evolution's gravity
             grounds[name] = terrain.build(terrains[name], s0, length, f"env.terrains.{name}")
-            gravity[name] = environment.scenario(cfg.scenarios, env.evolution, n_sim, env.gravity_norm)
+            gravity[name] = gravity[env.evolution]  # names[0] is the evolution's, computed first
         else:
             gravity[name] = environment.scenario(cfg.scenarios, name, n_sim, env.gravity_norm, terrains=terrains)
     evaluator = Evaluator(robot, ctrl, capacity, nthread)
