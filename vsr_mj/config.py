@@ -78,6 +78,17 @@ def is_finite_number(v: Any) -> bool:
     return _is_number(v) and math.isfinite(v)
 
 
+def is_integer(v: Any, *, integral_float: bool = False) -> bool:
+    """An int (not a bool); with `integral_float`, a finite float without a fractional part (2.0) too.
+
+    The one spelling of "is an integer": records ask for ints, configs and bodies written by hand
+    may say 2.0.
+    """
+    if isinstance(v, int) and not isinstance(v, bool):
+        return True
+    return integral_float and isinstance(v, float) and math.isfinite(v) and v == int(v)
+
+
 def validate(cfg: Any, schema: type, prefix: str = "") -> None:
     """Check every numeric key of `cfg` against `schema`: a finite number in the field's `Range`.
 
