@@ -1,6 +1,6 @@
 <!-- The arena every robot is built on: a floor, a light and a camera that tracks the robot.
-     The builder (vsr_mj/robot.py) sets the timestep, integrator, gravity and contact
-     parameters from config and adds the voxels. Lengths in metres. -->
+     vsr_mj/arena.py sets the timestep, integrator, gravity and contact parameters
+     from config, and vsr_mj/robot.py adds the voxels. Lengths in metres. -->
 <mujoco model="vsr_arena">
   <visual>
     <global offwidth="1280" offheight="720"/>

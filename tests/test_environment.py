@@ -6,7 +6,6 @@ from conftest import compose_main
 
 from vsr_mj import environment
 from vsr_mj.build import build
-from vsr_mj.config import ConfigError
 
 DT, N_SIM = 1.4e-4, 10_000
 
@@ -48,23 +47,6 @@ def test_user_scenario_in_yaml_without_code():
     g = environment.scenario(cfg.scenarios, "ramp", 100)
     assert g[0, 0] == 0 and g[-1, 0] == 2.0 and g[50, 0] == pytest.approx(1.0)
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 9.8)
-
-
-@pytest.mark.parametrize(
-    "terms, fragment",
-    [
-        ([{"type": "sine"}], "scenarios.bad[0].type: unknown term type 'sine'"),
-        ([{"type": "sin", "freq": 2}], "unknown keys ['freq']"),
-        ([{"type": "constant", "value": 12.0}], "more than |g| = 9.8"),
-        ("sin", "a scenario is a list of terms"),
-    ],
-)
-def test_bad_scenarios_name_the_problem(terms, fragment):
-    with pytest.raises(ConfigError) as e:
-        environment.scenario({"bad": terms}, "bad", 10)
-    assert fragment in str(e.value)
-    with pytest.raises(ConfigError, match="unknown scenario 'bumpy'"):
-        environment.scenario({"flat": []}, "bumpy", 10)
 
 
 def _held_at_rest(b):

@@ -1,177 +1,94 @@
-"""The physics against the paper's engine, on the simulation itself: floor, friction, damper, gaits.
-
-The reference gaits are rows of `benchmarks/data/open_loop.csv` (and its damping-on-length twin),
-distances measured in Kriegman's Voxelyze fork for the same controllers.
-"""
+"""The bonds and constants of vsr_mj/physics.py: the beam each bond layout realises, and the damping it carries."""
 
 from __future__ import annotations
 
-import csv
-from pathlib import Path
-
+import mujoco
 import numpy as np
 import pytest
-from conftest import BUILTINS, ROOT, SIM_PRESETS, compose_main
 
 from vsr_mj import morphology
-from vsr_mj.build import build
-from vsr_mj.config import PhysicsConfig, SimConfig
+from vsr_mj.config import PhysicsConfig
+from vsr_mj.physics import bond_matrices, bond_stiffness, constants
 from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation
 
 S0 = 0.01
-G = 9.81
-DATA = ROOT / "benchmarks" / "data"
-PRESETS = {"voxelyze": DATA / "open_loop.csv", "physical": DATA / "open_loop_damping_on_length.csv"}
 
 
-def _sim(robot: Robot) -> Simulation:
-    sim = Simulation(robot, 1, 1)
-    sim.reset(1)
-    return sim
+def _no_other_couplings(k, scale):
+    off = k - np.diag(np.diag(k))
+    off[2, 4] = off[4, 2] = off[1, 5] = off[5, 1] = 0.0
+    return np.abs(off).max() < 1e-9 * scale
 
 
-def _run(robot: Robot, sim: Simulation, seconds: float, sides=S0) -> None:
-    target = np.full((1, robot.n), sides, dtype=float)
-    for _ in range(int(round(seconds / robot.sim.timestep_s))):
-        sim.set_sides(target)
-        assert not sim.step()
+def test_beam_bond_matches_voxelyzes_beam():
+    k = bond_matrices(PhysicsConfig())[0]  # the default layout, `beam`
+    e, e_s0 = 5e6, 5e6 * S0
+    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
+    assert k[2, 2] == pytest.approx(e_s0) and k[1, 1] == pytest.approx(e_s0)  # shear 12 E I / L^3
+    assert k[2, 4] == pytest.approx(e * S0**2 / 2)  # coupling 6 E I / L^2
+    assert k[4, 4] == pytest.approx(e * S0**3 / 3, rel=0.05)  # bending 4 E I / L
+    assert k[3, 3] == pytest.approx(e / 2.7 * S0**3 / 6)  # torsion G J / L, nu = 0.35
+    assert _no_other_couplings(k, e_s0) and np.all(np.linalg.eigvalsh(k) > 0)
+    # Damped as Voxelyze's bond: axial and shear sqrt(m E s0); bending less than c = tau k would.
+    c = bond_matrices(PhysicsConfig())[1]
+    critical = np.sqrt(1.0 * e_s0)
+    assert c[0, 0] == pytest.approx(critical) and c[2, 2] == pytest.approx(critical)
+    assert c[4, 4] < 0.85 * critical / e_s0 * k[4, 4]
+    assert _no_other_couplings(c, critical) and np.all(np.linalg.eigvalsh(c) > 0)
 
 
-def _bar(**physics) -> Robot:
-    return Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), PhysicsConfig(**physics), gravity=(0.0, 0.0, -G))
+def test_beam13_bond_drops_the_edges_and_keeps_all_but_bending():
+    beam, k = bond_matrices(PhysicsConfig())[0], bond_matrices(PhysicsConfig(bond_layout="beam13"))[0]
+    r = Robot(morphology.builtin("worm"), PhysicsConfig(bond_layout="beam13"))
+    assert r.tendons_per_bond == 13 and {t.family for t in r.bond_tendons} == {"face", "space", "axis"}
+    for i in (0, 1, 2, 3):  # stretch, shear, torsion exactly as the beam's
+        assert k[i, i] == pytest.approx(beam[i, i], rel=1e-9)
+    assert k[2, 4] == pytest.approx(beam[2, 4], rel=1e-9)  # the coupling too
+    assert k[4, 4] == pytest.approx(0.873 * beam[4, 4], rel=0.01)  # bending: what 13 tendons leave
+    assert _no_other_couplings(k, 5e6 * S0) and np.all(np.linalg.eigvalsh(k) > 0)
+    c = bond_matrices(PhysicsConfig(bond_layout="beam13"))[1]
+    assert c[0, 0] == pytest.approx(np.sqrt(5e6 * S0)) and np.all(np.linalg.eigvalsh(c) > 0)
 
 
-# ---------------------------------------------------------------------------- the floor
-def test_floor_depth_follows_the_commanded_side():
-    """An expanding voxel lifts the body: its centre stays half its commanded side up."""
-    lifted = {}
-    for depth in ("commanded", "rest"):
-        r = Robot(morphology.builtin("worm"), PhysicsConfig(floor_depth=depth), gravity=(0.0, 0.0, -G))
-        sim = _sim(r)
-        _run(r, sim, 0.3)
-        z_rest = r.com(sim.qpos)[0, 2]
-        _run(r, sim, 0.3, 1.1 * S0)
-        lifted[depth] = r.com(sim.qpos)[0, 2] - z_rest
-    assert lifted["commanded"] == pytest.approx(0.05 * S0, rel=0.02)  # half the 1 mm expansion
-    assert abs(lifted["rest"]) < 0.002 * S0
+def test_x8_bond_matches_the_beams_stretch_and_cantilever():
+    k = bond_matrices(PhysicsConfig(bond_layout="x8"))[0]
+    e_s0 = 5e6 * S0
+    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
+    sub = k[np.ix_([2, 4], [2, 4])]  # (shear z, rotation about y) of the far voxel
+    cantilever = np.linalg.inv(sub)[0, 0]
+    assert cantilever == pytest.approx(4.0 / e_s0)  # L^3 / (3 E I) for a square section
+    assert _no_other_couplings(k, e_s0)
+    assert np.all(np.diag(k) > 0)  # every relative motion is resisted
 
 
-@pytest.mark.parametrize("push", [0.9, 1.2])
-def test_static_friction_holds_below_mu_s_and_slides_at_mu_d_above(push):
-    r = _bar()
-    sim = _sim(r)
-    _run(r, sim, 0.2)  # settle on the floor
-    x0 = r.com(sim.qpos)[0, 0]
-    sim.external[:, :, 0] = push * 1.0 * G * r.physics.static_friction  # N = m g per voxel, m = 1 kg
-    t = 0.1
-    _run(r, sim, t)
-    dx = r.com(sim.qpos)[0, 0] - x0
-    if push < 1:
-        assert dx == 0.0  # stuck: not a nanometre of creep
-    else:  # slides against mu_d N and the global damper c_g = 2 zeta_g sqrt(m E s0), m = 1 kg
-        force, c = (push * 1.0 - 0.5) * G, 2 * 0.01 * np.sqrt(5e6 * S0)
-        assert dx == pytest.approx(force / c * (t - (1 - np.exp(-c * t)) / c), rel=0.01)
+def test_bond_stiffness_is_bond_matrices_by_its_earlier_name():
+    k, c = bond_matrices(PhysicsConfig(bond_layout="beam13"))
+    assert np.array_equal(bond_stiffness(PhysicsConfig(bond_layout="beam13")), k)
+    assert np.array_equal(bond_stiffness(PhysicsConfig(bond_layout="beam13"), damping=True), c)
 
 
-def test_a_sliding_voxel_stops_and_does_not_reverse():
-    r = _bar()
-    sim = _sim(r)
-    _run(r, sim, 0.2)
-    x0 = r.com(sim.qpos)[0, 0]
-    v = 0.05  # m/s along +x
-    sim.qvel[0, r._vel_cols[:, 0]] = v
-    _run(r, sim, 0.05)
-    x1 = r.com(sim.qpos)[0, 0]
-    _run(r, sim, 0.05)
-    assert r.com(sim.qpos)[0, 0] == x1  # stopped for good
-    assert np.all(sim.qvel[0, r._vel_cols[:, :2]] == 0.0)
-    assert x1 - x0 == pytest.approx(v**2 / (2 * 0.5 * G), rel=0.05)  # v^2 / (2 mu_d g)
+def test_global_damping_slows_a_free_body_as_voxelyzes_damping_of_each_voxel():
+    """In free fall without gravity, MuJoCo's viscosity gives each voxel -zeta_g 2 sqrt(m E s0) v."""
+    physics = PhysicsConfig(global_damping_ratio=0.05)
+    r = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), physics, gravity=(0.0, 0.0, 0.0))
+    d = mujoco.MjData(r.model)
+    mujoco.mj_resetDataKeyframe(r.model, d, r.rest_key)
+    d.qpos[r.index.pos_cols[:, 2]] += 0.05  # well above the floor
+    v0 = 0.1
+    d.qvel[r.index.vel_cols[:, 0]] = v0  # the whole bar moves along x: the bonds stay at rest
+    steps = 200
+    for _ in range(steps):
+        mujoco.mj_step(r.model, d)
+    c = 0.05 * 2.0 * np.sqrt(constants(physics).voxel_mass_kg * 5e6 * S0)
+    expected = v0 * (1.0 - c / constants(physics).voxel_mass_kg * r.model.opt.timestep) ** steps  # semi-implicit Euler
+    assert d.qvel[r.index.vel_cols[:, 0]] == pytest.approx(np.full(2, expected), rel=1e-3)
+    assert expected < 0.95 * v0  # the damping is felt
 
 
-def test_the_floor_force_acts_at_the_centre_with_no_moment():
-    """A bar dragged along the floor stays level on the centre floor; MuJoCo's contact tips it."""
-    pitch = {}
-    for floor in ("centre", "mujoco"):
-        r = _bar(floor=floor)
-        sim = _sim(r)
-        _run(r, sim, 0.2)
-        sim.external[:, :, 0] = 1.5 * G  # slide both voxels along +x
-        spin = 0.0
-        for _ in range(10):
-            _run(r, sim, 0.01)
-            spin = max(spin, float(np.abs(sim.qvel[0, r.dof_adr[:, None] + np.arange(3, 6)]).max()))
-        pitch[floor] = spin
-    assert pitch["centre"] < 1e-9
-    assert pitch["mujoco"] > 1e-3
-
-
-# ---------------------------------------------------------------------------- the bond damper
-@pytest.mark.parametrize("timestep_s", [1.4e-4, 5e-4])
-def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timestep_s):
-    """9 -> 11 mm in one step: the neighbour gets c * delta(rest) / m = 0.224 m/s, at any dt."""
-    kicks = {}
-    for damper in ("strain_rate", "length_rate"):
-        bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
-        r = Robot(bar, PhysicsConfig(bond_damper=damper), SimConfig(timestep_s=timestep_s), gravity=(0.0, 0.0, 0.0))
-        sim = _sim(r)
-        sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # floating
-        _run(r, sim, 0.05, [0.009, 0.010])
-        sim.set_sides(np.array([[0.011, 0.010]]))
-        sim.step()
-        kicks[damper] = sim.qvel[0, r._vel_cols[1, 0]]  # the neighbour, pushed along +x
-    # (the spring adds k delta dt / m: 0.007 m/s at 0.14 ms, 0.025 at 0.5 ms)
-    assert kicks["strain_rate"] == pytest.approx(np.sqrt(1.0 * 5e6 * S0) * 1e-3, rel=0.1)
-    assert abs(kicks["length_rate"]) < 1.1 * 5e4 * 1e-3 * timestep_s  # the spring alone
-
-
-# ---------------------------------------------------------------------------- reference gaits
-def _reference_rows(path: Path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def _theta(row) -> np.ndarray:
-    rest = np.array(row["rest_mm"].split(), dtype=float) * 1e-3
-    phases = np.array(row["phases_rad"].split(), dtype=float)
-    th = np.empty(2 * len(rest))
-    th[0::2], th[1::2] = rest, phases
-    return th
-
-
-def _mirrored(morph: morphology.Morphology, theta: np.ndarray) -> np.ndarray:
-    """The same controller on the body mirrored x -> -x (the built-ins are symmetric)."""
-    v = morph.voxels
-    mirror = v.copy()
-    mirror[:, 0] = v[:, 0].max() - v[:, 0]
-    where = {tuple(c): i for i, c in enumerate(v.tolist())}
-    order = [where[tuple(c)] for c in mirror.tolist()]  # voxel i takes the values of its mirror
-    pairs = theta.reshape(-1, 2)
-    return pairs[order].ravel()
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("sim", SIM_PRESETS)
-@pytest.mark.parametrize("preset", list(PRESETS))
-def test_the_best_reference_gaits_travel_as_in_voxelyze(preset, sim):
-    """Each body's best `search` gait, and its mirror image, go the reference's way, within 2x."""
-    rows = _reference_rows(PRESETS[preset])
-    for morph in BUILTINS:
-        best = max((r for r in rows if r["morph"] == morph and r["kind"] == "search"), key=lambda r: float(r["distance_mm"]))
-        ref = float(best["distance_mm"])
-        b = build(
-            compose_main(["controller=nonsensing", f"morph={morph}", f"physics={preset}", f"sim={sim}", "env.gravity_norm=9.81"]),
-            capacity=2,
-        )
-        th = _theta(best)
-        d = b.evaluator.evaluate(np.stack([th, _mirrored(b.robot.morph, th)])).fitness_mm
-        assert ref / 2 < d[0] < 2 * ref, (morph, ref, d[0])
-        assert -2 * ref < d[1] < -ref / 2, (morph, -ref, d[1])
-
-
-def test_mirroring_maps_the_voxels_onto_their_mirror_images():
-    m = morphology.builtin("tripod")
-    th = np.arange(2.0 * m.n)
-    back = _mirrored(m, _mirrored(m, th))
-    np.testing.assert_array_equal(back, th)
-    assert not np.array_equal(_mirrored(m, th), th)
+def test_the_floor_constants_are_voxelyzes():
+    p = PhysicsConfig(contact_stiffness_ratio=2.0, floor_damping_ratio=0.8)
+    k = constants(p)
+    assert k.voxel_mass_kg == pytest.approx(1.0) and k.floor_stiffness_n_m == pytest.approx(2 * 5e6 * S0)
+    assert k.floor_damping_n_s_m == pytest.approx(0.8 * 2 * np.sqrt(5e6 * S0))
+    timeconst, dampratio = k.contact_solref
+    assert dampratio == 0.8 and 1.0 / (dampratio * timeconst) == pytest.approx(np.sqrt(2 * 5e6 * S0 / 1.0))

@@ -6,8 +6,8 @@ import pytest
 from conftest import BUILTINS, SIM_PRESETS, built
 
 from vsr_mj import morphology
-from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot, bond_stiffness, voxel_name
+from vsr_mj.config import PhysicsConfig
+from vsr_mj.robot import Robot, voxel_name
 from vsr_mj.simulation import Simulation
 
 S0 = 0.01
@@ -84,72 +84,6 @@ def test_collision_filtering_on_the_simulation():
     assert {(0, int(b[k])) for k in range(r.n)} <= _contact_pairs(rm, q)  # every voxel touches it
 
 
-def _no_other_couplings(k, scale):
-    off = k - np.diag(np.diag(k))
-    off[2, 4] = off[4, 2] = off[1, 5] = off[5, 1] = 0.0
-    return np.abs(off).max() < 1e-9 * scale
-
-
-def test_beam_bond_matches_voxelyzes_beam():
-    k = bond_stiffness(PhysicsConfig())  # the default layout, `beam`
-    e, e_s0 = 5e6, 5e6 * S0
-    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
-    assert k[2, 2] == pytest.approx(e_s0) and k[1, 1] == pytest.approx(e_s0)  # shear 12 E I / L^3
-    assert k[2, 4] == pytest.approx(e * S0**2 / 2)  # coupling 6 E I / L^2
-    assert k[4, 4] == pytest.approx(e * S0**3 / 3, rel=0.05)  # bending 4 E I / L
-    assert k[3, 3] == pytest.approx(e / 2.7 * S0**3 / 6)  # torsion G J / L, nu = 0.35
-    assert _no_other_couplings(k, e_s0) and np.all(np.linalg.eigvalsh(k) > 0)
-    # Damped as Voxelyze's bond: axial and shear sqrt(m E s0); bending less than c = tau k would.
-    c = bond_stiffness(PhysicsConfig(), damping=True)
-    critical = np.sqrt(1.0 * e_s0)
-    assert c[0, 0] == pytest.approx(critical) and c[2, 2] == pytest.approx(critical)
-    assert c[4, 4] < 0.85 * critical / e_s0 * k[4, 4]
-    assert _no_other_couplings(c, critical) and np.all(np.linalg.eigvalsh(c) > 0)
-
-
-def test_beam13_bond_drops_the_edges_and_keeps_all_but_bending():
-    beam, k = bond_stiffness(PhysicsConfig()), bond_stiffness(PhysicsConfig(bond_layout="beam13"))
-    r = Robot(morphology.builtin("worm"), PhysicsConfig(bond_layout="beam13"))
-    assert r.tendons_per_bond == 13 and {t.family for t in r.bond_tendons} == {"face", "space", "axis"}
-    for i in (0, 1, 2, 3):  # stretch, shear, torsion exactly as the beam's
-        assert k[i, i] == pytest.approx(beam[i, i], rel=1e-9)
-    assert k[2, 4] == pytest.approx(beam[2, 4], rel=1e-9)  # the coupling too
-    assert k[4, 4] == pytest.approx(0.873 * beam[4, 4], rel=0.01)  # bending: what 13 tendons leave
-    assert _no_other_couplings(k, 5e6 * S0) and np.all(np.linalg.eigvalsh(k) > 0)
-    c = bond_stiffness(PhysicsConfig(bond_layout="beam13"), damping=True)
-    assert c[0, 0] == pytest.approx(np.sqrt(5e6 * S0)) and np.all(np.linalg.eigvalsh(c) > 0)
-
-
-def test_held_sides_step_like_sides_set_again():
-    """Without a new `set_sides`, a step holds the last sides: the rest-rate term acts once."""
-    r = built("biped")
-    a, b = rest_data(r), rest_data(r)
-    sides = S0 + np.random.default_rng(0).uniform(-DELTA_S, DELTA_S, (1, r.n))
-    for sim in (a, b):
-        sim.set_sides(sides)
-        assert not sim.step()
-    for _ in range(50):
-        a.set_sides(sides)  # the same sides again: no rate term
-        assert not a.step() and not b.step()
-    assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
-    c = rest_data(r)  # a step with the rate term every time moves differently
-    for k in range(51):
-        c.set_sides(sides + (k % 2) * 1e-4)
-        c.step()
-    assert not np.array_equal(c.qpos, a.qpos)
-
-
-def test_x8_bond_matches_the_beams_stretch_and_cantilever():
-    k = bond_stiffness(PhysicsConfig(bond_layout="x8"))
-    e_s0 = 5e6 * S0
-    assert k[0, 0] == pytest.approx(e_s0)  # stretch: E A / L
-    sub = k[np.ix_([2, 4], [2, 4])]  # (shear z, rotation about y) of the far voxel
-    cantilever = np.linalg.inv(sub)[0, 0]
-    assert cantilever == pytest.approx(4.0 / e_s0)  # L^3 / (3 E I) for a square section
-    assert _no_other_couplings(k, e_s0)
-    assert np.all(np.diag(k) > 0)  # every relative motion is resisted
-
-
 def test_stretch_stiffness_on_the_simulation():
     """A free 2-voxel bar pulled apart by +-F in zero gravity stretches by F / (E s0)."""
     bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
@@ -213,7 +147,7 @@ def test_random_targets_are_stable(name, sim):
         sides = S0 + rng.uniform(-DELTA_S, DELTA_S, size=(1, r.n))
         d.set_sides(sides)
         assert not d.step()
-        vmax = max(vmax, float(np.abs(d.qvel[0, r._vel_cols]).max()))
+        vmax = max(vmax, float(np.abs(d.qvel[0, r.index.vel_cols]).max()))
     assert np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
     assert d.batch.warning[..., 1].sum() == 0
     assert vmax < 2.0 / np.sqrt(3)  # every component, so every speed under 2 m/s
@@ -259,7 +193,7 @@ def test_sensed_speed_and_acceleration():
     d = rest_data(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     push = np.array([0.3, 0.0, 0.4])  # 0.5 m/s
-    d.qvel[0, r._vel_cols] = push
+    d.qvel[0, r.index.vel_cols] = push
     sensor.reset()
     s0 = sensor.read(d.qpos, d.qvel)
     np.testing.assert_allclose(s0[0, :, 1], 0.5, rtol=1e-9)
@@ -303,27 +237,3 @@ def test_controls_map_sides_to_bond_rest_lengths():
     np.testing.assert_allclose(r.rest_lengths(), d.ten_length, rtol=1e-5)
     out = np.empty((1, r.model.ntendon))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
-
-
-# ---------------------------------------------------------------------------- bad physics
-@pytest.mark.parametrize(
-    "kwargs, key",
-    [
-        ({"youngs_modulus_pa": -1.0}, "physics.youngs_modulus_pa"),
-        ({"side_m": float("nan")}, "physics.side_m"),
-        ({"floor": "moon"}, "physics.floor"),
-        ({"floor_depth": "deep"}, "physics.floor_depth"),
-        ({"bond_layout": "x9"}, "physics.bond_layout"),
-        ({"bond_damper": "magic"}, "physics.bond_damper"),
-        ({"static_friction": -0.1}, "physics.static_friction"),
-        ({"poisson_ratio": 0.6}, "physics.poisson_ratio"),
-    ],
-)
-def test_bad_physics_names_the_key(kwargs, key):
-    with pytest.raises(ConfigError, match=key):
-        Robot(morphology.builtin("worm"), PhysicsConfig(**kwargs))
-
-
-def test_bad_timestep_names_the_key():
-    with pytest.raises(ConfigError, match="sim.timestep_s: must be > 0"):
-        Robot(morphology.builtin("worm"), sim=SimConfig(timestep_s=-1e-4))

@@ -9,7 +9,7 @@ from conftest import cli, compose_main
 
 from vsr_mj import morphology, records, terrain
 from vsr_mj.build import build
-from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
+from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
 from vsr_mj.simulation import Simulation
 
@@ -98,34 +98,6 @@ def test_the_drawn_height_field_is_the_ground_the_floor_feels():
             assert r.model.geom(int(geom[0])).name == "terrain"
             assert 1.0 - dist == pytest.approx(t.heights[rr, cc], abs=1e-6)  # MuJoCo keeps heights as float32
             assert t.height(x, y) == pytest.approx(t.heights[rr, cc], abs=1e-12)
-
-
-@pytest.mark.parametrize(
-    "override, key",
-    [
-        ("env.terrain.height=-1", "env.terrain.height: must be >= 0"),
-        ("env.terrain.wavelength=0", "env.terrain.wavelength: must be > 0"),
-        ("env.terrain.seed=1.5", "env.terrain.seed: must be an integer"),
-        ("env.terrain.type=mountains", "env.terrain.type: unknown terrain 'mountains'"),
-        ("+env.terrain.angle=3", "env.terrain: unknown key 'angle' for a hilly terrain"),
-        ("env.terrains.hills1.height=nan", "env.terrains.hills1.height: must be a finite number"),
-        ("env.validation=[hills9]", "unknown scenario 'hills9'"),
-        ("+env.terrains.flat={type: flat}", "env.terrains.flat: 'flat' also names a gravity scenario"),
-    ],
-)
-def test_bad_terrain_parameters_are_clear_errors(tmp_path, override, key):
-    res = cli("vsr_mj.main", "experiment=smoke", "env=hilly", override, f"hydra.run.dir={tmp_path / 'run'}")
-    assert res.returncode != 0
-    assert key in res.stderr
-    assert not (tmp_path / "run" / "best.json").exists()
-
-
-def test_a_slope_steeper_than_allowed_and_a_missing_key_are_refused():
-    with pytest.raises(ConfigError, match="env.terrain.angle: must be <= 60"):
-        terrain.check({"type": "slope", "angle": 75}, "env.terrain")
-    with pytest.raises(ConfigError, match="env.terrain.angle: a slope terrain needs it"):
-        terrain.check({"type": "slope"}, "env.terrain")
-    assert terrain.check({"type": "flat"}, "env.terrain") is None
 
 
 @pytest.mark.slow

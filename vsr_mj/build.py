@@ -8,16 +8,17 @@ from collections.abc import Collection
 import numpy as np
 
 from vsr_mj import controllers, environment, morphology, stability, terrain
-from vsr_mj.config import validate_main
+from vsr_mj.config import Checked, check_main
 from vsr_mj.evaluator import Evaluator
 from vsr_mj.robot import Robot
 
 
 @dataclasses.dataclass
-class Built:
+class Parts:
     """The parts of one experiment.
 
     Attributes:
+        evaluator: the evolution's, None where `build` was asked for the world only.
         gravity: case name -> (n_sim, 3) schedule, for the evolution scenario and every
             validation case of the environment (a validation terrain: the evolution's schedule).
         terrain: case name -> its ground (`vsr_mj.terrain.Terrain`, None: flat): the
@@ -26,7 +27,7 @@ class Built:
 
     robot: Robot
     controller: controllers.Controller
-    evaluator: Evaluator
+    evaluator: Evaluator | None
     evolution: str
     validation: list[str]
     gravity: dict[str, np.ndarray]
@@ -40,7 +41,7 @@ class Built:
     def evaluator_for(self, name: str) -> Evaluator:
         """The evaluator of case `name`: the evolution's, or one of capacity 1 on another terrain."""
         t = self.terrain.get(name, self.robot.terrain)
-        if t is self.robot.terrain:
+        if t is self.robot.terrain and self.evaluator is not None:
             return self.evaluator
         if name not in self._evaluators:
             r = self.robot
@@ -49,37 +50,45 @@ class Built:
         return self._evaluators[name]
 
 
-def build(cfg, capacity: int, nthread: int | None = None, allowed_controllers: Collection[str] | None = None) -> Built:
+def build(cfg, capacity: int | None, nthread: int | None = None, allowed_controllers: Collection[str] | None = None) -> Parts:
     """Build everything a run needs from a `MainConfig`-shaped node; nothing is simulated.
 
-    Every value is checked first (`config.validate_main`). `allowed_controllers`: None for a
-    config of the user's own; for one read from a record, the custom controller classes the user
-    allowed (`controllers.resolve`).
+    Args:
+        cfg: a composed config, checked here (`config.check_main`), or one checked already
+            (`config.Checked`), which is not checked again.
+        capacity: the evaluator's population size; None builds the world only (no evaluator).
+        allowed_controllers: None for a config of the user's own; for one read from a record,
+            the custom controller classes the user allowed (`controllers.resolve`).
 
     Warns (`vsr_mj.stability`) if the timestep is above the robot's linear stability limit.
 
     Raises:
         ConfigError: naming the key of any impossible value.
     """
-    validate_main(cfg)
+    checked: Checked = check_main(cfg)
+    cfg, env = checked.cfg, checked.cfg.env
     morph = morphology.from_config(cfg.morph)
-    env = cfg.env
-    s0, length = float(cfg.physics.side_m), morph.extent[0]
-    ground = terrain.build(env.terrain, s0, length, "env.terrain")
-    robot = Robot(morph, cfg.physics, cfg.sim, gravity=(0.0, 0.0, -float(env.gravity_norm)), terrain=ground)
+    s0, length = checked.physics.side_m, morph.extent[0]
+
+    def ground_of(spec):
+        return None if spec is None else terrain.generate(spec, s0, length)
+
+    ground = ground_of(checked.terrain)
+    robot = Robot(morph, checked.physics, checked.sim, gravity=(0.0, 0.0, -float(env.gravity_norm)), terrain=ground)
     stability.warn_if_unstable(robot)
-    period = robot.control_period_s
-    ctrl = controllers.load(cfg.controller, morph.n, period, allowed_controllers)
+    ctrl = controllers.load(cfg.controller, morph.n, robot.control_period_s, allowed_controllers)
     names = [env.evolution, *[v for v in env.validation if v != env.evolution]]
     n_sim = robot.sim.n_sim
-    terrains = env.terrains or {}
     grounds = {name: ground for name in names}
     gravity = {}
     for name in names:
-        if name in terrains and name != env.evolution:  # a validation terrain, in the evolution's gravity
-            grounds[name] = terrain.build(terrains[name], s0, length, f"env.terrains.{name}")
+        if name in checked.terrains and name != env.evolution:  # a validation terrain, in the evolution's gravity
+            grounds[name] = ground_of(checked.terrains[name])
             gravity[name] = gravity[env.evolution]  # names[0] is the evolution's, computed first
         else:
-            gravity[name] = environment.scenario(cfg.scenarios, name, n_sim, env.gravity_norm, terrains=terrains)
-    evaluator = Evaluator(robot, ctrl, capacity, nthread)
-    return Built(robot, ctrl, evaluator, env.evolution, list(env.validation), gravity, grounds)
+            gravity[name] = environment.scenario(checked.scenarios, name, n_sim, env.gravity_norm, checked.terrains, checked=True)
+    evaluator = Evaluator(robot, ctrl, capacity, nthread) if capacity is not None else None
+    return Parts(robot, ctrl, evaluator, env.evolution, list(env.validation), gravity, grounds)
+
+
+Built = Parts  # the name of earlier releases

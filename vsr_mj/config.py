@@ -10,8 +10,10 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import math
+import numbers
 import re
 import typing
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -26,6 +28,18 @@ class ConfigError(ValueError):
 
 
 MAX_PIXELS = 8192  # the largest render width or height
+
+# The vocabularies of the string keys (`choice` fields); vsr_mj/arena.py maps the `sim` ones to
+# MuJoCo's enums by name (`integrator: rk4` -> mjINT_RK4).
+BOND_LAYOUTS = ("x8", "beam", "beam13")
+BOND_DAMPERS = ("strain_rate", "length_rate")
+FLOORS = ("centre", "mujoco")
+FLOOR_DEPTHS = ("commanded", "measured", "rest")
+COLLISION_SHAPES = ("box", "sphere")
+INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
+SOLVERS = ("newton", "cg", "pgs")
+CONES = ("pyramidal", "elliptic")
+JACOBIANS = ("auto", "dense", "sparse")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +67,18 @@ class Range:
 def num(default: Any, *, gt=None, ge=None, lt=None, le=None):
     """A numeric schema field with its range (checked by `validate`, with finiteness)."""
     return dataclasses.field(default=default, metadata={"range": Range(gt, ge, lt, le)})
+
+
+def choice(default: str, options: tuple[str, ...]):
+    """A string schema field that takes one of `options` (checked by `validate`)."""
+    return dataclasses.field(default=default, metadata={"choices": tuple(options)})
+
+
+def check_choice(key: str, value: Any, options: tuple[str, ...]) -> str:
+    """`value` if it is one of `options`; the one error format of every vocabulary."""
+    if value not in options:
+        raise ConfigError(f"{key}: {value!r} is not one of {', '.join(options)}")
+    return value
 
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
@@ -84,25 +110,31 @@ def is_integer(v: Any, *, integral_float: bool = False) -> bool:
     The one spelling of "is an integer": records ask for ints, configs and bodies written by hand
     may say 2.0.
     """
-    if isinstance(v, int) and not isinstance(v, bool):
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):  # int, numpy's integers
         return True
     return integral_float and isinstance(v, float) and math.isfinite(v) and v == int(v)
 
 
-def validate(cfg: Any, schema: type, prefix: str = "") -> None:
+def validate(cfg: Any, schema: type, prefix: str = "", skip: Collection[str] = ()) -> None:
     """Check every numeric key of `cfg` against `schema`: a finite number in the field's `Range`.
 
-    Recurses into nested schemas; names (`name` keys) must be safe names. Works on a composed
-    DictConfig or a dataclass instance.
+    Recurses into nested schemas; names (`name` keys) must be safe names; `choice` fields one of
+    their options. Works on a composed DictConfig or a dataclass instance.
+
+    Args:
+        skip: fields not to check (parts already checked, e.g. converted to their dataclass).
 
     Raises:
         ConfigError: naming the first bad key and its value.
     """
     hints = typing.get_type_hints(schema)
     for f in dataclasses.fields(schema):
+        if f.name in skip:
+            continue
         key, kind = f"{prefix}{f.name}", hints[f.name]
         nested, is_name = dataclasses.is_dataclass(kind), f.name == "name" and kind is str
-        if not (nested or is_name or {int, float} & set(typing.get_args(kind) or (kind,))):
+        options = f.metadata.get("choices")
+        if not (nested or is_name or options or {int, float} & set(typing.get_args(kind) or (kind,))):
             continue
         try:
             value = getattr(cfg, f.name, None)  # absent (an older record): left to its user
@@ -114,6 +146,9 @@ def validate(cfg: Any, schema: type, prefix: str = "") -> None:
             continue
         if is_name:
             check_name(key, value)
+            continue
+        if options:
+            check_choice(key, value, options)
             continue
         if value is None:
             continue
@@ -138,32 +173,31 @@ class MorphConfig:
 class PhysicsConfig:
     """Material, bond and floor parameters (defaults: the `voxelyze` preset, the paper's engine).
 
-    How each value enters the model: `vsr_mj/robot.py` (bonds) and `vsr_mj/simulation.py` (floor).
+    How each value enters the model: `vsr_mj/physics.py` (bonds, constants), `vsr_mj/arena.py`
+    (MuJoCo's options and floor) and `kernels.floor_before` (the centre floor). An instance is
+    checked when it is made: a `PhysicsConfig` always holds possible values.
     """
 
     side_m: float = num(0.01, gt=0)  # rest side s0 of a voxel
     density_kg_m3: float = num(1.0e6, gt=0)  # 1 kg per 1 cm voxel
     youngs_modulus_pa: float = num(5.0e6, gt=0)
     poisson_ratio: float = num(0.35, gt=-1.0, lt=0.5)  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
-    # The tendons of a bond (vsr_mj/robot.py): `x8`, 8 face diagonals (stretch and cantilever
-    # of the beam; shear 50 %, bending 75 %), `beam`, 17 tendons matching Voxelyze's beam in
-    # stretch, shear, bending and torsion (and damped mode by mode as Voxelyze damps it), or
-    # `beam13`, the beam without its 4 edge tendons (bending 83 %; 0.8x the step, but the biped
-    # and tripod miss the parity targets: benchmarks/README.md, "Physics levers").
-    bond_layout: str = "beam"
+    # The tendons of a bond: `beam` (17, the Voxelyze beam in all four modes), `beam13` (the beam
+    # without its edge tendons) or `x8` (8 face diagonals); vsr_mj/physics.py derives each.
+    bond_layout: str = choice("beam", BOND_LAYOUTS)
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
     link_damping_ratio: float = num(1.0, ge=0)
     # What a bond's damper resists: `strain_rate`, the rate of (length - rest length), so a
     # change of a voxel's commanded side kicks its neighbours (Voxelyze), or `length_rate`, the
     # rate of the bond's actual length only (a physical dashpot).
-    bond_damper: str = "strain_rate"
+    bond_damper: str = choice("strain_rate", BOND_DAMPERS)
     global_damping_ratio: float = num(0.01, ge=0)  # each voxel against the world: zeta * 2 sqrt(m E s0)
-    # The floor: `centre`, Voxelyze's force law at each voxel's centre (a penalty on
-    # 0.5 side - z, Coulomb friction with sticking, no moment), or `mujoco`, MuJoCo's contact.
-    floor: str = "centre"
+    # The floor: `centre`, Voxelyze's force law at each voxel's centre (`kernels.floor_before`),
+    # or `mujoco`, MuJoCo's contact.
+    floor: str = choice("centre", FLOORS)
     # Which side sets a voxel's floor depth 0.5 side - z (centre floor): `commanded` (the
     # target side, Voxelyze), `measured` (from the bond lengths, as sensed) or `rest` (s0).
-    floor_depth: str = "commanded"
+    floor_depth: str = choice("commanded", FLOOR_DEPTHS)
     # Floor stiffness per voxel, relative to one bond's E s0 (Voxelyze: 2 E s0).
     contact_stiffness_ratio: float = num(2.0, gt=0)
     floor_damping_ratio: float = num(0.8, gt=0)  # the floor's normal damper: zeta * 2 sqrt(m E s0)
@@ -173,23 +207,32 @@ class PhysicsConfig:
     friction: float = num(1.0, ge=0)
     # Collision geometry of a voxel against other voxels (and the floor at floor=mujoco): a box
     # of side s0, or a sphere of diameter s0.
-    collision_shape: str = "box"
+    collision_shape: str = choice("box", COLLISION_SHAPES)
+
+    def __post_init__(self):
+        validate(self, PhysicsConfig, "physics.")
 
 
 @dataclasses.dataclass
 class SimConfig:
-    """How a simulation is stepped."""
+    """How a simulation is stepped (the integrator's choice: docs/design.md, "Integrator").
+
+    An instance is checked when it is made, like `PhysicsConfig`.
+    """
 
     timestep_s: float = num(1.4e-4, gt=0)  # MuJoCo timestep (the paper's dt)
     n_sim: int = num(10_000, ge=1, le=10**8)  # control steps per evaluation
     substeps: int = num(1, ge=1)  # MuJoCo steps per control step
-    integrator: str = "euler"
-    solver: str = "newton"  # newton, cg or pgs
+    integrator: str = choice("euler", INTEGRATORS)
+    solver: str = choice("newton", SOLVERS)
     solver_iterations: int = num(100, ge=1)
     solver_tolerance: float = num(1e-8, ge=0)
-    cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
-    jacobian: str = "auto"  # constraint Jacobian: auto, dense or sparse
+    cone: str = choice("pyramidal", CONES)  # friction cone
+    jacobian: str = choice("auto", JACOBIANS)  # constraint Jacobian
     nthread: Optional[int] = num(None, ge=1)  # Batch threads; None: the cores this process may use
+
+    def __post_init__(self):
+        validate(self, SimConfig, "sim.")
 
 
 @dataclasses.dataclass
@@ -280,11 +323,15 @@ def register() -> None:
 def to_object(node: Any, schema: type):
     """Turn a composed config node into its dataclass (a plain object passes through)."""
     from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
     if isinstance(node, schema):
         return node
     if isinstance(node, DictConfig):
-        obj = OmegaConf.to_object(node)
+        try:
+            obj = OmegaConf.to_object(node)
+        except OmegaConfBaseException as e:  # an interpolation that does not resolve
+            raise ConfigError(str(e).splitlines()[0]) from None
         if isinstance(obj, schema):
             return obj
         return schema(**obj)
@@ -293,44 +340,193 @@ def to_object(node: Any, schema: type):
     raise TypeError(f"expected a {schema.__name__} or a config node, got {type(node).__name__}")
 
 
-def validate_main(cfg: Any) -> None:
-    """Check a composed `MainConfig` before anything is built: every number, every name.
+# ---------------------------------------------------------------- tagged mappings
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """One numeric key of a tagged mapping: its default (None: required), range and integrality."""
+
+    default: float | None = None
+    range: Range = Range()
+    integer: bool = False
+
+
+def param(default: float | None = None, *, integer: bool = False, gt=None, ge=None, lt=None, le=None) -> Param:
+    """A `Param`, declared like `num`."""
+    return Param(default, Range(gt, ge, lt, le), integer)
+
+
+@dataclasses.dataclass(frozen=True)
+class Tagged:
+    """The schema of a mapping whose `type` picks its keys: terrains and gravity terms.
+
+    Attributes:
+        noun: what one mapping is, for errors ("terrain", "term").
+        kinds: type -> {key: Param}.
+        common: keys every kind takes besides its own (not `none`).
+        none: the type that means "nothing" (checked to None, its keys ignored), or None.
+        rules: type -> a check across keys, `values -> error text or None`.
+    """
+
+    noun: str
+    kinds: dict[str, dict[str, Param]]
+    common: dict[str, Param] = dataclasses.field(default_factory=dict)
+    none: str | None = None
+    rules: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def check(self, spec: Any, key: str) -> dict | None:
+        """`spec` as a plain dict with its `type` first and every default filled in (None for `none`).
+
+        Integer keys come back as ints, the others as floats.
+
+        Raises:
+            ConfigError: naming `key.<field>` for an unknown type or key, a missing or non-finite
+                value, or one out of its range.
+        """
+        from omegaconf import DictConfig, OmegaConf
+
+        if isinstance(spec, DictConfig):
+            spec = OmegaConf.to_container(spec, resolve=True)
+        if not isinstance(spec, Mapping):
+            raise ConfigError(f"{key}: a {self.noun} is a mapping with a `type` ({', '.join(self.kinds)}), got {spec!r}")
+        spec = dict(spec)
+        kind = check_choice(f"{key}.type", spec.pop("type", None), tuple(self.kinds))
+        if kind == self.none:
+            return None
+        allowed = {**self.kinds[kind], **self.common}
+        extra = sorted(set(spec) - set(allowed), key=str)
+        if extra:
+            raise ConfigError(f"{key}: unknown key {extra[0]!r} for a {kind} {self.noun} (allowed: {', '.join(sorted(allowed))})")
+        out: dict[str, Any] = {"type": kind}
+        for name, p in allowed.items():
+            v = spec.get(name, p.default)
+            if v is None:
+                raise ConfigError(f"{key}.{name}: a {kind} {self.noun} needs it")
+            if not is_finite_number(v):
+                raise ConfigError(f"{key}.{name}: must be a finite number, got {v!r}")
+            if p.integer and not is_integer(v, integral_float=True):
+                raise ConfigError(f"{key}.{name}: must be an integer, got {v!r}")
+            why = p.range.violated(v)
+            if why:
+                raise ConfigError(f"{key}.{name}: {why}, got {v!r}")
+            out[name] = int(v) if p.integer else float(v)
+        rule = self.rules.get(kind)
+        why = rule(out) if rule else None
+        if why:
+            raise ConfigError(f"{key}: {why}")
+        return out
+
+
+# The ground (vsr_mj/terrain.py): lengths in voxel sides.
+TERRAIN = Tagged(
+    noun="terrain",
+    kinds={
+        "flat": {},
+        "hilly": {"height": param(ge=0.0), "wavelength": param(gt=0.0), "seed": param(0, integer=True, ge=0)},
+        "steppy": {"height": param(ge=0.0), "width": param(gt=0.0), "seed": param(0, integer=True, ge=0)},
+        "slope": {"angle": param(ge=-60.0, le=60.0)},
+    },
+    common={
+        "start": param(2.0, ge=-1e3, le=1e3),
+        "length": param(150.0, gt=0.0, le=1e4),
+        "resolution": param(4, integer=True, ge=1, le=16),
+    },
+    none="flat",
+)
+
+# The terms of a gravity scenario (vsr_mj/environment.py): times in fractions of the evaluation.
+GRAVITY_TERM = Tagged(
+    noun="term",
+    kinds={
+        "constant": {"value": param(0.0)},
+        "sin": {"amplitude": param(1.0), "cycles": param(1.0), "phase": param(0.0)},
+        "step": {"at": param(0.5), "value": param(0.0), "before": param(0.0)},
+        "ramp": {"start": param(0.0), "end": param(1.0), "from": param(0.0), "to": param(0.0)},
+    },
+    rules={"ramp": lambda t: None if t["end"] > t["start"] else f"a ramp needs end > start, got start={t['start']}, end={t['end']}"},
+)
+
+
+def check_terrain(spec: Any, key: str) -> dict | None:
+    """A terrain mapping with its defaults filled in, or None for none (`null` or `type: flat`)."""
+    return None if spec is None else TERRAIN.check(spec, key)
+
+
+def check_scenario(terms: Any, key: str) -> list[dict]:
+    """A gravity scenario (a list of terms), each term with its defaults filled in."""
+    from omegaconf import ListConfig, OmegaConf
+
+    if isinstance(terms, ListConfig):
+        terms = OmegaConf.to_container(terms, resolve=True)
+    if isinstance(terms, (str, bytes)) or not isinstance(terms, Sequence):
+        raise ConfigError(f"{key}: a scenario is a list of terms, got {terms!r}")
+    return [GRAVITY_TERM.check(t, f"{key}[{i}]") for i, t in enumerate(terms)]
+
+
+# ---------------------------------------------------------------- the door
+@dataclasses.dataclass(frozen=True)
+class Checked:
+    """A `MainConfig` checked once, at the door, with its typed and filled-in parts.
+
+    Attributes:
+        cfg: the composed node itself (what records store and the EA reads).
+        physics, sim: the typed `physics` and `sim`.
+        terrain: `env.terrain` filled in (`TERRAIN`), None for the flat floor.
+        terrains: `env.terrains`, each filled in (None: flat).
+        scenarios: `scenarios`, each term filled in (`GRAVITY_TERM`).
+    """
+
+    cfg: Any
+    physics: PhysicsConfig
+    sim: SimConfig
+    terrain: dict | None
+    terrains: dict[str, dict | None]
+    scenarios: dict[str, list[dict]]
+
+
+def check_main(cfg: Any) -> Checked:
+    """Check a composed `MainConfig` before anything is built: every number, name and vocabulary.
+
+    A `Checked` passes through, so a caller may check once and hand the result on.
 
     Raises:
         ConfigError: naming the first bad key.
     """
-    validate(cfg, MainConfig)
+    if isinstance(cfg, Checked):
+        return cfg
+    physics, sim = to_object(cfg.physics, PhysicsConfig), to_object(cfg.sim, SimConfig)  # check themselves
+    validate(cfg, MainConfig, skip=("physics", "sim"))
     check_name("env.evolution", cfg.env.evolution)
     for i, v in enumerate(cfg.env.validation):
         check_name(f"env.validation[{i}]", v)
+    scenarios = {}
     for k in cfg.scenarios or {}:
         check_name(f"scenarios.{k}", k)
-        _finite_numbers(f"scenarios.{k}", cfg.scenarios[k])
-    from vsr_mj import terrain
-
-    terrain.check(cfg.env.terrain, "env.terrain")
+        scenarios[k] = check_scenario(cfg.scenarios[k], f"scenarios.{k}")
+    ground = check_terrain(cfg.env.terrain, "env.terrain")
+    terrains = {}
     for k, spec in (cfg.env.terrains or {}).items():
         check_name(f"env.terrains.{k}", k)
-        terrain.check(spec, f"env.terrains.{k}")
-        if k in (cfg.scenarios or {}):
+        terrains[k] = check_terrain(spec, f"env.terrains.{k}")
+        if k in scenarios:
             raise ConfigError(f"env.terrains.{k}: {k!r} also names a gravity scenario; give the terrain another name")
     for k, v in (cfg.controller.params or {}).items():
         if _is_number(v) and not is_finite_number(v):
             raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")
+    return Checked(cfg, physics, sim, ground, terrains, scenarios)
 
 
-def _finite_numbers(key: str, node: Any) -> None:
-    """Every number anywhere under `node` is finite (lists and mappings are searched)."""
-    from omegaconf import DictConfig, ListConfig
+validate_main = check_main  # the name of earlier releases
 
-    if isinstance(node, (dict, DictConfig)):
-        for k, v in node.items():
-            _finite_numbers(f"{key}.{k}", v)
-    elif isinstance(node, (list, tuple, ListConfig)):
-        for i, v in enumerate(node):
-            _finite_numbers(f"{key}[{i}]", v)
-    elif _is_number(node) and not is_finite_number(node):
-        raise ConfigError(f"{key}: must be a finite number, got {node!r}")
+
+def check_export(cfg: Any) -> tuple[PhysicsConfig, SimConfig]:
+    """Check a composed `ExportConfig`; return its typed `physics` and `sim`.
+
+    Raises:
+        ConfigError: naming the first bad key.
+    """
+    physics, sim = to_object(cfg.physics, PhysicsConfig), to_object(cfg.sim, SimConfig)
+    validate(cfg, ExportConfig, skip=("physics", "sim"))
+    return physics, sim
 
 
 def compose(overrides=(), config_name: str = "config", return_hydra_config: bool = False):

@@ -8,74 +8,52 @@ schedule means the same at any timestep.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from vsr_mj.config import ConfigError
-
-_TERMS = {
-    "constant": {"value"},
-    "sin": {"amplitude", "cycles", "phase"},
-    "step": {"at", "value", "before"},
-    "ramp": {"start", "end", "from", "to"},
-}
+from vsr_mj.config import ConfigError, check_scenario
 
 
-def gx_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, *, key: str = "scenario") -> np.ndarray:
-    """g_x(k) for k = 0 .. n_sim - 1, the sum of `terms`.
+def gx_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int) -> np.ndarray:
+    """g_x(k) for k = 0 .. n_sim - 1, the sum of `terms` (checked, every key filled: `config.GRAVITY_TERM`).
 
     Terms:
         constant: value.
         sin: amplitude * sin(2 pi cycles k / n_sim + phase).
-        step: before (default 0) while k <= at * n_sim, value after.
+        step: before while k <= at * n_sim, value after.
         ramp: from (k <= start n_sim) linearly to `to` (k >= end n_sim).
-
-    Raises:
-        ConfigError: naming `key[i]` for an unknown type or key.
     """
     k = np.arange(n_sim, dtype=np.float64)
     u = k / n_sim
     gx = np.zeros(n_sim)
-    if isinstance(terms, (str, bytes)) or not isinstance(terms, Sequence):
-        raise ConfigError(f"{key}: a scenario is a list of terms, got {terms!r}")
-    for i, term in enumerate(terms):
-        term = dict(term)
-        kind = term.pop("type", None)
-        if kind not in _TERMS:
-            raise ConfigError(f"{key}[{i}].type: unknown term type {kind!r}; choose one of {', '.join(_TERMS)}")
-        extra = set(term) - _TERMS[kind]
-        if extra:
-            raise ConfigError(f"{key}[{i}]: unknown keys {sorted(extra)} for a {kind} term (allowed: {sorted(_TERMS[kind])})")
-        try:
-            t = {name: float(v) for name, v in term.items()}
-        except (TypeError, ValueError):
-            raise ConfigError(f"{key}[{i}]: term values must be numbers, got {term}") from None
-        bad = [name for name, v in t.items() if not math.isfinite(v)]
-        if bad:
-            raise ConfigError(f"{key}[{i}].{bad[0]}: must be a finite number, got {t[bad[0]]!r}")
+    for t in terms:
+        kind = t["type"]
         if kind == "constant":
-            gx += t.get("value", 0.0)
+            gx += t["value"]
         elif kind == "sin":
-            gx += t.get("amplitude", 1.0) * np.sin(2.0 * np.pi * t.get("cycles", 1.0) * u + t.get("phase", 0.0))
+            gx += t["amplitude"] * np.sin(2.0 * np.pi * t["cycles"] * u + t["phase"])
         elif kind == "step":
-            gx += np.where(k > t.get("at", 0.5) * n_sim, t.get("value", 0.0), t.get("before", 0.0))
-        else:
-            start, end = t.get("start", 0.0), t.get("end", 1.0)
-            if not end > start:
-                raise ConfigError(f"{key}[{i}]: a ramp needs end > start, got start={start}, end={end}")
-            frac = np.clip((u - start) / (end - start), 0.0, 1.0)
-            gx += t.get("from", 0.0) + frac * (t.get("to", 0.0) - t.get("from", 0.0))
+            gx += np.where(k > t["at"] * n_sim, t["value"], t["before"])
+        else:  # ramp
+            frac = np.clip((u - t["start"]) / (t["end"] - t["start"]), 0.0, 1.0)
+            gx += t["from"] + frac * (t["to"] - t["from"])
     return gx
 
 
 def gravity_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float = 9.8, *, key: str = "scenario") -> np.ndarray:
-    """The gravity vector per control step, (n_sim, 3) m/s^2, with |g(k)| = norm."""
+    """The gravity vector per control step, (n_sim, 3) m/s^2, with |g(k)| = norm.
+
+    Args:
+        terms: checked terms (`config.check_scenario`).
+
+    Raises:
+        ConfigError: naming `key` if |g_x| exceeds the norm.
+    """
     if not norm > 0:
         raise ConfigError(f"env.gravity_norm: must be > 0, got {norm}")
-    gx = gx_schedule(terms, n_sim, key=key)
+    gx = gx_schedule(terms, n_sim)
     if np.abs(gx).max() > norm:
         raise ConfigError(f"{key}: |g_x| reaches {np.abs(gx).max():.3g}, more than |g| = {norm}")
     g = np.zeros((n_sim, 3))
@@ -84,9 +62,15 @@ def gravity_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float
     return g
 
 
-def scenario(scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8, terrains: Mapping[str, Any] = ()) -> np.ndarray:
-    """Look up scenario `name` in the `scenarios` config and return its (n_sim, 3) schedule."""
+def scenario(
+    scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8, terrains: Mapping[str, Any] = (), checked: bool = False
+) -> np.ndarray:
+    """Look up scenario `name` in the `scenarios` config and return its (n_sim, 3) schedule.
+
+    The scenario's terms are checked here unless they come checked (`config.Checked.scenarios`).
+    """
     if name not in scenarios:
         also = f", `env.terrains` {', '.join(sorted(terrains))}" if terrains else ""
         raise ConfigError(f"env: unknown scenario {name!r}; `scenarios` defines {', '.join(sorted(scenarios))}{also}")
-    return gravity_schedule(scenarios[name], n_sim, norm, key=f"scenarios.{name}")
+    terms = scenarios[name] if checked else check_scenario(scenarios[name], f"scenarios.{name}")
+    return gravity_schedule(terms, n_sim, norm, key=f"scenarios.{name}")

@@ -28,12 +28,12 @@ def export(cfg: DictConfig) -> Path:
     """Build the robot of a composed export config and write its MJCF; return the path."""
     from vsr_mj.robot import Robot
 
-    config.validate(cfg, config.ExportConfig)
+    physics, sim = config.check_export(cfg)
     out = Path(cfg.out) if cfg.out else Path("outputs") / "export" / f"{cfg.morph.name}.xml"
     if out.suffix.lower() != ".xml" or out.is_dir():
         raise config.ConfigError(f"out: {str(out)!r} must be the path of an .xml file")
     morph = morphology.from_config(cfg.morph)
-    robot = Robot(morph, cfg.physics, cfg.sim)
+    robot = Robot(morph, physics, sim)
     return robot.export(out)
 
 

@@ -71,7 +71,7 @@ class _World:
         dg = g - np.array(self.robot.model.opt.gravity)
         self.dg = dg if dg.any() else None
         self._mass = self.robot.model.body_mass[self.robot.body_ids]
-        self._x_cols = self.robot._pos_cols[:, 0]  # qpos columns of the voxels' x: the CoM's x is their mean
+        self._x_cols = self.robot.index.pos_cols[:, 0]  # qpos columns of the voxels' x: the CoM's x is their mean
         n = self.robot.n
         self.n_obs = 3 * n + 1
         self.k = np.zeros(P, dtype=np.int64)  # each copy's control step

@@ -1,4 +1,9 @@
-"""Compiled (numba) per-step kernels: sensing, the sensing MLP, and the sides-to-controls map.
+"""Compiled (numba) per-step kernels: sensing, the controllers' maths, the bonds' drive, the floor.
+
+Sensing (`sensed_sides`, `senses`), the controllers (`mlp`, `sines`), the sides-to-controls map
+and the strain-rate term (`controls`, `rest_rate`, `drive`, `springs`), the divergence check
+(`any_warning`), and the centre floor on flat ground (`floor_before`, `floor_after`: the floor
+rule's one home) and on a terrain (`terrain_at`, `floor_before_terrain`, `floor_after_terrain`).
 
 They run once per control step for a whole population, so their cost is the framework's
 overhead over MuJoCo's own stepping. Each individual's arithmetic is an explicit loop in a fixed

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from vsr_mj.config import CONF_DIR, ConfigError
+from vsr_mj.config import CONF_DIR, ConfigError, is_integer
 
 MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
 MAX_EXTENT = 32  # voxels along any axis
@@ -144,7 +144,7 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
             t = tuple(v)
         except TypeError:
             raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple, got {v!r}") from None
-        if len(t) != 3 or not all(_is_int(c) for c in t):
+        if len(t) != 3 or not all(is_integer(c, integral_float=True) for c in t):
             raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple of integers, got {v!r}")
         rows.append(tuple(int(c) for c in t))
     if not rows:
@@ -209,14 +209,6 @@ def builtin(name: str) -> Morphology:
         known = sorted(p.stem for p in _CONF_MORPH.glob("*.yaml"))
         raise MorphologyError(f"morph: unknown morphology {name!r}; built-ins are {', '.join(known)}")
     return from_config(OmegaConf.load(path))
-
-
-def _is_int(c) -> bool:
-    if isinstance(c, bool):
-        return False
-    if isinstance(c, (int, np.integer)):
-        return True
-    return isinstance(c, float) and c.is_integer()
 
 
 def _components(arr: np.ndarray) -> list[list[int]]:

@@ -58,7 +58,7 @@ class Simulation:
         self._spring = b.expand("tendon_lengthspring")  # (nsim, ntendon, 2), live
         self.lengths = np.empty((self.nsim, robot.model.ntendon))
         self._xfrc = b.bind("xfrc_applied")
-        phys, p = robot.physics, robot.params
+        phys, p = robot.physics, robot.constants
         self.floor = phys.floor == "centre"
         if self.floor:  # outputs must be bound before the first call
             self._qfrc = (b.bind("qfrc_passive"), b.bind("qfrc_constraint"))  # the model has no actuators
@@ -87,8 +87,8 @@ class Simulation:
         self._unit_normal = np.zeros((self.nsim, n, 3))
         self._gravity = np.array(robot.model.opt.gravity)
         self._lift = self._lift_onto_terrain(robot)
-        self._pos_cols = np.ascontiguousarray(robot._pos_cols)
-        self._vel_cols = np.ascontiguousarray(robot._vel_cols)
+        self._pos_cols = np.ascontiguousarray(robot.index.pos_cols)
+        self._vel_cols = np.ascontiguousarray(robot.index.vel_cols)
         self._P = 0
 
     def reset(self, P: int) -> None:
@@ -103,7 +103,7 @@ class Simulation:
         r = self.robot
         self.batch.reset(ids, keyframe=r.rest_key, stage=mujoco.mjtStage.mjSTAGE_NONE)
         if self._lift:
-            self.qpos[np.ix_(ids, r._pos_cols[:, 2])] += self._lift
+            self.qpos[np.ix_(ids, r.index.pos_cols[:, 2])] += self._lift
         self._xfrc[ids] = 0.0
         self.external[ids] = 0.0
         rest = r.rest_lengths()
@@ -181,7 +181,7 @@ class Simulation:
             self._before_args += (t.heights, t.x0, t.y0, 1.0 / t.dx, 1.0 / t.dy, self._unit_normal[:P])
             self._after_args += (self._gravity, self._mass, self._unit_normal[:P])
         self._drive_args = (
-            r._tendon_i, r._tendon_j, r._lateral2, self._rate_gain, self._rate,
+            r.index.tendon_i, r.index.tendon_j, r.index.lateral2, self._rate_gain, self._rate,
             self._rest[:P], self._prev_rest[:P], self.lengths[:P], self._spring[:P],
         )  # fmt: skip
 
@@ -209,7 +209,7 @@ class Simulation:
         if t is None:
             return 0.0
         q = robot.rest_qpos()
-        c = q[robot._pos_cols]  # (n, 3)
+        c = q[robot.index.pos_cols]  # (n, 3)
         bottom = c[np.isclose(c[:, 2], c[:, 2].min())]
         u = np.linspace(-0.5, 0.5, 5) * robot.s0
         xs = (bottom[:, 0, None, None] + u[None, :, None]).repeat(5, axis=2)

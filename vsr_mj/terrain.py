@@ -33,27 +33,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from vsr_mj.config import ConfigError, is_finite_number
+from vsr_mj import kernels
+from vsr_mj.config import TERRAIN, check_terrain
 
 BEHIND_SIDES = 10  # the grid starts this far behind the robot's back face
 HALF_WIDTH_SIDES = 20  # and spans this far to either side of its axis
 N_WAVES = 16  # plane waves summed into hills
 
-_COMMON = {"start": 2.0, "length": 150.0, "resolution": 4}
-# kind -> {key: (default or None if required, (lower bound, inclusive?), upper bound or None)}
-_KEYS: dict[str, dict[str, tuple[Any, tuple[float, bool], float | None]]] = {
-    "flat": {},
-    "hilly": {"height": (None, (0.0, True), None), "wavelength": (None, (0.0, False), None), "seed": (0, (0.0, True), None)},
-    "steppy": {"height": (None, (0.0, True), None), "width": (None, (0.0, False), None), "seed": (0, (0.0, True), None)},
-    "slope": {"angle": (None, (-60.0, True), 60.0)},
-}
-_COMMON_RANGES = {"start": ((-1e3, True), 1e3), "length": ((0.0, False), 1e4), "resolution": ((1.0, True), 16.0)}
-KINDS = tuple(_KEYS)
+KINDS = tuple(TERRAIN.kinds)  # the keys of each: `config.TERRAIN`
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -80,8 +71,6 @@ class Terrain:
 
     def height(self, x, y) -> np.ndarray:
         """h(x, y) (m), bilinear in the grid, for arrays of points (what the floor feels)."""
-        from vsr_mj import kernels
-
         x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
         out = np.empty(x.shape + (3,))
         for idx in np.ndindex(x.shape):
@@ -90,61 +79,28 @@ class Terrain:
 
     def describe(self) -> str:
         """One line for logs and overlays: 'hilly (height 0.5, wavelength 6, seed 0)'."""
-        keys = list(_KEYS[self.kind])
+        keys = list(TERRAIN.kinds[self.kind])
         return f"{self.kind} (" + ", ".join(f"{k} {self.spec[k]:g}" for k in keys) + f", from {self.spec['start']:g} sides ahead)"
 
 
-def check(spec: Any, key: str) -> dict | None:
-    """A terrain config mapping with its defaults filled in, or None for no terrain.
-
-    Raises:
-        ConfigError: naming `key.<field>` for an unknown kind or key, a missing or non-finite
-            value, or one out of its range.
-    """
-    from omegaconf import DictConfig, OmegaConf
-
-    if spec is None:
-        return None
-    if isinstance(spec, DictConfig):
-        spec = OmegaConf.to_container(spec, resolve=True)
-    if not isinstance(spec, Mapping):
-        raise ConfigError(f"{key}: a terrain is a mapping with a `type` ({', '.join(KINDS)}), got {spec!r}")
-    spec = dict(spec)
-    kind = spec.pop("type", None)
-    if kind not in _KEYS:
-        raise ConfigError(f"{key}.type: unknown terrain {kind!r}; choose one of {', '.join(KINDS)}")
-    if kind == "flat":
-        return None
-    allowed = {**_KEYS[kind], **{k: (v, *_COMMON_RANGES[k]) for k, v in _COMMON.items()}}
-    extra = sorted(set(spec) - set(allowed))
-    if extra:
-        raise ConfigError(f"{key}: unknown key {extra[0]!r} for a {kind} terrain (allowed: {', '.join(sorted(allowed))})")
-    out: dict[str, Any] = {"type": kind}
-    for name, (default, (lo, inclusive), hi) in allowed.items():
-        v = spec.get(name, default)
-        if v is None:
-            raise ConfigError(f"{key}.{name}: a {kind} terrain needs it")
-        if isinstance(v, bool) or not is_finite_number(v):
-            raise ConfigError(f"{key}.{name}: must be a finite number, got {v!r}")
-        if name in ("seed", "resolution") and float(v) != int(v):
-            raise ConfigError(f"{key}.{name}: must be an integer, got {v!r}")
-        if (v < lo) if inclusive else (v <= lo):
-            raise ConfigError(f"{key}.{name}: must be {'>=' if inclusive else '>'} {lo:g}, got {v!r}")
-        if hi is not None and v > hi:
-            raise ConfigError(f"{key}.{name}: must be <= {hi:g}, got {v!r}")
-        out[name] = int(v) if name in ("seed", "resolution") else float(v)
-    return out
+check = check_terrain  # the name of earlier releases
 
 
 def build(spec: Any, s0: float, extent_x: int, key: str = "env.terrain") -> Terrain | None:
-    """The terrain of `spec` (checked by `check`) for a robot `extent_x` voxels long centred on x = 0.
+    """The terrain of a config mapping (checked here) for a robot `extent_x` voxels long centred on x = 0.
 
     Returns:
         A `Terrain`, or None for no terrain (`spec` None or `type: flat`).
+
+    Raises:
+        ConfigError: naming `key.<field>` of a bad value (`config.TERRAIN`).
     """
-    spec = check(spec, key)
-    if spec is None:
-        return None
+    spec = check_terrain(spec, key)
+    return None if spec is None else generate(spec, s0, extent_x)
+
+
+def generate(spec: dict, s0: float, extent_x: int) -> Terrain:
+    """The terrain of a checked mapping (`config.check_terrain`, not None), drawn from its seed."""
     kind = spec["type"]
     dx = s0 / spec["resolution"]
     front = 0.5 * extent_x * s0

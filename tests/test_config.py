@@ -1,0 +1,181 @@
+"""vsr_mj/config.py: the schemas, every vocabulary, one error format, and the config checked once at the door."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import cli, compose_main
+
+from vsr_mj import config, environment, terrain
+from vsr_mj.build import build
+from vsr_mj.cli import EXIT_CONFIG
+from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
+
+
+# ---------------------------------------------------------------------------- integers
+@pytest.mark.parametrize(
+    "value, strict, loose",
+    [
+        (3, True, True),
+        (np.int64(3), True, True),
+        (2.0, False, True),
+        (2.5, False, False),
+        (True, False, False),
+        (float("inf"), False, False),
+        ("2", False, False),
+        (None, False, False),
+    ],
+)
+def test_is_integer_is_the_one_spelling_of_an_integer(value, strict, loose):
+    assert config.is_integer(value) is strict
+    assert config.is_integer(value, integral_float=True) is loose
+
+
+# ---------------------------------------------------------------------------- vocabularies
+CHOICES = [(PhysicsConfig, "physics"), (SimConfig, "sim")]
+
+
+@pytest.mark.parametrize("schema, prefix", CHOICES)
+def test_every_string_key_names_its_vocabulary_in_one_error_format(schema, prefix):
+    fields = [f for f in dataclasses.fields(schema) if "choices" in f.metadata]
+    assert fields, schema
+    for f in fields:
+        options = f.metadata["choices"]
+        assert f.default in options
+        for word in options:  # every word of the vocabulary makes a config
+            assert getattr(schema(**{f.name: word}), f.name) == word
+        with pytest.raises(ConfigError) as e:
+            schema(**{f.name: "nonsense"})
+        assert str(e.value) == f"{prefix}.{f.name}: 'nonsense' is not one of {', '.join(options)}"
+
+
+def test_a_bad_word_on_the_command_line_is_refused_before_anything_is_written(tmp_path):
+    run = tmp_path / "run"
+    res = cli("vsr_mj.main", "experiment=smoke", "sim.integrator=leapfrog", f"hydra.run.dir={run}")
+    assert res.returncode == EXIT_CONFIG
+    assert "sim.integrator: 'leapfrog' is not one of euler, implicit, implicitfast, rk4, discrete" in res.stderr
+    assert not run.exists() or not any(run.iterdir())  # (Hydra makes the folder; vsr_mj writes nothing)
+
+
+# ---------------------------------------------------------------------------- tagged mappings
+def test_a_terrain_comes_back_with_every_default_and_integer_keys_as_ints():
+    spec = config.check_terrain({"type": "hilly", "height": 1, "wavelength": 6, "seed": 2.0}, "env.terrain")
+    assert spec == {"type": "hilly", "height": 1.0, "wavelength": 6.0, "seed": 2, "start": 2.0, "length": 150.0, "resolution": 4}
+    assert type(spec["seed"]) is int and type(spec["height"]) is float
+    assert list(spec) == ["type", "height", "wavelength", "seed", "start", "length", "resolution"]
+    assert config.check_terrain(None, "env.terrain") is None and config.check_terrain({"type": "flat"}, "k") is None
+    assert terrain.check is config.check_terrain  # the name of earlier releases
+
+
+def test_a_scenario_comes_back_with_every_term_filled_in():
+    terms = config.check_scenario([{"type": "sin", "cycles": 2}, {"type": "step"}], "scenarios.s")
+    assert terms == [
+        {"type": "sin", "amplitude": 1.0, "cycles": 2.0, "phase": 0.0},
+        {"type": "step", "at": 0.5, "value": 0.0, "before": 0.0},
+    ]
+    g = environment.scenario({"s": terms}, "s", 100, checked=True)
+    assert np.array_equal(g, environment.scenario({"s": [{"type": "sin", "cycles": 2}, {"type": "step"}]}, "s", 100))
+
+
+# ---------------------------------------------------------------------------- the door
+def test_a_config_is_checked_once_and_a_checked_one_not_again(monkeypatch):
+    """`build` checks a composed config once (each schema once); handed a `Checked`, not at all."""
+    calls = []
+    validate = config.validate
+    monkeypatch.setattr(
+        config, "validate", lambda cfg, schema, prefix="", skip=(): calls.append(schema) or validate(cfg, schema, prefix, skip)
+    )
+    cfg = compose_main(["env=hilly", "experiment=smoke"])
+    checked = config.check_main(cfg)
+    once = {"MainConfig", "PhysicsConfig", "SimConfig", "MorphConfig", "ControllerConfig", "EnvConfig", "EAConfig", "RenderConfig"}
+    assert sorted(s.__name__ for s in calls) == sorted(once)
+    assert checked.terrain["type"] == "hilly" and checked.physics == PhysicsConfig() and config.check_main(checked) is checked
+    calls.clear()
+    parts = build(checked, capacity=1)
+    assert calls == [] and parts.robot.physics is checked.physics
+    assert parts.robot.terrain.spec == checked.terrain
+    build(cfg, capacity=None)
+    assert sorted(s.__name__ for s in calls) == sorted(once)
+
+
+def test_a_world_only_build_has_no_evaluator():
+    parts = build(compose_main(["experiment=smoke"]), capacity=None)
+    assert parts.evaluator is None and parts.robot.n == 4
+    assert parts.evaluator_for(parts.evolution).robot.n == 4  # built when asked for
+
+
+# ---------------------------------------------------------------------------- bad physics
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"youngs_modulus_pa": -1.0}, "physics.youngs_modulus_pa"),
+        ({"side_m": float("nan")}, "physics.side_m"),
+        ({"floor": "moon"}, "physics.floor"),
+        ({"floor_depth": "deep"}, "physics.floor_depth"),
+        ({"bond_layout": "x9"}, "physics.bond_layout"),
+        ({"bond_damper": "magic"}, "physics.bond_damper"),
+        ({"static_friction": -0.1}, "physics.static_friction"),
+        ({"poisson_ratio": 0.6}, "physics.poisson_ratio"),
+    ],
+)
+def test_bad_physics_names_the_key(kwargs, key):
+    """A PhysicsConfig checks itself when it is made, naming the key."""
+    with pytest.raises(ConfigError, match=key):
+        PhysicsConfig(**kwargs)
+
+
+def test_bad_timestep_names_the_key():
+    with pytest.raises(ConfigError, match="sim.timestep_s: must be > 0"):
+        SimConfig(timestep_s=-1e-4)
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("env.terrain.height=-1", "env.terrain.height: must be >= 0"),
+        ("env.terrain.wavelength=0", "env.terrain.wavelength: must be > 0"),
+        ("env.terrain.seed=1.5", "env.terrain.seed: must be an integer"),
+        ("env.terrain.type=mountains", "env.terrain.type: 'mountains' is not one of flat, hilly, steppy, slope"),
+        (
+            "+env.terrain.angle=3",
+            "env.terrain: unknown key 'angle' for a hilly terrain (allowed: height, length, resolution, seed, start, wavelength)",
+        ),
+        ("env.terrains.hills1.height=nan", "env.terrains.hills1.height: must be a finite number"),
+        ("env.validation=[hills9]", "unknown scenario 'hills9'"),
+        ("+env.terrains.flat={type: flat}", "env.terrains.flat: 'flat' also names a gravity scenario"),
+    ],
+)
+def test_bad_terrain_parameters_are_clear_errors(tmp_path, override, key):
+    res = cli("vsr_mj.main", "experiment=smoke", "env=hilly", override, f"hydra.run.dir={tmp_path / 'run'}")
+    assert res.returncode == EXIT_CONFIG, res.stderr
+    assert key in res.stderr
+    assert not (tmp_path / "run" / "best.json").exists()
+
+
+def test_a_slope_steeper_than_allowed_and_a_missing_key_are_refused():
+    with pytest.raises(ConfigError, match="env.terrain.angle: must be <= 60"):
+        terrain.check({"type": "slope", "angle": 75}, "env.terrain")
+    with pytest.raises(ConfigError, match="env.terrain.angle: a slope terrain needs it"):
+        terrain.check({"type": "slope"}, "env.terrain")
+    assert terrain.check({"type": "flat"}, "env.terrain") is None
+
+
+@pytest.mark.parametrize(
+    "terms, fragment",
+    [
+        ([{"type": "sine"}], "scenarios.bad[0].type: 'sine' is not one of constant, sin, step, ramp"),
+        ([{"type": "sin", "freq": 2}], "scenarios.bad[0]: unknown key 'freq' for a sin term (allowed: amplitude, cycles, phase)"),
+        ([{"type": "ramp", "start": 0.5, "end": 0.5}], "scenarios.bad[0]: a ramp needs end > start, got start=0.5, end=0.5"),
+        ([{"type": "step", "at": "half"}], "scenarios.bad[0].at: must be a finite number, got 'half'"),
+        ([{"type": "constant", "value": 12.0}], "more than |g| = 9.8"),
+        ("sin", "a scenario is a list of terms"),
+    ],
+)
+def test_bad_scenarios_name_the_problem(terms, fragment):
+    with pytest.raises(ConfigError) as e:
+        environment.scenario({"bad": terms}, "bad", 10)
+    assert fragment in str(e.value)
+    with pytest.raises(ConfigError, match="unknown scenario 'bumpy'"):
+        environment.scenario({"flat": []}, "bumpy", 10)

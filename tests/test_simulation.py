@@ -1,0 +1,142 @@
+"""vsr_mj/simulation.py on the simulation itself: the centre floor, its friction, the strain-rate damper, held sides."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import built
+
+from vsr_mj import morphology
+from vsr_mj.config import PhysicsConfig, SimConfig
+from vsr_mj.robot import Robot
+from vsr_mj.simulation import Simulation
+
+S0 = 0.01
+G = 9.81
+DELTA_S = 0.001
+
+
+def rest_data(robot: Robot) -> Simulation:
+    """One simulation of `robot` at its rest keyframe."""
+    sim = Simulation(robot, 1, 1)
+    sim.reset(1)
+    return sim
+
+
+def _sim(robot: Robot) -> Simulation:
+    sim = Simulation(robot, 1, 1)
+    sim.reset(1)
+    return sim
+
+
+def _run(robot: Robot, sim: Simulation, seconds: float, sides=S0) -> None:
+    target = np.full((1, robot.n), sides, dtype=float)
+    for _ in range(int(round(seconds / robot.sim.timestep_s))):
+        sim.set_sides(target)
+        assert not sim.step()
+
+
+def _bar(**physics) -> Robot:
+    return Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), PhysicsConfig(**physics), gravity=(0.0, 0.0, -G))
+
+
+# ---------------------------------------------------------------------------- the floor
+def test_floor_depth_follows_the_commanded_side():
+    """An expanding voxel lifts the body: its centre stays half its commanded side up."""
+    lifted = {}
+    for depth in ("commanded", "rest"):
+        r = Robot(morphology.builtin("worm"), PhysicsConfig(floor_depth=depth), gravity=(0.0, 0.0, -G))
+        sim = _sim(r)
+        _run(r, sim, 0.3)
+        z_rest = r.com(sim.qpos)[0, 2]
+        _run(r, sim, 0.3, 1.1 * S0)
+        lifted[depth] = r.com(sim.qpos)[0, 2] - z_rest
+    assert lifted["commanded"] == pytest.approx(0.05 * S0, rel=0.02)  # half the 1 mm expansion
+    assert abs(lifted["rest"]) < 0.002 * S0
+
+
+@pytest.mark.parametrize("push", [0.9, 1.2])
+def test_static_friction_holds_below_mu_s_and_slides_at_mu_d_above(push):
+    r = _bar()
+    sim = _sim(r)
+    _run(r, sim, 0.2)  # settle on the floor
+    x0 = r.com(sim.qpos)[0, 0]
+    sim.external[:, :, 0] = push * 1.0 * G * r.physics.static_friction  # N = m g per voxel, m = 1 kg
+    t = 0.1
+    _run(r, sim, t)
+    dx = r.com(sim.qpos)[0, 0] - x0
+    if push < 1:
+        assert dx == 0.0  # stuck: not a nanometre of creep
+    else:  # slides against mu_d N and the global damper c_g = 2 zeta_g sqrt(m E s0), m = 1 kg
+        force, c = (push * 1.0 - 0.5) * G, 2 * 0.01 * np.sqrt(5e6 * S0)
+        assert dx == pytest.approx(force / c * (t - (1 - np.exp(-c * t)) / c), rel=0.01)
+
+
+def test_a_sliding_voxel_stops_and_does_not_reverse():
+    r = _bar()
+    sim = _sim(r)
+    _run(r, sim, 0.2)
+    x0 = r.com(sim.qpos)[0, 0]
+    v = 0.05  # m/s along +x
+    sim.qvel[0, r.index.vel_cols[:, 0]] = v
+    _run(r, sim, 0.05)
+    x1 = r.com(sim.qpos)[0, 0]
+    _run(r, sim, 0.05)
+    assert r.com(sim.qpos)[0, 0] == x1  # stopped for good
+    assert np.all(sim.qvel[0, r.index.vel_cols[:, :2]] == 0.0)
+    assert x1 - x0 == pytest.approx(v**2 / (2 * 0.5 * G), rel=0.05)  # v^2 / (2 mu_d g)
+
+
+def test_the_floor_force_acts_at_the_centre_with_no_moment():
+    """A bar dragged along the floor stays level on the centre floor; MuJoCo's contact tips it."""
+    pitch = {}
+    for floor in ("centre", "mujoco"):
+        r = _bar(floor=floor)
+        sim = _sim(r)
+        _run(r, sim, 0.2)
+        sim.external[:, :, 0] = 1.5 * G  # slide both voxels along +x
+        spin = 0.0
+        for _ in range(10):
+            _run(r, sim, 0.01)
+            spin = max(spin, float(np.abs(sim.qvel[0, r.dof_adr[:, None] + np.arange(3, 6)]).max()))
+        pitch[floor] = spin
+    assert pitch["centre"] < 1e-9
+    assert pitch["mujoco"] > 1e-3
+
+
+# ---------------------------------------------------------------------------- the bond damper
+@pytest.mark.parametrize("timestep_s", [1.4e-4, 5e-4])
+def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timestep_s):
+    """9 -> 11 mm in one step: the neighbour gets c * delta(rest) / m = 0.224 m/s, at any dt."""
+    kicks = {}
+    for damper in ("strain_rate", "length_rate"):
+        bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
+        r = Robot(bar, PhysicsConfig(bond_damper=damper), SimConfig(timestep_s=timestep_s), gravity=(0.0, 0.0, 0.0))
+        sim = _sim(r)
+        sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # floating
+        _run(r, sim, 0.05, [0.009, 0.010])
+        sim.set_sides(np.array([[0.011, 0.010]]))
+        sim.step()
+        kicks[damper] = sim.qvel[0, r.index.vel_cols[1, 0]]  # the neighbour, pushed along +x
+    # (the spring adds k delta dt / m: 0.007 m/s at 0.14 ms, 0.025 at 0.5 ms)
+    assert kicks["strain_rate"] == pytest.approx(np.sqrt(1.0 * 5e6 * S0) * 1e-3, rel=0.1)
+    assert abs(kicks["length_rate"]) < 1.1 * 5e4 * 1e-3 * timestep_s  # the spring alone
+
+
+def test_held_sides_step_like_sides_set_again():
+    """Without a new `set_sides`, a step holds the last sides: the rest-rate term acts once."""
+    r = built("biped")
+    a, b = rest_data(r), rest_data(r)
+    sides = S0 + np.random.default_rng(0).uniform(-DELTA_S, DELTA_S, (1, r.n))
+    for sim in (a, b):
+        sim.set_sides(sides)
+        assert not sim.step()
+    for _ in range(50):
+        a.set_sides(sides)  # the same sides again: no rate term
+        assert not a.step() and not b.step()
+    assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
+    c = rest_data(r)  # a step with the rate term every time moves differently
+    for k in range(51):
+        c.set_sides(sides + (k % 2) * 1e-4)
+        c.step()
+    assert not np.array_equal(c.qpos, a.qpos)

@@ -1,0 +1,256 @@
+"""The bonds and constants of the physical model, derived from `physics` (plain numpy, no MuJoCo).
+
+Each voxel is one rigid body of side s0 and mass rho s0^3 (1 kg by default). Each pair of
+face-adjacent voxels (a *bond*) is held by spatial tendons between sites on the two voxels, each a
+spring whose rest length is the control (`vsr_mj.robot` builds them, `vsr_mj.simulation` sets the
+rest lengths). The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section
+normal to the bond axis (and, for the axis tendon, at the centres).
+
+A Voxelyze bond is an Euler-Bernoulli beam of length s0 and square section s0^2: stretch
+EA/L = E s0, shear 12EI/L^3 = E s0, bending 4EI/L = E s0^3/3, coupling 6EI/L^2 = E s0^2/2,
+torsion GJ/L with J = s0^4/6. A tendon of stiffness k and unit direction n contributes
+k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
+(`bond_matrices` sums them; tests/test_physics.py checks the figures below).
+
+- `bond_layout: beam` (default): h = s0/sqrt 3, which makes every offset tendon's bending
+  stiffness a third of its stretch, as the beam's is. Four families: the 8 face diagonals (an X
+  on each side face), the 4 space diagonals through the axis, the 4 straight edge tendons and
+  one weak axis tendon between the centres; their stiffnesses solve stretch, shear and torsion
+  exactly and give the beam's bending (95 %) and coupling. 17 tendons per bond.
+- `bond_layout: beam13`: the `beam` without its edge tendons (13 per bond): the face and space
+  diagonals and the axis tendon solve stretch, shear and torsion exactly at the offset h
+  (0.54 s0) where the axis tendon keeps 0.05 E s0; bending is then 87 % of `beam`'s (83 % of the
+  beam's), which no h fixes with these families (its speed and parity: benchmarks/README.md,
+  "Physics levers").
+- `bond_layout: x8`: h = s0/2, the 8 face diagonals alone at 45 degrees, k = E s0/4 each:
+  stretch and the cantilever compliance (tip deflection under a tip load) exactly, shear 50 %,
+  bending 75 %, torsion 5x (legs and overhangs sway too easily: benchmarks/README.md, "Physics levers").
+
+Damping: the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
+zeta = 1; Voxelyze's convention: 0.71 of critical for a bonded pair of reduced mass m/2), and so
+is its shear damper. `x8` damps every tendon in proportion to its stiffness (c = tau k), so
+every mode of the bond is damped like its stretch. Voxelyze damps each beam mode with
+zeta sqrt(k_mode m) instead, so bending far less; `beam` follows it as far as tendons can: the
+space diagonals carry the shear damping, the face diagonals the torsion's (zeta sqrt(GJ/L I)/2),
+the axis tendon the rest of the axial damping, the edges none, which damps bending 1.6x
+Voxelyze's (2x with c = tau k: a tendon at offset h damps bending h^2 times its axial share).
+With `bond_damper: strain_rate` the damper resists the rate of (length - rest length), as
+Voxelyze's does: MuJoCo damps the tendon's actual velocity, so the controls add
+tau_t d(rest_t)/dt (tau_t = c_t / k_t) to each tendon's rest length (`kernels.rest_rate`), which
+gives the force k (rest - length) - c (d length/dt - d rest/dt). A one-step side change then
+kicks the neighbours by about c_axial * delta(rest distance) / m whatever the timestep.
+
+`constants`: global damping (Voxelyze's damping of each voxel against the world) is MuJoCo's
+viscosity: a box moving in a medium of viscosity mu feels -3 pi mu s0 v (and -pi mu s0^3 omega),
+so mu = 2 zeta_g sqrt(E s0 m) / (3 pi s0) gives each voxel Voxelyze's -zeta_g 2 sqrt(m E s0) v.
+The centre floor's normal spring is ratio E s0 with damper zeta 2 sqrt(m E s0) (its force law:
+`kernels.floor_before`); MuJoCo's contacts (`floor: mujoco`, and voxel against voxel) get the
+solref (timeconst, dampratio) with dampratio the floor damping ratio and
+timeconst = 1 / (dampratio * omega_c), omega_c = sqrt(ratio * E s0 / m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from vsr_mj.config import ConfigError, PhysicsConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class Constants:
+    """The voxel, global-damping and floor constants of a physics config (SI units); the bonds: `bond_layout`."""
+
+    contact_solref: tuple[float, float]  # (timeconst s, dampratio) of MuJoCo voxel contacts
+    viscosity_pa_s: float  # MuJoCo opt.viscosity for global damping
+    voxel_mass_kg: float
+    floor_stiffness_n_m: float  # centre floor: normal force per metre of penetration
+    floor_damping_n_s_m: float  # centre floor: normal damper
+
+
+def constants(physics: PhysicsConfig) -> Constants:
+    """The mass, viscosity and floor constants from E, s0, rho and the zetas (module docstring)."""
+    s0 = physics.side_m
+    mass = physics.density_kg_m3 * s0**3
+    k_stretch = physics.youngs_modulus_pa * s0  # E A / L with A = s0^2, L = s0
+    critical = math.sqrt(mass * k_stretch)  # Voxelyze's sqrt(m E s0)
+    k_floor = physics.contact_stiffness_ratio * k_stretch
+    omega_c = math.sqrt(k_floor / mass)
+    timeconst = 1.0 / (physics.floor_damping_ratio * omega_c)
+    viscosity = 2.0 * physics.global_damping_ratio * critical / (3.0 * math.pi * s0)
+    return Constants(
+        contact_solref=(timeconst, physics.floor_damping_ratio),
+        viscosity_pa_s=viscosity,
+        voxel_mass_kg=mass,
+        floor_stiffness_n_m=k_floor,
+        floor_damping_n_s_m=physics.floor_damping_ratio * 2.0 * critical,
+    )
+
+
+def site_offsets(h: float) -> np.ndarray:
+    """(3, 4, 3): for each bond axis, the 4 lateral site offsets (+-h, +-h) across it, m.
+
+    Corner q has lateral signs `_CORNERS[q]`; at `beam`'s h = s0/sqrt 3 > s0/2 they lie outside the cube.
+    """
+    out = np.zeros((3, 4, 3))
+    for axis in range(3):
+        b, c = [a for a in range(3) if a != axis]
+        for q, (sb, sc) in enumerate([(1, 1), (1, -1), (-1, 1), (-1, -1)]):
+            out[axis, q, b] = sb * h
+            out[axis, q, c] = sc * h
+    return out
+
+
+_CORNERS = [(1, 1), (1, -1), (-1, 1), (-1, -1)]  # lateral signs (sb, sc) of corner q
+
+
+def _bond_site_pairs(family: str = "face") -> list[tuple[int, int]]:
+    """(site on i, site on j) pairs of a bond, as indices into `site_offsets`' 4 corners.
+
+    Corner q has lateral signs (sb, sc) = [(+,+), (+,-), (-,+), (-,-)][q].
+    `face`: the 8 face diagonals: on the side face b = +h the X joins (+,+)-(+,-) both ways, and
+    likewise on the faces b = -h, c = +h, c = -h. `space`: the 4 diagonals through the bond's
+    axis, each corner to the opposite one. `edge`: the 4 straight tendons, each corner to itself.
+    """
+    idx = {s: q for q, s in enumerate(_CORNERS)}
+    if family == "space":
+        return [(q, idx[(-sb, -sc)]) for q, (sb, sc) in enumerate(_CORNERS)]
+    if family == "edge":
+        return [(q, q) for q in range(4)]
+    pairs = []
+    for sb in (1, -1):  # faces b = +-h: the diagonals change c
+        pairs += [(idx[(sb, 1)], idx[(sb, -1)]), (idx[(sb, -1)], idx[(sb, 1)])]
+    for sc in (1, -1):  # faces c = +-h: the diagonals change b
+        pairs += [(idx[(1, sc)], idx[(-1, sc)]), (idx[(-1, sc)], idx[(1, sc)])]
+    return pairs
+
+
+def _family_stiffness(family: str, h: float, s0: float) -> np.ndarray:
+    """(6, 6) stiffness of a rest bond along x from a family's tendons, each of stiffness 1.
+
+    `axis` is the one tendon between the two voxels' centres (stretch only).
+    """
+    if family == "axis":
+        k = np.zeros((6, 6))
+        k[0, 0] = 1.0
+        return k
+    mids = site_offsets(h)[0]
+    k = np.zeros((6, 6))
+    for qi, qj in _bond_site_pairs(family):
+        a, r = mids[qi], mids[qj]
+        b = r + np.array([s0, 0.0, 0.0])
+        n = (b - a) / np.linalg.norm(b - a)
+        g = np.concatenate([n, np.cross(r, n)])
+        k += np.outer(g, g)
+    return k
+
+
+@dataclasses.dataclass(frozen=True)
+class BondTendon:
+    """One tendon of a bond's layout: its sites on the two voxels, in the bond frame."""
+
+    family: str  # face, space, edge or axis
+    qi: int  # corner index of its site on voxel i (`site_offsets`); -1: the voxel's centre
+    qj: int
+    lateral2_m2: float  # squared lateral distance between its two sites
+    stiffness_n_m: float
+    damping_n_s_m: float
+
+
+# Stretch stiffness of the `beam` layout's axis tendon, per E s0: small, it carries damping.
+_AXIS_STIFFNESS = 0.05
+
+
+def _solve_families(fams, h: float, s0: float, targets) -> dict[str, float]:
+    """Stiffness of each of three tendon families (each tendon alike) for (stretch, shear, torsion)."""
+    unit = {f: _family_stiffness(f, h, s0) for f in fams}
+    a = np.array([[unit[f][0, 0], unit[f][2, 2], unit[f][3, 3]] for f in fams]).T
+    return dict(zip(fams, (float(k) for k in np.linalg.solve(a, targets))))
+
+
+def _bisect(f, lo: float, hi: float, iterations: int = 60) -> float:
+    """The root of f in [lo, hi] (f changes sign there), by bisection: deterministic to the bit."""
+    flo = f(lo)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if (f(mid) > 0) == (flo > 0):
+            lo, flo = mid, f(mid)
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
+    """The tendons of one bond: (lateral site offset h in m, the tendons).
+
+    `x8`: the 8 face diagonals at h = s0/2, k = E s0/4 each, damping c = tau k with the axial
+    damper zeta sqrt(m E s0) (module docstring).
+
+    `beam`: sites at h = s0/sqrt 3, where every offset tendon's bending stiffness is a third of
+    its stretch, as the beam's is. Stiffness: a weak axis tendon between the centres (0.05 E s0)
+    and the face, space and edge families solve stretch = E s0, shear = 12 E I / L^3 = E s0 and
+    torsion = G J / L (G = E / 2(1 + nu), J = s0^4/6, Voxelyze's); bending 4EI/L and the
+    coupling 6EI/L^2 then match to 5 %. Damping follows Voxelyze's bond damper mode by mode
+    (axial and shear zeta sqrt(m E s0), torsion zeta sqrt(G J/L I)/2) as far as tendons can: the
+    space diagonals carry the shear damping, the face diagonals the torsion's, the axis tendon
+    the rest of the axial damping, the edges none; bending is then damped 1.6x Voxelyze's
+    (a tendon at offset h damps bending h^2 times its axial share), not 2x as with c = tau k.
+    """
+    s0, e = physics.side_m, physics.youngs_modulus_pa
+    mass = physics.density_kg_m3 * s0**3
+    c_axial = physics.link_damping_ratio * math.sqrt(mass * e * s0)  # Voxelyze's sqrt(m E s0)
+    if physics.bond_layout == "x8":
+        h = s0 / 2.0
+        stiff, damp = {"face": e * s0 / 4.0}, {"face": c_axial / 4.0}
+    else:
+        g_j_l = e / (2.0 * (1.0 + physics.poisson_ratio)) * s0**4 / 6.0 / s0
+        k_axis = _AXIS_STIFFNESS * e * s0
+        if physics.bond_layout == "beam":
+            h = s0 / math.sqrt(3.0)
+            fams = ("face", "space", "edge")
+            stiff = _solve_families(fams, h, s0, [e * s0 - k_axis, e * s0, g_j_l])
+        else:  # beam13: no edges; the offset h is where the axis tendon's share is k_axis
+            fams = ("face", "space", "axis")
+            targets = [e * s0, e * s0, g_j_l]
+            h = s0 * _bisect(lambda x: _solve_families(fams, x * s0, s0, targets)["axis"] - k_axis, 0.4, 0.9)
+            stiff = _solve_families(fams, h, s0, targets)
+        unit = {f: _family_stiffness(f, h, s0) for f in ("face", "space", "edge", "axis")}
+        stiff["axis"] = k_axis
+        inertia = mass * s0**2 / 6.0
+        c_torsion = 0.5 * physics.link_damping_ratio * math.sqrt(g_j_l * inertia)
+        b = np.array([[unit[f][2, 2], unit[f][3, 3]] for f in ("face", "space")]).T
+        c_face, c_space = np.linalg.solve(b, [c_axial, c_torsion])
+        c_rest = c_axial - c_face * unit["face"][0, 0] - c_space * unit["space"][0, 0]
+        damp = {"face": c_face, "space": c_space, "edge": 0.0, "axis": c_rest}
+        damp = {f: damp[f] for f in stiff}
+        if min(damp.values()) < 0:
+            raise ConfigError(f"physics: the beam layout cannot realise this damping ({damp})")
+    lateral2 = {"face": (2 * h) ** 2, "space": 2 * (2 * h) ** 2, "edge": 0.0, "axis": 0.0}
+    tendons = []
+    for f, k in stiff.items():
+        pairs = [(-1, -1)] if f == "axis" else _bond_site_pairs(f)
+        tendons += [BondTendon(f, qi, qj, lateral2[f], float(k), float(damp[f])) for qi, qj in pairs]
+    return h, tendons
+
+
+def bond_matrices(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The 6x6 stiffness and damping of a rest bond along x, for the far voxel's (u, omega) about its centre.
+
+    Returns:
+        (stiffness, damping): (6, 6) arrays in SI units (N/m, N, N m/rad; N s/m, ...), rows and
+        columns (ux, uy, uz, wx, wy, wz).
+    """
+    h, tendons = bond_layout(physics)
+    stiff: dict[str, float] = {}
+    damp: dict[str, float] = {}
+    for t in tendons:  # a family's tendons share one value
+        stiff[t.family], damp[t.family] = t.stiffness_n_m, t.damping_n_s_m
+    unit = {f: _family_stiffness(f, h, physics.side_m) for f in stiff}
+    return sum(v * unit[f] for f, v in stiff.items()), sum(v * unit[f] for f, v in damp.items())
+
+
+def bond_stiffness(physics: PhysicsConfig, damping: bool = False) -> np.ndarray:
+    """`bond_matrices(physics)`'s stiffness, or with `damping` its damping (the name of earlier releases)."""
+    return bond_matrices(physics)[1 if damping else 0]
