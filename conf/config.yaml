@@ -5,7 +5,7 @@ defaults:
   - physics: voxelyze     # material and contact parameters (Kriegman's Voxelyze set-up)
   - sim: paper            # timestep, n_sim, substeps, integrator, Batch threads
   - controller: sensing   # sensing (eq. 2-3) or nonsensing (eq. 1)
-  - env: even             # even or uneven surface (which gravity scenarios)
+  - env: even             # ground and gravity: even, uneven (the paper's two), hilly, steppy, slope
   - scenarios: paper      # the gravity schedules eq. 4-7 that env names
   - ea: afpo              # Algorithm 1's parameters
   - _self_

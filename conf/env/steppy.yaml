@@ -1,5 +1,5 @@
-# Random steps across the robot's path (vsr_mj/terrain.py): each 4 voxel sides long, up to a
-# third of a side tall (a step taller than about half a side is a wall to the built-ins).
+# Random steps across the robot's path: each 4 voxel sides long, up to a third of a side tall
+# (what a robot can climb: vsr_mj/terrain.py).
 name: steppy
 evolution: flat
 terrain: {type: steppy, height: 0.33, width: 4, seed: 0, start: 2, length: 150}

@@ -1,8 +1,8 @@
 # @package _global_
-# A reproduction of both of the paper's experiments that fits one 2-core machine (46 minutes
-# here): 3 morphologies x 2 controllers x 2 environments x 5 seeds = 60 runs, with n_pop 20 and
-# n_gen 80 (instead of 30 and 200) at sim=fast (dt 0.5 ms, n_sim 2800: the same 1.4 s; see
-# benchmarks/README.md, "Convergence"), two jobs at a time. Then:
+# Both of the paper's experiments at a budget for one 2-core machine: 3 morphologies x 2
+# controllers x 2 environments x 5 seeds = 60 runs, n_pop 20 and n_gen 80 (instead of 30 and 200)
+# at sim=fast, two jobs at a time. Its run time and results: docs/reproduction.md; its sensing
+# results are sim=fast's, not the paper's (benchmarks/README.md, "Convergence"). Then:
 #   python -m vsr_mj.report multirun/repro_small/<date>
 defaults:
   - override /sim: fast
