@@ -87,7 +87,7 @@ def profile(b, nsteps: int = 2000) -> dict[str, float]:
     return us
 
 
-VOXELYZE_WORM_MS = 12.0  # Kriegman's Voxelyze, one 10,000-step worm evaluation, one core (issue 5)
+VOXELYZE_WORM_MS = 12.0  # Kriegman's Voxelyze, one 10,000-step worm evaluation, one core, this kind of machine
 VOXELYZE_WORM_STEPS = 0.8e6  # its steps/s for the 4-voxel worm; 46 k steps/s for a 48-voxel body
 
 

@@ -1,4 +1,4 @@
-"""Per-step cost of MuJoCo's contact and solver options (issue 5), at `physics.floor=mujoco`.
+"""Per-step cost of MuJoCo's contact and solver options (the lever study of 6ef8228), at `physics.floor=mujoco`.
 
 MuJoCo alone: pure C microseconds per MuJoCo step per simulation. Since the default floor is
 vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matter only at

@@ -36,7 +36,7 @@ LEVERS = [
     ),
     ("+ depth commanded", "+ the floor depth follows the commanded side", [C316, X8, LENGTH_RATE], VOXELYZE),
     ("+ strain-rate damper", "+ the damper resists d(length - rest)/dt", [C316, X8], VOXELYZE),
-    ("+ c = 224 N s/m", "+ Voxelyze's damper coefficient sqrt(m E s0) (the issue's prototype)", [X8], VOXELYZE),
+    ("+ c = 224 N s/m", "+ Voxelyze's damper coefficient sqrt(m E s0) (the parity work's first prototype)", [X8], VOXELYZE),
     ("+ beam bonds = voxelyze", "+ 17 tendons per bond: the beam's stiffness, its damping mode by mode", [], VOXELYZE),
     ("voxelyze, depth measured", "the preset with the depth from the measured side", ["physics.floor_depth=measured"], VOXELYZE),
     ("voxelyze, MuJoCo floor", "the preset with MuJoCo's floor contact instead", ["physics.floor=mujoco"], VOXELYZE),

@@ -1,4 +1,4 @@
-"""Where a MuJoCo step's time goes, per bond model: the ceiling each lever of issue 14 can reach.
+"""Where a MuJoCo step's time goes, per bond model: the ceiling each per-step lever can reach.
 
     python -m benchmarks.step_cost [--morph worm biped tripod block442 block444] [--steps 20000] [--repeat 3]
 
