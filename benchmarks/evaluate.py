@@ -26,7 +26,7 @@ import numpy as np
 
 from vsr_mj.build import build
 from vsr_mj.config import compose
-from vsr_mj.evaluator import usable_cores
+from vsr_mj.cores import usable_cores
 
 
 class _TimedBatch:

@@ -2,79 +2,29 @@
 
 Every control step: read senses (state after step k-1) -> controller -> target sides (clipped)
 -> tendon rest lengths -> `Batch.step`. Fitness is the centre of mass's displacement along +x
-over the n_sim control steps, in mm. A simulation that diverges (NaN, a MuJoCo warning or a
-`SimulationError`) gets fitness -inf and a flag, stops being stepped, and never disturbs the others.
-
-Stepping, the floor and the bond damper's rest-length term are `vsr_mj.simulation`'s. Uneven
-gravity is applied as a per-voxel external force m (g(k) - g_model) at each voxel's centre
-(`Simulation.external`), rather than by rewriting the model's gravity per simulation each step:
-the same physics (gravity acts at each body's centre of mass), at no per-step model copy.
+over the n_sim control steps, in mm. A simulation that diverges (`Simulation.diverged`: a
+MuJoCo error or warning at a step, a non-finite state at the end) gets fitness -inf and a flag,
+stops being stepped, and never disturbs the others. Stepping, the floor, the damper term and
+uneven gravity are `vsr_mj.simulation`'s.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import os
-import re
 
-import mujoco
 import numpy as np
 
 from vsr_mj import kernels
 from vsr_mj.controllers import Controller
+from vsr_mj.cores import usable_cores  # noqa: F401  (moved to vsr_mj.cores; importable here for one release)
 from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation
+from vsr_mj.simulation import MUJOCO_WARNINGS, Simulation, WarningLog, route_mujoco_warnings  # noqa: F401  (moved: old names for one release)
 
 log = logging.getLogger(__name__)
 
 WORST_FITNESS = -np.inf
-
-
-class WarningLog:
-    """MuJoCo's warnings, each kind logged the first time and counted after that.
-
-    A kind is the message with its numbers blanked ("... at DOF #. Time = #."), so a warning
-    that repeats every step or every individual is one log line; `flush` logs how many
-    repeats each kind had since and starts counting anew.
-    """
-
-    def __init__(self):
-        self.counts: dict[str, int] = {}
-        self.first: dict[str, str] = {}
-
-    def __call__(self, msg: str) -> None:
-        msg = msg.strip()
-        kind = re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", msg)
-        if kind not in self.counts:
-            self.counts[kind], self.first[kind] = 0, msg
-            log.warning("MuJoCo: %s", msg)
-        else:
-            self.counts[kind] += 1
-
-    def flush(self) -> None:
-        for kind, n in self.counts.items():
-            if n:
-                log.warning("MuJoCo: %d more warnings like %r", n, self.first[kind])
-        self.counts.clear()
-        self.first.clear()
-
-
-MUJOCO_WARNINGS = WarningLog()
-
-
-def _route_mujoco_warnings() -> None:
-    """Send MuJoCo's warnings to `MUJOCO_WARNINGS` instead of MUJOCO_LOG.TXT in the cwd."""
-    if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
-
-
-def usable_cores() -> int:
-    """The number of cores this process may run on (its CPU affinity, else os.cpu_count())."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+_route_mujoco_warnings = route_mujoco_warnings  # its old name, for one release
 
 
 @dataclasses.dataclass
@@ -115,7 +65,7 @@ class Evaluator:
     def __init__(self, robot: Robot, controller: Controller, capacity: int, nthread: int | None = None):
         if controller.n != robot.n:
             raise ValueError(f"controller is for {controller.n} voxels, robot has {robot.n}")
-        _route_mujoco_warnings()
+        route_mujoco_warnings()
         self.robot, self.controller = robot, controller
         self.capacity = int(capacity)
         self.n_sim = robot.sim.n_sim
@@ -123,12 +73,9 @@ class Evaluator:
         self.nthread = min(int(nthread), self.capacity)
         self.simulation = Simulation(robot, self.capacity, self.nthread)
         self.batch = self.simulation.batch
-        self._warning = self.batch.warning
         self._sides = np.empty((self.capacity, robot.n))
         self._lo, self._hi = controller.side_limits()
         self._sensor = robot.sensor(self.capacity)
-        self._g_model = np.array(robot.model.opt.gravity)
-        self._mass = robot.model.body_mass[robot.body_ids]  # (n,)
         self.n_diverged = 0  # over this evaluator's life, for the run log
 
     def evaluate(
@@ -156,16 +103,14 @@ class Evaluator:
         P = len(theta)
         if not 1 <= P <= self.capacity:
             raise ValueError(f"population of {P} does not fit this evaluator's capacity {self.capacity}")
+        sim = self.simulation
         dg = None
         if gravity is not None:
             gravity = np.asarray(gravity, dtype=np.float64)
             if gravity.shape != (self.n_sim, 3):
                 raise ValueError(f"gravity schedule must be ({self.n_sim}, 3), got {gravity.shape}")
-            dg = gravity - self._g_model
-            if not dg.any():
-                dg = None
+            dg = sim.gravity_offsets(gravity)
         policy = c.bind(theta)
-        sim = self.simulation
         sim.reset(P)
         self._sensor.reset()
         qpos, qvel = sim.qpos[:P], sim.qvel[:P]
@@ -188,14 +133,10 @@ class Evaluator:
             kernels.clip(sides, self._lo, self._hi)
             sim.set_sides(sides)
             if dg is not None:
-                sim.external[:P] = self._mass[:, None] * dg[k]
-            for i, why in sim.step(step_ids).items():
-                messages[int(i)] = f"step {k}: {why}"
-            if kernels.any_warning(self._warning, P):
-                for i in np.flatnonzero(self._warning[:P, :, 1].any(axis=1) & active):
-                    w = np.flatnonzero(self._warning[i, :, 1])
-                    names = ", ".join(mujoco.mjtWarning(int(j)).name for j in w)
-                    messages.setdefault(int(i), f"step {k}: MuJoCo warning {names}")
+                sim.apply_gravity(dg[k])
+            failed = sim.step(step_ids)
+            for i, why in sim.diverged(failed, active, state=False).items():  # the state: once, at the end
+                messages.setdefault(i, f"step {k}: {why}")
             if rec is not None:  # what was commanded at step k, diverged or not
                 rec["sides"][active, k] = sides[active]
                 if senses is not None:
@@ -213,9 +154,8 @@ class Evaluator:
                 rec["velocities"][active, k + 1] = r.velocities(qvel)[active]
         final = r.com(qpos)
         fitness = (final[:, 0] - com0[:, 0]) * 1e3
-        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        for i in np.flatnonzero(~finite & active):
-            messages[int(i)] = "non-finite state at the end"
+        for i, why in sim.diverged({}, active).items():
+            messages[i] = f"{why} at the end"
         diverged = np.zeros(P, dtype=bool)
         diverged[list(messages)] = True
         fitness[diverged] = WORST_FITNESS
@@ -223,7 +163,6 @@ class Evaluator:
             self.n_diverged += int(diverged.sum())
             i, why = min(messages.items())
             log.warning("%d of %d individuals diverged (fitness -inf); the first, %d: %s", len(messages), P, i, why)
-        self._warning[:P] = 0
         return Evaluation(fitness, diverged, com, rec, messages)
 
     def _records(self, P: int) -> dict[str, np.ndarray]:

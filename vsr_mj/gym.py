@@ -18,8 +18,9 @@ physics, sim, env: its evolution scenario's gravity and its terrain), stepped by
   evaluator's fitness of the same controls).
 - Episode: `sim.n_sim` control steps; each env step holds its action for `action_repeat` of
   them (which must divide n_sim), so an episode is n_sim / action_repeat steps, then truncated. A
-  copy whose simulation diverges (a MuJoCo error or warning, a non-finite state) terminates
-  with reward 0, a zero observation and `info["diverged"]`.
+  copy whose simulation diverges (the evaluator's rule, `Simulation.diverged`: a MuJoCo error or
+  warning, a non-finite state, here checked at every control step) terminates with reward 0, a
+  zero observation and `info["diverged"]`.
 - `render_mode="rgb_array"`: the run videos' off-screen camera and colours (`vsr_mj.render`).
 
 `VoxelRobotVectorEnv` steps P copies on one `mujoco.batch.Batch` (next-step autoreset); copy i
@@ -35,8 +36,10 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from vsr_mj import kernels
+from vsr_mj.build import build
 from vsr_mj.config import ConfigError, compose
+from vsr_mj.cores import usable_cores
+from vsr_mj.simulation import Simulation, route_mujoco_warnings
 
 ENV_ID = "vsr_mj/VoxelRobot-v0"
 
@@ -45,21 +48,16 @@ class _World:
     """P copies of one robot's world, each with its own clock, on one Simulation."""
 
     def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None):
-        from vsr_mj.build import build
-        from vsr_mj.evaluator import _route_mujoco_warnings, usable_cores
-
         cfg = cfg if cfg is not None else compose(list(overrides))
         if isinstance(action_repeat, bool) or not isinstance(action_repeat, (int, np.integer)) or action_repeat < 1:
             raise ConfigError(f"action_repeat: must be an integer >= 1, got {action_repeat!r}")
         n_sim = int(cfg.sim.n_sim)
         if n_sim % action_repeat:
             raise ConfigError(f"action_repeat: {action_repeat} does not divide sim.n_sim = {n_sim}")
-        _route_mujoco_warnings()
+        route_mujoco_warnings()
         nthread = min(nthread or cfg.sim.nthread or usable_cores(), P)
         parts = build(cfg, capacity=1, nthread=1)  # the wiring; its own evaluator is not used
         self.cfg, self.robot, self.P = cfg, parts.robot, P
-        from vsr_mj.simulation import Simulation
-
         self.sim = Simulation(self.robot, P, nthread)
         self.sensor = self.robot.sensor(P)
         self.n_sim, self.repeat = n_sim, int(action_repeat)
@@ -67,10 +65,7 @@ class _World:
         c = cfg.controller
         self.s0, self.delta_s = float(cfg.physics.side_m), float(c.delta_s_m)
         self.omega_dt = 2.0 * np.pi * float(c.frequency_hz) * self.robot.control_period_s
-        g = parts.gravity[parts.evolution]
-        dg = g - np.array(self.robot.model.opt.gravity)
-        self.dg = dg if dg.any() else None
-        self._mass = self.robot.model.body_mass[self.robot.body_ids]
+        self.dg = self.sim.gravity_offsets(parts.gravity[parts.evolution])
         self._x_cols = self.robot._pos_cols[:, 0]  # qpos columns of the voxels' x: the CoM's x is their mean
         n = self.robot.n
         self.n_obs = 3 * n + 1
@@ -78,13 +73,11 @@ class _World:
         self.alive = np.ones(P, dtype=bool)
         self.senses = np.zeros((P, n, 3))
         self.sides = np.full((P, n), self.s0)
-        self._warning = self.sim.batch.warning
         self.sim.reset(P)
 
     def restart(self, ids: np.ndarray) -> None:
         self.sim.restart(ids)
         self.sensor.reset(ids)
-        self._warning[ids] = 0
         self.k[ids] = 0
         self.alive[ids] = True
         self.sides[ids] = self.s0
@@ -127,13 +120,8 @@ class _World:
                     break
             sim.set_sides(self.sides)
             if self.dg is not None:
-                sim.external[:P] = self._mass[None, :, None] * self.dg[np.minimum(self.k, self.n_sim - 1)][:, None, :]
-            failed = sim.step(None if everyone else live)
-            bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-            if failed:
-                bad[list(failed)] = True
-            if kernels.any_warning(self._warning, P):
-                bad |= self._warning[:P, :, 1].any(axis=1)
+                sim.apply_gravity(self.dg[np.minimum(self.k, self.n_sim - 1)])  # each copy at its own clock
+            bad = sim.diverged(sim.step(None if everyone else live), run)  # the state too, at every step
             senses = self.sensor.read(qpos, qvel)
             if everyone:
                 self.k += 1
@@ -141,8 +129,8 @@ class _World:
             else:
                 self.k[live] += 1
                 self.senses[live] = senses[live]
-            if bad.any():
-                diverged |= bad & run
+            if bad:
+                diverged[list(bad)] = True
                 everyone = False
         x1 = qpos[:, self._x_cols].mean(axis=1)
         ok = run & ~diverged

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
 CONFIG = "config.yaml"  # the resolved config of the run
 HISTORY = "history.csv"
@@ -48,8 +50,15 @@ HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_s
 VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
 
 
-def fingerprint(config: dict, drop: tuple[str, ...] = ()) -> dict:
-    """A resolved config (plain dict) without the `VOLATILE` keys and the dotted keys in `drop`."""
+def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:
+    """A config without the `VOLATILE` keys and the dotted keys in `drop`, as a plain dict.
+
+    Args:
+        config: a resolved config (plain dict), or a DictConfig (resolved here).
+        drop: more dotted keys to leave out.
+    """
+    if isinstance(config, DictConfig):
+        config = OmegaConf.to_container(config, resolve=True)
     d = json.loads(json.dumps(config))  # a deep copy
     for key in (*VOLATILE, *drop):
         node = d
@@ -59,6 +68,11 @@ def fingerprint(config: dict, drop: tuple[str, ...] = ()) -> dict:
         if isinstance(node, dict):
             node.pop(leaf, None)
     return d
+
+
+def digest(fp: dict) -> str:
+    """A short hash of a fingerprint (result.json's `fingerprint`): 16 hex digits of its sorted-key JSON's SHA-256."""
+    return hashlib.sha256(json.dumps(fp, sort_keys=True).encode()).hexdigest()[:16]
 
 
 class RecordError(ValueError):

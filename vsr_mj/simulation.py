@@ -1,35 +1,72 @@
-"""Stepping P simulations of one robot: MuJoCo's step plus what MuJoCo does not do for us.
+"""Stepping P simulations of one robot: MuJoCo's step, what MuJoCo does not do for us, and the rule for "diverged".
 
-MuJoCo integrates the voxels, their tendon bonds and their collisions with each other. Two
-pieces of the paper's engine are not MuJoCo's and are done here, every MuJoCo step:
+MuJoCo integrates the voxels, their tendon bonds and their collisions with each other. Done here,
+every MuJoCo step:
 
-- The floor (`physics.floor: centre`): Voxelyze's rule, a force at each voxel's centre with no
-  moment (`kernels.floor_before`, `kernels.floor_after`). The normal force is
-  k (0.5 side - z) - c v_z with k = ratio E s0 and c = zeta 2 sqrt(m E s0), its depth set by the
-  voxel's commanded side (`physics.floor_depth`), so a voxel that expands lifts the body.
-  Friction is Coulomb with sticking: a voxel at lateral rest is held while the lateral force on
-  it is below mu_s N (its lateral position and velocity are kept through the step); a sliding one
-  feels mu_d N against its motion and is stopped, not reversed, when that would stop it within
-  the step. The floor is horizontal at z = 0, or a terrain's height field (`vsr_mj.terrain`):
-  then `kernels.floor_before_terrain` / `floor_after_terrain` take its height and normal under
-  each centre, and the robot is lifted onto it if it starts on it.
+- The floor (`physics.floor: centre`): Voxelyze's rule, a force at each voxel's centre; its one
+  description is `kernels.floor_before` (on a terrain, `kernels.floor_before_terrain`).
 - The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the controls carry
   tau d(rest)/dt on top of the rest lengths (`kernels.rest_rate`).
+- Uneven gravity, as a force at each voxel's centre (`Simulation.apply_gravity`).
 
 The controls are the bond tendons' rest lengths, written into the Batch's per-simulation
 `tendon_lengthspring` (the tendons are springs; the model has no actuators).
 
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
-the tests, the benchmarks) steps it through this class, so the physics is the same everywhere.
+the gym, the tests, the benchmarks) steps it through this class, so the physics is the same
+everywhere, and so is what counts as diverged (`Simulation.diverged`).
 """
 
 from __future__ import annotations
+
+import logging
+import re
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
 from vsr_mj import kernels
+
+log = logging.getLogger(__name__)
+
+
+class WarningLog:
+    """MuJoCo's warnings, each kind logged the first time and counted after that.
+
+    A kind is the message with its numbers blanked ("... at DOF #. Time = #."), so a warning
+    that repeats every step or every individual is one log line; `flush` logs how many
+    repeats each kind had since and starts counting anew.
+    """
+
+    def __init__(self):
+        self.counts: dict[str, int] = {}
+        self.first: dict[str, str] = {}
+
+    def __call__(self, msg: str) -> None:
+        msg = msg.strip()
+        kind = re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", msg)
+        if kind not in self.counts:
+            self.counts[kind], self.first[kind] = 0, msg
+            log.warning("MuJoCo: %s", msg)
+        else:
+            self.counts[kind] += 1
+
+    def flush(self) -> None:
+        for kind, n in self.counts.items():
+            if n:
+                log.warning("MuJoCo: %d more warnings like %r", n, self.first[kind])
+        self.counts.clear()
+        self.first.clear()
+
+
+MUJOCO_WARNINGS = WarningLog()
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to `MUJOCO_WARNINGS` (the run's log) instead of MUJOCO_LOG.TXT in the cwd."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
 
 
 class Simulation:
@@ -58,10 +95,11 @@ class Simulation:
         self._spring = b.expand("tendon_lengthspring")  # (nsim, ntendon, 2), live
         self.lengths = np.empty((self.nsim, robot.model.ntendon))
         self._xfrc = b.bind("xfrc_applied")
+        self._warning = b.warning  # (nsim, nwarning, 2) live: MuJoCo's warning counters
         phys, p = robot.physics, robot.params
         self.floor = phys.floor == "centre"
         if self.floor:  # outputs must be bound before the first call
-            self._qfrc = (b.bind("qfrc_passive"), b.bind("qfrc_constraint"))  # the model has no actuators
+            self._qfrc = (b.bind("qfrc_passive"), b.bind("qfrc_constraint"))  # every joint force there is
         self.substeps = robot.sim.substeps
         self.timestep_s = robot.sim.timestep_s
         self.external = np.zeros((self.nsim, robot.n, 3))
@@ -105,6 +143,7 @@ class Simulation:
         if self._lift:
             self.qpos[np.ix_(ids, r._pos_cols[:, 2])] += self._lift
         self._xfrc[ids] = 0.0
+        self._warning[ids] = 0
         self.external[ids] = 0.0
         rest = r.rest_lengths()
         self._prev_rest[ids] = rest
@@ -124,6 +163,65 @@ class Simulation:
         self._rest_pending = False
         if self._depth == "commanded":
             self._depth_sides[:P] = sides
+
+    def gravity_offsets(self, gravity: np.ndarray) -> np.ndarray | None:
+        """What `apply_gravity` takes for a gravity schedule: g(k) - g_model at each control step.
+
+        Args:
+            gravity: (T, 3) gravity per control step (m/s^2).
+
+        Returns:
+            (T, 3) m/s^2, or None where the schedule is the model's own gravity throughout.
+        """
+        dg = np.asarray(gravity, dtype=np.float64) - self._gravity
+        return dg if dg.any() else None
+
+    def apply_gravity(self, dg: np.ndarray) -> None:
+        """Gravity g_model + dg from now on: the force m dg at each voxel's centre (`external`).
+
+        Rather than the model's gravity rewritten per simulation each step: the same physics
+        (gravity acts at each body's centre of mass), at no per-step model copy.
+
+        Args:
+            dg: (3,) the same for all P simulations, or (P, 3) one row each (m/s^2), rows of
+                `gravity_offsets`.
+        """
+        P = self._P
+        if dg.ndim == 1:
+            self.external[:P] = self._mass[:, None] * dg
+        else:
+            self.external[:P] = self._mass[None, :, None] * dg[:, None, :]
+
+    def diverged(self, failed: dict[int, str], among: np.ndarray, *, state: bool = True) -> dict[int, str]:
+        """The rule for "diverged", after a `step`: which of the simulations `among` diverged, and why.
+
+        A simulation has diverged when MuJoCo failed on it in the step (`failed`: its error
+        message), when MuJoCo flagged a warning for it since its reset ("MuJoCo warning
+        mjWARN_..."), or, with `state`, when its position or velocity holds NaN or inf
+        ("non-finite state"). A non-finite state stays so: the evaluator asks for it once, at
+        the end, the gym at every step (an episode ends there).
+
+        Args:
+            failed: simulation -> MuJoCo's error message, what the last `step` returned.
+            among: (P,) bool, the simulations to judge.
+            state: also check the state.
+
+        Returns:
+            simulation -> the first reason that applies; failures first, then warnings, then
+            states, each in ascending order.
+        """
+        P = self._P
+        out = {int(i): why for i, why in failed.items() if among[i]}
+        w = self._warning
+        if kernels.any_warning(w, P):
+            for i in np.flatnonzero(w[:P, :, 1].any(axis=1) & among):
+                names = ", ".join(mujoco.mjtWarning(int(j)).name for j in np.flatnonzero(w[i, :, 1]))
+                out.setdefault(int(i), f"MuJoCo warning {names}")
+        if state:
+            finite = np.isfinite(self.qpos[:P]).all(axis=1) & np.isfinite(self.qvel[:P]).all(axis=1)
+            for i in np.flatnonzero(~finite & among):
+                out.setdefault(int(i), "non-finite state")
+        return out
 
     def step(self, ids: np.ndarray | None = None) -> dict[int, str]:
         """Advance one control period (`sim.substeps` MuJoCo steps) for simulations `ids`.
