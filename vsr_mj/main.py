@@ -22,16 +22,20 @@ from omegaconf import DictConfig, OmegaConf
 
 from vsr_mj import checkpoint, config, gl, records, render, sweep
 from vsr_mj.build import build
-from vsr_mj.checkpoint import CHECKPOINT_VERSION  # noqa: F401  (moved to vsr_mj.checkpoint; importable here for one release)
 from vsr_mj.cli import EXIT_CONFIG, EXIT_DIVERGED, EXIT_FAILED, Progress, RunDiverged, duration, user_errors
 from vsr_mj.config import ConfigError
-from vsr_mj.cores import job_threads as default_nthread  # noqa: F401  (moved to vsr_mj.cores; importable here for one release)
+from vsr_mj.cores import job_threads
 from vsr_mj.evolution import AFPO
 from vsr_mj.records import fingerprint
 from vsr_mj.simulation import MUJOCO_WARNINGS
 
 config.register()
 log = logging.getLogger("vsr_mj")
+
+# Names that moved (to checkpoint, cores), importable from here for one release; likewise the
+# imported fingerprint, EXIT_DIVERGED, RunDiverged and Progress.
+CHECKPOINT_VERSION = checkpoint.CHECKPOINT_VERSION
+default_nthread = job_threads
 
 
 def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> records.Result:
@@ -60,6 +64,7 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
 
 
 def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> records.Result:
+    """`run` with `out` locked: refuse or resume by what the folder holds, evolve, checkpoint, record."""
     fp = fingerprint(cfg)
     label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
     ck_path = out / records.CHECKPOINT
@@ -76,7 +81,7 @@ def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> records.Re
     if has_checkpoint and not cfg.resume:
         raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
     ck = checkpoint.read(ck_path, fp) if has_checkpoint else None
-    nthread = default_nthread(cfg)
+    nthread = job_threads(cfg)
     parts = build(cfg, capacity=cfg.ea.n_pop + 1, nthread=nthread)
     ctrl, evaluator = parts.controller, parts.evaluator
     restored = ck.restore(ck_path, cfg, ctrl) if ck is not None else None

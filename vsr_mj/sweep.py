@@ -21,6 +21,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 
 from vsr_mj import records
+from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
 
 FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
 FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures
@@ -92,14 +93,14 @@ class SweepCallback(Callback):
             _lock = records.FolderLock(sweep_dir).acquire()
         except records.FolderBusy as e:
             print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
-            raise SystemExit(2) from None
+            raise SystemExit(EXIT_CONFIG) from None
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
         problem = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
         if problem:
             print(f"vsr_mj.main: error: {problem}; no job was run", file=sys.stderr, flush=True)
             _lock.release()
             _lock = None
-            raise SystemExit(1)
+            raise SystemExit(EXIT_FAILED)
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         global _lock
@@ -116,7 +117,7 @@ class SweepCallback(Callback):
                 file=sys.stderr,
                 flush=True,
             )
-            raise SystemExit(1)
+            raise SystemExit(EXIT_FAILED)
         finally:
             shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
             if _lock is not None:
