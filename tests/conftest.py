@@ -134,3 +134,65 @@ def compose_main(overrides=(), config_name="config", return_hydra_config=False):
 def group_options(group: str) -> list[str]:
     """The option names of a config group in conf/."""
     return sorted(p.stem for p in (ROOT / "conf" / group).glob("*.yaml"))
+
+
+# ---------------------------------------------------------------------------- run folders, shared by the tests of records
+SMALL = ["experiment=smoke"]
+
+
+def start_main(*overrides, **kw):
+    """`python -m vsr_mj.main overrides` as a process of its own (to be killed, or run beside another)."""
+    import subprocess
+
+    return subprocess.Popen(
+        [sys.executable, "-m", "vsr_mj.main", *overrides], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw
+    )
+
+
+def wait_for_generation(folder: Path, proc, gen: int = 1, timeout: float = 120) -> None:
+    """Wait until `folder`'s checkpoint holds generation `gen` (AssertionError if `proc` ends first)."""
+    import json
+    import time
+
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        try:
+            if json.loads((folder / "checkpoint.json").read_text())["generation"] >= gen:
+                return
+        except (FileNotFoundError, json.JSONDecodeError):
+            pass
+        time.sleep(0.02)
+    raise AssertionError(f"no checkpoint of generation {gen} in {folder} (exit {proc.poll()})")
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under `folder`: relative path -> bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory):
+    """A finished smoke run (nonsensing controller), shared: tests copy it, never change it."""
+    d = tmp_path_factory.mktemp("finished") / "run"
+    res = cli("vsr_mj.main", *SMALL, "controller=nonsensing", f"hydra.run.dir={d}")
+    assert res.returncode == 0, res.stderr
+    return d
+
+
+def crafted(finished_run: Path, folder: Path, **best_changes) -> Path:
+    """A copy of `finished_run`'s best, result and config in `folder`/crafted, best.json changed at dotted keys."""
+    from vsr_mj import records
+
+    run = folder / "crafted"
+    run.mkdir(parents=True)
+    for name in (records.BEST, records.RESULT, records.CONFIG):
+        (run / name).write_bytes((finished_run / name).read_bytes())
+    best = records.read_json(run / records.BEST)
+    for path, value in best_changes.items():
+        node = best
+        *parents, leaf = path.split(".")
+        for p in parents:
+            node = node[p]
+        node[leaf] = value
+    records.write_json(run / records.BEST, best)
+    return run

@@ -1,10 +1,11 @@
-"""Controllers: parameter counts, bounds, eq. 1, the MLP of eq. 2-3, bad parameters, plugins."""
+"""Controllers: parameter counts, bounds, eq. 1, the MLP of eq. 2-3, bad parameters, plugins, the allow-list."""
 
 import numpy as np
 import pytest
+from conftest import crafted, gl_problem, run_cli
 from omegaconf import OmegaConf
 
-from vsr_mj import controllers
+from vsr_mj import controllers, records
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import InvalidParameters
 from vsr_mj.controllers.nonsensing import NonSensing
@@ -110,3 +111,28 @@ def test_a_plugin_controller_needs_only_a_module_and_a_yaml():
     node = OmegaConf.merge(_cfg(cls=None), node)
     c = controllers.load(node, 4, 1e-4)
     assert type(c).__name__ == "Constant" and c.n_params == 4 and c.spread == 0.5
+
+
+EVIL = """
+from pathlib import Path
+Path(__file__).with_name("IMPORTED").write_text("code from a run folder ran")
+from vsr_mj.controllers.nonsensing import NonSensing as Evil
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.robustness
+def test_a_record_naming_foreign_code_runs_none_unless_allowed(finished_run, tmp_path):
+    run = crafted(finished_run, tmp_path, **{"config.controller.cls": "evil_ctrl.Evil", "cls": "evil_ctrl.Evil"})
+    (tmp_path / "evil_ctrl.py").write_text(EVIL)  # importable from the cwd
+    env = {"PYTHONPATH": str(tmp_path)}
+    res = run_cli("vsr_mj.render", str(run), "--no-video", cwd=tmp_path, env=env)
+    assert res.returncode == 2
+    assert "'evil_ctrl.Evil', which is not a built-in controller" in res.stderr and "--allow-controller evil_ctrl.Evil" in res.stderr
+    assert not (tmp_path / "IMPORTED").exists()
+    assert {p.name for p in run.iterdir()} == {records.BEST, records.RESULT, records.CONFIG}
+    if gl_problem():
+        pytest.skip(f"no off-screen OpenGL for the allowed render: {gl_problem()}")
+    res = run_cli("vsr_mj.render", str(run), "--no-video", "--allow-controller", "evil_ctrl.Evil", cwd=tmp_path, env=env)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "IMPORTED").exists() and (run / "strip.png").exists()

@@ -1,9 +1,10 @@
-"""MJCF export: the CLI, the file's contents, and a bit-identical reload."""
+"""MJCF export: the CLI, the file's contents, a bit-identical reload, and bad arguments."""
 
 import copy
 
 import mujoco
 import numpy as np
+import pytest
 from conftest import built, cli
 
 from vsr_mj.robot import voxel_name
@@ -56,7 +57,23 @@ def test_export_of_a_bad_morphology_fails_cleanly(tmp_path):
 
 def test_export_rejects_a_typo_and_a_bad_value(tmp_path):
     res = cli("vsr_mj.export", "physics.youngs_modulus=1", f"out={tmp_path / 'x.xml'}")
-    assert res.returncode != 0 and "physics.youngs_modulus" in res.stderr
+    assert res.returncode == 1  # a Hydra composition error
+    assert "Could not override 'physics.youngs_modulus'" in res.stderr and "Key 'youngs_modulus' not in 'PhysicsConfig'" in res.stderr
     res = cli("vsr_mj.export", "sim.timestep_s=-0.001", f"out={tmp_path / 'x.xml'}")
     assert res.returncode == 2 and "sim.timestep_s: must be > 0" in res.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("out=robot.txt", "out: 'robot.txt' must be the path of an .xml file"),
+        ("physics.side_m=inf", "physics.side_m: must be a finite number, got inf"),
+        ("sim.timestep_s=0", "sim.timestep_s: must be > 0, got 0.0"),
+    ],
+)
+def test_bad_export_arguments_write_nothing(tmp_path, override, message):
+    res = cli("vsr_mj.export", override, cwd=tmp_path)
+    assert res.returncode == 2 and message in res.stderr
+    assert list(tmp_path.rglob("*")) == []

@@ -137,3 +137,16 @@ def test_non_finite_or_misshapen_actions_are_refused():
         env.step(np.array([0.0, np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="expected 4 numbers"):
         env.step(np.zeros(3))
+
+
+def test_a_mujoco_warning_ends_that_copys_episode_as_diverged():
+    import mujoco
+
+    venv = vg.VoxelRobotVectorEnv(3, SHORT)
+    venv.reset()
+    venv._world.sim.batch.warning[1, int(mujoco.mjtWarning.mjWARN_BADQACC), 1] = 1  # as if MuJoCo had flagged copy 1
+    obs, reward, term, trunc, info = venv.step(np.zeros((3, 4)))
+    assert term.tolist() == [False, True, False] and info["diverged"].tolist() == [False, True, False]
+    assert reward[1] == 0.0 and np.all(obs[1] == 0.0) and reward[0] != 0.0
+    obs, reward, term, _, _ = venv.step(np.zeros((3, 4)))  # restarted: the warning is forgotten
+    assert not term.any()

@@ -1,31 +1,23 @@
-"""The application: run records, determinism, SIGKILL and resume, bad input, sweeps, experiments."""
+"""The application: run records, determinism, bad input and values, a run that diverged, experiments."""
 
 import csv
-import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, cli, compose_main, group_options
+from conftest import SMALL, cli, compose_main, group_options
 
 from vsr_mj import records
+from vsr_mj.config import ConfigError
+from vsr_mj.main import run
 
-SMALL = ["experiment=smoke"]
+DIVERGING = ["experiment=smoke", "controller=nonsensing", "sim.timestep_s=0.003"]  # every evaluation blows up
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
 
 
 def history_without_wall(run_dir: Path):
     rows = records.read_history(run_dir / records.HISTORY)
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
-
-
-def best_theta(run_dir: Path):
-    return records.read_json(run_dir / records.BEST)["theta"]
 
 
 def main(*overrides, cwd=None):
@@ -80,106 +72,96 @@ def test_same_seed_same_result_at_one_and_two_threads(tmp_path):
     assert history_without_wall(a) != history_without_wall(c)  # the seed matters
 
 
-@pytest.mark.slow
-def test_sigkill_and_resume_equals_an_uninterrupted_run(tmp_path):
-    over = ["experiment=smoke", "ea.n_pop=6", "ea.n_gen=14", "sim.n_sim=600", "controller=sensing", "seed=2"]
-    whole, killed = tmp_path / "whole", tmp_path / "killed"
-    assert main(*over, f"hydra.run.dir={whole}").returncode == 0
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vsr_mj.main", *over, f"hydra.run.dir={killed}"],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    ck = killed / records.CHECKPOINT
-    deadline = time.time() + 120
-    gen = -1
-    while time.time() < deadline and proc.poll() is None:
-        try:
-            gen = json.loads(ck.read_text())["generation"]
-        except (FileNotFoundError, json.JSONDecodeError):
-            pass
-        if gen >= 4:
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the run finished before it could be killed"
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert not (killed / records.RESULT).exists()
-    res = main(*over, f"hydra.run.dir={killed}")
-    assert res.returncode == 2 and "resume=true" in res.stderr  # no silent restart
-    res = main(*over, "resume=true", f"hydra.run.dir={killed}")
-    assert res.returncode == 0, res.stderr
-    assert "resuming after generation" in res.stdout
-    assert history_without_wall(killed) == history_without_wall(whole)
-    best_so_far = [h["best_fitness_mm"] for h in history_without_wall(whole)]
-    assert best_so_far == sorted(best_so_far) and len(best_so_far) == 15
-    assert best_theta(killed) == best_theta(whole)
-    w, k = (records.read_json(d / records.RESULT) for d in (whole, killed))
-    assert (w["fitness_mm"], w["evaluations"], w["simulations"]) == (k["fitness_mm"], k["evaluations"], k["simulations"])
-
-
 def _no_result(d: Path):
     names = {p.name for p in d.iterdir()} if d.exists() else set()
     return not names & {records.RESULT, records.BEST, records.HISTORY}
 
 
 @pytest.mark.parametrize(
-    "override, fragment",
+    "override, code, fragment",
     [
-        ("morph=snake", "Could not find 'morph/snake'"),
-        ("controller=smart", "Could not find 'controller/smart'"),
-        ("ea.npop=5", "Could not override 'ea.npop'"),
-        ("ea.n_pop=0", "ea.n_pop: must be >= 1, got 0"),
-        ("sim.timestep_s=-0.001", "sim.timestep_s: must be > 0"),
-        ("ea.n_gen=ten", "ea.n_gen"),
-        ("morph.layers=[['#.#']]", "morph.layers: the voxels are not face-connected"),
+        ("morph=snake", 1, "Could not find 'morph/snake'"),  # 1: Hydra's composition errors
+        ("controller=smart", 1, "Could not find 'controller/smart'"),
+        ("ea.npop=5", 1, "Could not override 'ea.npop'"),
+        ("ea.n_gen=ten", 1, "Value 'ten' of type 'str' could not be converted to Integer\n    full_key: ea.n_gen"),
+        ("ea.n_pop=0", 2, "ea.n_pop: must be >= 1, got 0"),  # 2: vsr_mj's own checks (cli.EXIT_CONFIG)
+        ("sim.timestep_s=-0.001", 2, "sim.timestep_s: must be > 0"),
+        ("morph.layers=[['#.#']]", 2, "morph.layers: the voxels are not face-connected"),
     ],
 )
-def test_bad_input_fails_clearly_and_leaves_no_result(tmp_path, override, fragment):
+def test_bad_input_fails_clearly_and_leaves_no_result(tmp_path, override, code, fragment):
     res = main(*SMALL, override, f"hydra.run.dir={tmp_path / 'run'}")
-    assert res.returncode != 0
+    assert res.returncode == code, res.stderr
     assert fragment in res.stderr
     assert _no_result(tmp_path / "run")
 
 
-def test_corrupt_and_mismatched_checkpoints_are_refused(tmp_path):
-    run = tmp_path / "run"
-    run.mkdir()
-    (run / records.CHECKPOINT).write_text('{"version": 1, "generation": ')
-    res = main(*SMALL, "resume=true", f"hydra.run.dir={run}")
-    assert res.returncode == 2 and "corrupt checkpoint" in res.stderr and "checkpoint.json" in res.stderr
-    assert _no_result(run)
+BAD_VALUES = [
+    ("seed=-1", "seed: must be >= 0, got -1"),
+    ("ea.sigma_mut=inf", "ea.sigma_mut: must be a finite number, got inf"),
+    ("ea.p_mut=1.5", "ea.p_mut: must be <= 1, got 1.5"),
+    ("ea.n_gen=-1", "ea.n_gen: must be >= 0, got -1"),
+    ("controller.frequency_hz=inf", "controller.frequency_hz: must be a finite number, got inf"),
+    ("controller.frequency_hz=nan", "controller.frequency_hz: must be a finite number, got nan"),
+    ("controller.delta_s_m=-0.001", "controller.delta_s_m: must be > 0"),
+    ("controller.params.init_range=nan", "controller.params.init_range: must be a finite number"),
+    ("env.gravity_norm=inf", "env.gravity_norm: must be a finite number, got inf"),
+    ("render.fps=-1", "render.fps: must be > 0, got -1.0"),
+    ("render.width=0", "render.width: must be >= 2, got 0"),
+    ("physics.youngs_modulus_pa=nan", "physics.youngs_modulus_pa: must be a finite number, got nan"),
+    ("physics.poisson_ratio=0.5", "physics.poisson_ratio: must be < 0.5, got 0.5"),
+    ("sim.timestep_s=inf", "sim.timestep_s: must be a finite number, got inf"),
+    ("sim.nthread=0", "sim.nthread: must be >= 1, got 0"),
+    ("morph.name=../x", "morph.name: '../x' is not a valid name"),
+    ("scenarios.flat=[{type: constant, value: inf}]", "scenarios.flat[0].value: must be a finite number, got inf"),
+]
 
-    other = tmp_path / "other"
-    proc = main(*SMALL, "ea.n_gen=5", f"hydra.run.dir={other}")
-    assert proc.returncode == 0
-    (other / records.RESULT).unlink()  # as if killed before the end
-    res = main(*SMALL, "ea.n_gen=6", "resume=true", f"hydra.run.dir={other}")
-    assert res.returncode == 2
-    assert "written by another config" in res.stderr and "ea.n_gen (5 in the checkpoint, 6 now)" in res.stderr
-    assert not (other / records.RESULT).exists()
+
+@pytest.mark.robustness
+@pytest.mark.parametrize("override, message", BAD_VALUES, ids=[b[0] for b in BAD_VALUES])
+def test_every_bad_value_is_refused_before_anything_is_written(tmp_path, override, message):
+    cfg = compose_main([*SMALL, override])
+    with pytest.raises(ConfigError) as e:
+        run(cfg, tmp_path / "run")
+    assert message in str(e.value)
+    assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
-def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
-    sweep = tmp_path / "sweep"
-    res = main(
-        "-m",
-        *SMALL,
-        "morph=worm,biped",
-        "controller=sensing,nonsensing",
-        "seed=0,1",
-        f"hydra.sweep.dir={sweep}",
-        f"hydra/launcher={launcher}",
+@pytest.mark.robustness
+def test_nonsensing_amplitude_and_the_cli_exit(tmp_path):
+    res = main(*SMALL, "controller=nonsensing", "controller.params.amplitude_m=inf", f"hydra.run.dir={tmp_path / 'run'}")
+    assert res.returncode == 2 and "controller.params.amplitude_m: must be a finite number, got inf" in res.stderr
+    assert list((tmp_path / "run").iterdir()) == []  # not even main.log
+
+
+@pytest.mark.robustness
+def test_a_run_in_which_everything_diverged_ends_honestly(tmp_path):
+    run_dir = tmp_path / "run"
+    res = main(*DIVERGING, f"hydra.run.dir={run_dir}")
+    assert res.returncode == 3
+    assert "every one of the 14 evaluations diverged: no result" in res.stderr
+    result = records.read_json(run_dir / records.RESULT)
+    assert result["status"] == "diverged" and result["fitness_mm"] is None
+    com = records.read_npz(run_dir / records.TRAJECTORIES)["com_flat"]
+    finite = np.isfinite(com).all(axis=1)
+    k = int(np.argmin(finite))
+    assert 0 < k < len(com) and finite[:k].all() and np.isnan(com[k:]).all()  # NaN after the divergence
+    simulated = com[:k]  # what was simulated up to the divergence: no uninitialised memory (4.7e-310, zero rows)
+    assert np.all((simulated == 0) | (np.abs(simulated) > 1e-200)) and np.all(simulated[:, 2] != 0)
+    res = main(*DIVERGING, "resume=true", f"hydra.run.dir={run_dir}")
+    assert res.returncode == 3 and "diverged" in res.stderr
+
+
+def test_moved_names_stay_importable_from_main():
+    from vsr_mj import checkpoint, cli, cores
+    from vsr_mj import main as m
+
+    assert (m.EXIT_DIVERGED, m.RunDiverged, m.Progress) == (cli.EXIT_DIVERGED, cli.RunDiverged, cli.Progress)
+    assert (m.CHECKPOINT_VERSION, m.default_nthread, m.fingerprint) == (
+        checkpoint.CHECKPOINT_VERSION,
+        cores.job_threads,
+        records.fingerprint,
     )
-    assert res.returncode == 0, res.stderr[-3000:]
-    runs = sorted(p.parent for p in sweep.rglob(records.RESULT))
-    assert len(runs) == 8
-    for r in runs:
-        assert COMPLETE <= {p.name for p in r.iterdir()}
-        assert records.read_json(r / records.RESULT)["status"] == "complete"
 
 
 @pytest.mark.parametrize("experiment", group_options("experiment"))
@@ -193,17 +175,3 @@ def test_every_experiment_file_composes(experiment):
         assert params.seed == "range(30)"
         assert (cfg.ea.n_pop, cfg.ea.n_gen, cfg.sim.n_sim, cfg.sim.timestep_s) == (30, 200, 10000, 1.4e-4)
         assert cfg.env.name == experiment.removeprefix("paper_")
-
-
-def test_nthread_defaults_to_the_jobs_cores(monkeypatch):
-    from omegaconf import OmegaConf
-
-    from vsr_mj.evaluator import usable_cores
-    from vsr_mj.main import default_nthread
-
-    cfg = OmegaConf.create({"sim": {"nthread": None}})
-    monkeypatch.delenv("SLURM_CPUS_PER_TASK", raising=False)
-    assert default_nthread(cfg) == usable_cores()
-    monkeypatch.setenv("SLURM_CPUS_PER_TASK", "1")
-    assert default_nthread(cfg) == 1
-    assert default_nthread(OmegaConf.create({"sim": {"nthread": 3}})) == 3

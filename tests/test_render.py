@@ -5,7 +5,7 @@ import shutil
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from conftest import cli, run_cli
+from conftest import cli, crafted, run_cli, snapshot
 from PIL import Image
 
 from vsr_mj import records, render
@@ -109,3 +109,101 @@ def test_a_sweep_renders_in_parallel_and_skips_what_is_done(tmp_path, needs_gl):
     assert res.stdout.count("rendered:") == 2 and len(list(sweep.rglob("video.mp4"))) == 2
     res = cli(*args)
     assert res.returncode == 0 and res.stdout.count("skip (rendered)") == 2
+
+
+# ---------------------------------------------------------------------------- run folders from someone else, bad arguments
+@pytest.mark.robustness
+def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
+    run = crafted(finished_run, tmp_path, evolution_scenario="/../../x")
+    before = snapshot(tmp_path)
+    res = cli("vsr_mj.render", str(run), "--no-video")
+    assert res.returncode == 2 and "evolution_scenario: '/../../x' is not a valid name" in res.stderr
+    res = cli("vsr_mj.render", str(finished_run), "--no-video", "--scenario", "../../x")
+    assert res.returncode == 2 and "--scenario: '../../x' is not a valid name" in res.stderr
+    assert snapshot(tmp_path) == before
+    # An output name that is a link out of the run folder is refused, not written through.
+    run2 = crafted(finished_run, tmp_path / "b")
+    target = tmp_path / "outside.png"
+    target.write_bytes(b"precious")
+    (run2 / "trajectory.png").symlink_to(target)
+    with pytest.raises(records.RecordError, match="resolves outside the run folder"):
+        render.render_run(run2, video=False, strip=False)
+    assert target.read_bytes() == b"precious"
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
+        ({"theta": "abc"}, "field theta: 'abc' is not a list"),
+        ({"evolution_scenario": None}, "field evolution_scenario: None is not a str"),
+        ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
+        ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
+        ({"config": [1, 2]}, "field config: [1, 2] is not a dict"),
+        ({"config.sim": "fast"}, "not a best-individual record"),
+    ],
+)
+def test_a_crafted_best_record_is_a_clear_error(finished_run, tmp_path, change, message, capsys):
+    run = crafted(finished_run, tmp_path, **change)
+    before = snapshot(run)
+    assert render.main([str(run), "--no-video"]) == 2
+    err = capsys.readouterr().err
+    assert str(run / records.BEST) in err and message in err
+    assert snapshot(run) == before
+
+
+BAD_RENDER = [
+    (["--width", "0"], "--width: must be an even number of pixels"),
+    (["--width", "641"], "--width: must be an even number of pixels"),
+    (["--height", "100000"], "--height: must be an even number of pixels in [2, 8192]"),
+    (["--fps", "-1"], "--fps: must be in (0, 1000]"),
+    (["--fps", "nan"], "--fps: must be in (0, 1000]"),
+    (["--duration", "0"], "--duration: must be > 0 seconds"),
+    (["--duration", "inf"], "--duration: must be > 0 seconds"),
+    (["--jobs", "0"], "--jobs: must be >= 1"),
+    (["--out", "clip.txt"], "--out: clip.txt must end in .mp4"),
+    (["--scenario", "a/b"], "--scenario: 'a/b' is not a valid name"),
+]
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize("args, message", BAD_RENDER, ids=[" ".join(b[0]) for b in BAD_RENDER])
+def test_bad_render_arguments_are_refused_before_anything_is_written(finished_run, args, message, capsys):
+    before = snapshot(finished_run)
+    assert render.main([str(finished_run), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert snapshot(finished_run) == before
+
+
+@pytest.mark.robustness
+def test_a_video_that_fails_midway_leaves_nothing(finished_run, monkeypatch, needs_gl):
+    calls = []
+
+    def frame(self, k, overlay="full"):
+        calls.append(k)
+        if len(calls) > 3:
+            raise RuntimeError("the GPU went away")
+        return np.zeros((self.height, self.width, 3), np.uint8)
+
+    monkeypatch.setattr(render.FrameRenderer, "frame", frame)
+    before = snapshot(finished_run)
+    with pytest.raises(RuntimeError, match="GPU went away"):
+        render.write_video(render.replay(finished_run), finished_run / "video.mp4", 64, 48, fps=1000)
+    assert snapshot(finished_run) == before  # no video, no temporary file
+
+
+@pytest.mark.slow
+@pytest.mark.robustness
+def test_a_sweep_render_renders_what_it_can_and_lists_the_rest(finished_run, tmp_path):
+    good, bad = tmp_path / "sweep" / "good", tmp_path / "sweep" / "bad"
+    for d in (good, bad):
+        d.mkdir(parents=True)
+        for name in (records.BEST, records.RESULT, records.CONFIG):
+            (d / name).write_bytes((finished_run / name).read_bytes())
+    (bad / records.BEST).write_text('{"theta": ')
+    res = cli("vsr_mj.render", str(tmp_path / "sweep"), "--no-video", "--jobs", "1")
+    assert res.returncode == 1
+    assert "could not render 1 of 2 runs" in res.stderr and f"{bad}: {bad / records.BEST}: not valid JSON" in res.stderr
+    assert (good / "strip.png").exists() or "no OpenGL backend" in res.stderr  # strips need GL
+    assert (good / "trajectory.png").exists() and not (bad / "trajectory.png").exists()

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import cli
+from conftest import cli, crafted
 from scipy import stats
 
 from vsr_mj import records, report
@@ -518,3 +518,36 @@ def test_morph_and_env_keys_must_agree_within_a_row(tmp_path):
         "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
         "(absent)": [("even", "biped", "sensing")],
     }  # a key a run lacks is a value of its own
+
+
+# ---------------------------------------------------------------------------- run folders from someone else
+@pytest.mark.robustness
+def test_report_refuses_odd_names_from_records(finished_run, tmp_path):
+    run = crafted(finished_run, tmp_path / "sweep")
+    cfg = (run / records.CONFIG).read_text().replace("name: even", "name: ../../even", 1)
+    (run / records.CONFIG).write_text(cfg)
+    sw = report.load(tmp_path / "sweep")
+    assert not sw.runs and "env.name: '../../even' is not a valid name" in sw.problems[0][1]
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "sweep" / "report").symlink_to(elsewhere)
+    assert report.main([str(tmp_path / "sweep")]) == 2
+    assert list(elsewhere.iterdir()) == []
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"status": "great"}, "field status: 'great' is not complete or diverged"),
+        ({"fitness_mm": "far"}, "field fitness_mm: 'far' is not a float | None"),
+        ({"validation": {"flat": 3.0}}, "field validation.flat: not a {distance_mm, rho} record"),
+    ],
+)
+def test_a_crafted_result_record_is_listed_not_used(finished_run, tmp_path, change, message):
+    run = crafted(finished_run, tmp_path / "sweep")
+    result = records.read_json(run / records.RESULT)
+    result.update(change)
+    records.write_json(run / records.RESULT, result)
+    sw = report.load(tmp_path / "sweep")
+    assert not sw.runs and message in sw.problems[0][1] and str(run / records.RESULT) in sw.problems[0][1]
