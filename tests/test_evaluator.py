@@ -1,15 +1,12 @@
-"""The batched evaluator on the simulation: fitness, determinism, records, divergence and its rule, all combos."""
+"""The batched evaluator on the simulation: fitness, determinism, records, divergence, all combos."""
 
 import itertools
-import logging
 
-import mujoco
 import numpy as np
 import pytest
-from conftest import built, compose_main, group_options
+from conftest import compose_main, group_options
 
 from vsr_mj.build import build
-from vsr_mj.simulation import MUJOCO_WARNINGS, Simulation, WarningLog
 
 
 def built_for(controller="sensing", morph="worm", env="even", capacity=31, extra=()):
@@ -129,57 +126,3 @@ def test_diverged_individuals_have_nan_after_the_step_and_the_others_are_untouch
     assert np.isnan(ev.voxels["qpos"][1, k + 1 :]).all() and np.isnan(ev.voxels["sides"][1, k + 1 :]).all()
     for i in (0, 2):
         np.testing.assert_array_equal(ev.com[i], clean.com[i])
-
-
-# ---------------------------------------------------------------------------- the step rule it shares with the gym (vsr_mj.simulation)
-def test_the_divergence_rule_gives_the_first_reason_among_the_simulations_asked():
-    r = built("worm")
-    sim = Simulation(r, 4, 1)
-    sim.reset(4)
-    sim.set_sides(np.full((4, r.n), r.s0))
-    assert sim.step() == {} and sim.diverged({}, np.ones(4, bool)) == {}
-    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-    sim.batch.warning[1, bad_qacc, 1] = 1
-    sim.batch.warning[0, bad_qacc, 1] = 1  # 0 also failed: its error comes first
-    sim.qpos[2, 0] = np.nan
-    sim.qvel[3, 0] = np.inf
-    everyone = np.ones(4, bool)
-    why = sim.diverged({0: "mj_step failed"}, everyone)
-    assert why == {0: "mj_step failed", 1: "MuJoCo warning mjWARN_BADQACC", 2: "non-finite state", 3: "non-finite state"}
-    assert list(why) == [0, 1, 2, 3]
-    assert sim.diverged({0: "mj_step failed"}, everyone, state=False) == {0: "mj_step failed", 1: "MuJoCo warning mjWARN_BADQACC"}
-    assert sim.diverged({0: "mj_step failed"}, np.array([False, False, True, False])) == {2: "non-finite state"}
-    sim.restart(np.array([1, 2, 3]))  # a restart forgets its warnings and its state
-    assert sim.diverged({}, everyone) == {0: "MuJoCo warning mjWARN_BADQACC"}
-
-
-def test_uneven_gravity_is_a_force_at_each_voxel_centre_shared_or_per_simulation():
-    r = built("biped")
-    sim = Simulation(r, 3, 1)
-    sim.reset(3)
-    g = np.array(r.model.opt.gravity)
-    assert sim.gravity_offsets(np.tile(g, (5, 1))) is None  # the model's own gravity: nothing to add
-    dg = sim.gravity_offsets(np.tile(g, (5, 1)) + np.array([[0.0, 0.0, 1.0]] * 4 + [[2.0, 0.0, 0.0]]))
-    mass = r.model.body_mass[r.body_ids]
-    sim.apply_gravity(dg[4])
-    np.testing.assert_array_equal(sim.external, np.broadcast_to(mass[:, None] * [2.0, 0.0, 0.0], (3, r.n, 3)))
-    sim.apply_gravity(dg[[0, 4, 1]])  # one row per simulation: each at its own clock
-    np.testing.assert_array_equal(sim.external[1], mass[:, None] * dg[4])
-    np.testing.assert_array_equal(sim.external[2], mass[:, None] * dg[1])
-
-
-@pytest.mark.robustness
-def test_a_warning_that_repeats_is_logged_once_with_a_count(caplog):
-    w = WarningLog()
-    with caplog.at_level(logging.WARNING, logger="vsr_mj.simulation"):
-        for step in range(500):
-            w(f"Nan, Inf or huge value in QACC at DOF {step % 7}. The simulation is unstable. Time = {step * 1.4e-4:.4f}.")
-        w("Too many contacts")
-        w.flush()
-    lines = [r.getMessage() for r in caplog.records]
-    assert len(lines) == 3
-    assert lines[0].startswith("MuJoCo: Nan, Inf or huge value in QACC at DOF 0") and lines[1] == "MuJoCo: Too many contacts"
-    assert lines[2].startswith("MuJoCo: 499 more warnings like 'Nan, Inf")
-    from vsr_mj import evaluator
-
-    assert (evaluator.WarningLog, evaluator.MUJOCO_WARNINGS) == (WarningLog, MUJOCO_WARNINGS)  # the old names, for one release

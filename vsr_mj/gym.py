@@ -37,7 +37,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from vsr_mj.build import build
-from vsr_mj.config import ConfigError, compose
+from vsr_mj.config import ConfigError, compose, is_integer
 from vsr_mj.cores import usable_cores
 from vsr_mj.simulation import Simulation, route_mujoco_warnings
 
@@ -49,14 +49,14 @@ class _World:
 
     def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None):
         cfg = cfg if cfg is not None else compose(list(overrides))
-        if isinstance(action_repeat, bool) or not isinstance(action_repeat, (int, np.integer)) or action_repeat < 1:
+        if not is_integer(action_repeat) or action_repeat < 1:
             raise ConfigError(f"action_repeat: must be an integer >= 1, got {action_repeat!r}")
         n_sim = int(cfg.sim.n_sim)
         if n_sim % action_repeat:
             raise ConfigError(f"action_repeat: {action_repeat} does not divide sim.n_sim = {n_sim}")
         route_mujoco_warnings()
         nthread = min(nthread or cfg.sim.nthread or usable_cores(), P)
-        parts = build(cfg, capacity=1, nthread=1)  # the wiring; its own evaluator is not used
+        parts = build(cfg, capacity=None)  # the world only: the gym steps its own Simulation
         self.cfg, self.robot, self.P = cfg, parts.robot, P
         self.sim = Simulation(self.robot, P, nthread)
         self.sensor = self.robot.sensor(P)
@@ -247,7 +247,7 @@ class VoxelRobotVectorEnv(VectorEnv):
         width=320,
         height=240,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if not is_integer(num_envs) or num_envs < 1:
             raise ConfigError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")

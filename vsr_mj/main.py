@@ -49,21 +49,22 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
         ConfigError: a bad value, a busy folder, a finished run, a bad checkpoint.
         RunDiverged: every evaluation diverged (after writing the records).
     """
-    config.validate_main(cfg)
+    checked = config.check_main(cfg)  # the one check: `build` takes the result as it is
     out = Path(out)
     created = not out.exists()
     try:
         with records.FolderLock(out) as lock:
             if lock.stale:
                 log.warning("%s: took over the lock left by a process that no longer runs (%s)", out, lock.stale)
-            return _run_locked(cfg, out, extra or {})
+            return _run_locked(checked, out, extra or {})
     except (ConfigError, records.RecordError):
         if created and out.is_dir() and not any(out.iterdir()):
             out.rmdir()  # refused before the first write: leave no empty folder either
         raise
 
 
-def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> records.Result:
+def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> records.Result:
+    cfg = checked.cfg
     """`run` with `out` locked: refuse or resume by what the folder holds, evolve, checkpoint, record."""
     fp = fingerprint(cfg)
     label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
@@ -82,7 +83,7 @@ def _run_locked(cfg: DictConfig, out: Path, extra: dict[str, str]) -> records.Re
         raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
     ck = checkpoint.read(ck_path, fp) if has_checkpoint else None
     nthread = job_threads(cfg)
-    parts = build(cfg, capacity=cfg.ea.n_pop + 1, nthread=nthread)
+    parts = build(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
     ctrl, evaluator = parts.controller, parts.evaluator
     restored = ck.restore(ck_path, cfg, ctrl) if ck is not None else None
     for name, text in extra.items():  # everything checked: the first write
