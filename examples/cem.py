@@ -12,14 +12,13 @@ Writes `curve.csv` (per iteration: mean, best and elite-mean return, mm) and `cu
 from __future__ import annotations
 
 import argparse
-import io
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
+from vsr_mj import plots, records
 from vsr_mj.gym import VoxelRobotVectorEnv
 
 
@@ -89,11 +88,7 @@ def main(argv=None) -> list[dict]:
 
 
 def _plot(curve, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = plots.pyplot()
     it = [r["iteration"] for r in curve]
     fig, ax = plt.subplots(figsize=(6, 3.6))
     ax.plot(it, [r["best_mm"] for r in curve], label="best")
@@ -104,10 +99,7 @@ def _plot(curve, path: Path, title: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.legend()
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    records.write_bytes(path, buf.getvalue())
+    plots.save_figure(fig, path, dpi=110)
 
 
 if __name__ == "__main__":

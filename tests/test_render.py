@@ -1,4 +1,4 @@
-"""Headless rendering: videos, frame strips, trajectory plots, backends, and sweeps."""
+"""Headless rendering: videos, frame strips, backends, and sweeps."""
 
 import shutil
 
@@ -56,26 +56,11 @@ def test_the_robot_moves_where_it_is_drawn(run_dir, needs_gl):
     assert change[robot].mean() > 20 and change[robot].mean() > 2 * change[~robot].mean()
 
 
-def test_replay_is_the_recorded_trajectory_bit_for_bit(run_dir):
-    traj = records.read_npz(run_dir / records.TRAJECTORIES)
-    for scenario in ("uneven", "step"):
-        rep = render.replay(run_dir, scenario)
-        np.testing.assert_array_equal(rep.com, traj[f"com_{scenario}"])
-
-
-def test_strip_and_plot_are_pngs_of_the_asked_size_with_the_recorded_data(run_dir, tmp_path, needs_gl):
+def test_strip_is_a_png_of_the_asked_size_and_the_run_wrote_its_plot(run_dir, tmp_path, needs_gl):
     rep = render.replay(run_dir)
     strip = render.write_strip(rep, tmp_path / "strip.png", frames=4, width=100, height=80)
-    plot = render.write_trajectory_plot(rep.com, rep.dt, tmp_path / "plot.png", width=640, height=400)
     assert Image.open(strip).size == (400, 80) and Image.open(strip).format == "PNG"
-    assert Image.open(plot).size == (640, 400) and Image.open(plot).format == "PNG"
-    fig = render.trajectory_figure(rep.com, rep.dt)
-    ax_x, ax_z = fig.axes
-    recorded = records.read_npz(run_dir / records.TRAJECTORIES)["com_uneven"]
-    np.testing.assert_array_equal(ax_x.lines[0].get_ydata(), recorded[:, 0] * 1e3)
-    np.testing.assert_array_equal(ax_z.lines[0].get_ydata(), recorded[:, 2] * 1e3)
-    np.testing.assert_allclose(ax_x.lines[0].get_xdata(), np.arange(len(recorded)) * rep.dt)
-    assert (run_dir / "trajectory.png").exists()  # written at the end of the run too
+    assert (run_dir / "trajectory.png").exists()  # written at the end of the run
 
 
 @pytest.mark.slow

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import dataclasses
 import io
 import logging
+import math
 import multiprocessing
 import sys
 from collections.abc import Collection
@@ -33,116 +33,66 @@ import numpy as np
 
 import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
-from vsr_mj.config import ConfigError
+from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
+from vsr_mj.evaluator import usable_cores
+from vsr_mj.plots import trajectory_figure, write_trajectory_plot  # noqa: F401  (trajectory_figure moved there; importable from here for one release)
+from vsr_mj.replay import REPLAY_MEMORY, Replay, last_finite, replay  # noqa: F401  (moved there; importable from here for one release)
 
 log = logging.getLogger("vsr_mj.render")
 
 EXPANDED = np.array([0.86, 0.22, 0.18])  # rgb at s0 + delta_s
 CONTRACTED = np.array([0.18, 0.38, 0.86])  # rgb at s0 - delta_s
 REST = np.array([0.72, 0.72, 0.70])
-REPLAY_MEMORY = 8 * 2**30  # bytes a replay may record (positions of every step)
 CHECK_M = 0.01  # floor check size (models/arena.xml: 2x2 checks per tile, 50 tiles per metre)
 
 
 def colour_voxels(model: mujoco.MjModel, geoms: np.ndarray, sides: np.ndarray, s0: float, delta: float) -> None:
-    """Colour the voxels' geoms by their commanded sides: red expanded, blue contracted, grey at s0."""
+    """Colour the voxels' geoms by their commanded sides: red expanded, blue contracted, grey at s0.
+
+    Args:
+        model: the robot's model, whose `geom_rgba` is changed.
+        geoms: (n,) the voxels' geom ids.
+        sides: (n,) commanded sides (m).
+        s0: the rest side (m); delta: the side change (m) of full colour.
+    """
     u = np.clip((sides - s0) / delta, -1.0, 1.0)[:, None]
     model.geom_rgba[geoms, :3] = np.where(u >= 0, REST + u * (EXPANDED - REST), REST - u * (CONTRACTED - REST))
     model.geom_rgba[geoms, 3] = 1.0
 
 
-@dataclasses.dataclass
-class Replay:
-    """The best individual of a run, re-simulated with full records.
-
-    Attributes:
-        com: (n_sim + 1, 3) CoM positions (m). qpos: (n_sim + 1, nq). sides: (n_sim, n)
-        commanded sides (m). gravity: (n_sim, 3). dt: control period (s).
-    """
-
-    run_dir: Path
-    scenario: str
-    parts: object
-    fitness_mm: float
-    com: np.ndarray
-    qpos: np.ndarray
-    sides: np.ndarray
-    gravity: np.ndarray
-    dt: float
-
-
-def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Collection[str] = ()) -> Replay:
-    """Re-simulate a run's best individual in `scenario` (default: its evolution scenario).
-
-    The run folder may be someone else's: its config is checked like a command line's, and a
-    controller class that is not built in is imported only if listed in `allowed_controllers`.
-    """
-    from omegaconf import OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
-
-    from vsr_mj.build import build
-    from vsr_mj.config import MainConfig, check_name
-
-    run_dir = Path(run_dir)
-    path = run_dir / records.BEST
-    best = records.Best.read(path)
-    try:
-        cfg = OmegaConf.merge(OmegaConf.structured(MainConfig), best.config)
-        theta = np.array([best.theta], dtype=np.float64)
-        if theta.ndim != 2:
-            raise ValueError("theta is not a list of numbers")
-    except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
-        raise records.RecordError(f"{path}: not a best-individual record ({str(e).splitlines()[0]})") from None
-    try:
-        scenario = check_name(
-            "--scenario" if scenario else f"{path.name}: evolution_scenario",
-            scenario or best.evolution_scenario,
-        )
-        if scenario not in (cfg.env.evolution, *cfg.env.validation):
-            cfg.env.validation = [*cfg.env.validation, scenario]
-        parts = build(cfg, capacity=1, nthread=1, allowed_controllers=allowed_controllers)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
-    from vsr_mj.controllers import InvalidParameters
-
-    try:
-        theta = parts.controller.check(theta)
-    except InvalidParameters as e:
-        raise records.RecordError(f"{path}: field theta: {e}") from None
-    robot = parts.robot
-    need = robot.sim.n_sim * (robot.model.nq + 10 * robot.n) * 8
-    if need > REPLAY_MEMORY:
-        raise ConfigError(
-            f"{path}: sim.n_sim = {robot.sim.n_sim}: replaying it would record {need / 2**30:.0f} GiB (at most {REPLAY_MEMORY / 2**30:.0f})"
-        )
-    if scenario not in parts.gravity:
-        raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
-    g = parts.gravity[scenario]
-    ev = parts.evaluator_for(scenario).evaluate(theta, g, record_com=True, record_voxels=True)
-    dt = parts.robot.control_period_s
-    return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
-
-
-def last_finite(rep: Replay) -> int:
-    """The last control step whose state is finite (len(sides) unless the replay diverged)."""
-    ok = np.isfinite(rep.qpos).all(axis=1)
-    return len(ok) - 1 if ok.all() else max(int(np.argmin(ok)) - 1, 0)
-
-
 class FrameRenderer:
-    """Renders frames of a replay: camera tracking the CoM, actuation colours, gravity, overlay."""
+    """Off-screen frames of a robot, tracking camera and actuation colours: of a replay (`frame`, with the
+    gravity arrow and the text overlay) or of a live state (`FrameRenderer.live`, then `draw`)."""
 
     def __init__(self, rep: Replay, width: int, height: int):
         backend = gl.require()
-        self.rep = rep
         robot = rep.parts.robot_for(rep.scenario)  # the case's terrain is in its model
+        self._set_up(backend, robot, width, height, robot.s0, max(float(np.abs(rep.sides - robot.s0).max()), 1e-12))
+        self.rep = rep
+        self.last = last_finite(rep)
+        self.tilted = bool(np.any(rep.gravity[:, 0] != 0))
+        self.terrain = robot.terrain
+
+    @classmethod
+    def live(cls, robot, width: int, height: int, s0: float, delta: float) -> FrameRenderer:
+        """A renderer of `robot`'s live states (the gym's): no replay, so `draw` only.
+
+        Args:
+            robot: a `vsr_mj.robot.Robot`; its model's colours are changed by `draw`.
+            width, height: the frame size (px).
+            s0: the rest side (m); delta: the side change (m) of full colour (`controller.delta_s_m`).
+        """
+        fr = cls.__new__(cls)
+        fr._set_up(gl.require(), robot, width, height, s0, delta)
+        fr.rep = None
+        return fr
+
+    def _set_up(self, backend: str, robot, width: int, height: int, s0: float, delta: float) -> None:
         self.model, self.data = robot.model, mujoco.MjData(robot.model)
         self.geoms = np.array([self.model.body_geomadr[b] for b in robot.body_ids])
-        self.s0 = robot.s0
-        self.delta = max(float(np.abs(rep.sides - self.s0).max()), 1e-12)
+        self.s0, self.delta = s0, delta
         vis = self.model.vis.global_
         vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
-        self.last = last_finite(rep)
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as e:  # EGL or OSMesa present but no usable context
@@ -150,20 +100,26 @@ class FrameRenderer:
                 gl.failure_message(f"MUJOCO_GL={backend}: the library loads but creating a {width}x{height} context failed ({e})")
             ) from None
         self.width, self.height = width, height
-        self.tilted = bool(np.any(rep.gravity[:, 0] != 0))
-        self.terrain = robot.terrain
 
     def close(self) -> None:
         self.renderer.close()
 
+    def _scene(self, qpos: np.ndarray, sides: np.ndarray) -> None:
+        self.data.qpos[:] = qpos
+        mujoco.mj_forward(self.model, self.data)
+        colour_voxels(self.model, self.geoms, sides, self.s0, self.delta)
+        self.renderer.update_scene(self.data, camera="track")
+
+    def draw(self, qpos: np.ndarray, sides: np.ndarray) -> np.ndarray:
+        """The image of the robot at (nq,) `qpos` with (n,) commanded `sides` (m): (height, width, 3) uint8."""
+        self._scene(qpos, sides)
+        return self.renderer.render().copy()
+
     def frame(self, k: int, overlay: str = "full") -> np.ndarray:
-        """The image after control step k (k = 0: the initial state), (height, width, 3) uint8."""
-        rep, m, d = self.rep, self.model, self.data
+        """The image after control step k of the replay (k = 0: the initial state), (height, width, 3) uint8."""
+        rep = self.rep
         k = min(k, self.last)  # a diverged replay shows its last finite state from then on
-        d.qpos[:] = rep.qpos[k]
-        mujoco.mj_forward(m, d)
-        colour_voxels(m, self.geoms, rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)], self.s0, self.delta)
-        self.renderer.update_scene(d, camera="track")
+        self._scene(rep.qpos[k], rep.sides[min(max(k - 1, 0), len(rep.sides) - 1)])
         g = rep.gravity[min(k, len(rep.gravity) - 1)]
         if self.tilted:
             self._arrow(rep.com[k] + np.array([0.0, 0.0, 0.045]), g)
@@ -190,7 +146,7 @@ class FrameRenderer:
         scene.ngeom += 1
 
     def _overlay(self, img: np.ndarray, k: int, g: np.ndarray, short: bool = False) -> np.ndarray:
-        from PIL import Image, ImageDraw
+        from PIL import Image, ImageDraw  # lazy: only text overlays need PIL
 
         rep = self.rep
         t = k * rep.dt
@@ -221,7 +177,7 @@ def frame_steps(rep: Replay, fps: float, duration: float | None) -> np.ndarray:
 
 def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None) -> Path:
     """Render the replay to an H.264 MP4 at `path` (atomically); return it."""
-    import imageio.v2 as imageio
+    import imageio.v2 as imageio  # lazy: only videos need imageio and its ffmpeg
 
     check_arguments(width=width, height=height, fps=fps, duration=duration)
     steps = frame_steps(rep, fps, duration)
@@ -242,10 +198,6 @@ def check_arguments(
     width: int = 640, height: int = 480, fps: float = 30.0, duration: float | None = None, jobs: int | None = None, out: Path | None = None
 ) -> None:
     """Raise ConfigError naming the render argument that is impossible, before anything is done."""
-    import math
-
-    from vsr_mj.config import MAX_PIXELS
-
     for name, v in (("--width", width), ("--height", height)):
         if not isinstance(v, int) or not 2 <= v <= MAX_PIXELS or v % 2:
             raise ConfigError(f"{name}: must be an even number of pixels in [2, {MAX_PIXELS}] (H.264), got {v!r}")
@@ -265,7 +217,7 @@ def check_arguments(
 
 def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, height: int = 240) -> Path:
     """`frames` frames evenly spaced over the replay, side by side: a (height, frames*width) PNG."""
-    from PIL import Image
+    from PIL import Image  # lazy: only strips and overlays need PIL
 
     fr = FrameRenderer(rep, width, height)
     try:
@@ -278,42 +230,8 @@ def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, heig
     return records.write_bytes(Path(path), buf.getvalue())
 
 
-def trajectory_figure(com: np.ndarray, dt: float, width: int = 800, height: int = 500, title: str = ""):
-    """The CoM's x and z (mm) over time (s), two panels; a matplotlib Figure of width x height px."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = np.arange(len(com)) * dt
-    fig, (ax_x, ax_z) = plt.subplots(2, 1, sharex=True, figsize=(width / 100, height / 100), dpi=100)
-    ax_x.plot(t, com[:, 0] * 1e3, color="tab:red")
-    ax_x.set_ylabel("x of the CoM (mm)")
-    ax_z.plot(t, com[:, 2] * 1e3, color="tab:blue")
-    ax_z.set_ylabel("z of the CoM (mm)")
-    ax_z.set_xlabel("time (s)")
-    for ax in (ax_x, ax_z):
-        ax.grid(alpha=0.3)
-    if title:
-        ax_x.set_title(title)
-    fig.tight_layout()
-    return fig
-
-
-def write_trajectory_plot(com: np.ndarray, dt: float, path: Path, width: int = 800, height: int = 500, title: str = "") -> Path:
-    import matplotlib.pyplot as plt
-
-    fig = trajectory_figure(com, dt, width, height, title)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return records.write_bytes(Path(path), buf.getvalue())
-
-
 def outputs(run_dir: Path, scenario: str | None, evolution: str | None) -> dict[str, Path]:
     """The files a render writes into `run_dir`; names are checked, and every path stays inside."""
-    from vsr_mj.config import check_name
-
     suffix = "" if scenario is None or scenario == evolution else f"_{check_name('scenario', scenario)}"
     run_dir = Path(run_dir)
     paths = {k: run_dir / f"{k}{suffix}.{ext}" for k, ext in (("video", "mp4"), ("strip", "png"), ("trajectory", "png"))}
@@ -401,8 +319,6 @@ def main(argv=None) -> int:
     try:
         check_arguments(width=a.width, height=a.height, fps=a.fps, duration=a.duration, jobs=a.jobs, out=a.out)
         if a.scenario is not None:
-            from vsr_mj.config import check_name
-
             check_name("--scenario", a.scenario)
         if not a.path.is_dir():
             raise records.RecordError(f"{a.path}: no such folder")
@@ -428,8 +344,6 @@ def main(argv=None) -> int:
                 failed.append((str(r), str(e)))
                 continue
             todo.append((str(r), kw))
-        from vsr_mj.evaluator import usable_cores
-
         jobs = a.jobs or usable_cores()
         ctx = multiprocessing.get_context("spawn")  # a GL context does not survive fork
         with concurrent.futures.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=ctx) as pool:

@@ -1,0 +1,36 @@
+"""Replaying a run's best from its record: the recorded trajectory, bit for bit."""
+
+import numpy as np
+import pytest
+from conftest import cli
+
+from vsr_mj import records, replay
+
+RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    res = cli("vsr_mj.main", *RUN, f"hydra.run.dir={d}")
+    assert res.returncode == 0, res.stderr
+    return d
+
+
+def test_replay_is_the_recorded_trajectory_bit_for_bit(run_dir):
+    traj = records.read_npz(run_dir / records.TRAJECTORIES)
+    for scenario in ("uneven", "step"):
+        rep = replay.replay(run_dir, scenario)
+        np.testing.assert_array_equal(rep.com, traj[f"com_{scenario}"])
+        assert rep.scenario == scenario and rep.sides.shape == (400, 6) and rep.qpos.shape[0] == 401
+
+
+def test_last_finite_is_the_step_before_the_first_non_finite_state():
+    def rep(bad_rows):
+        qpos = np.zeros((5, 2))
+        qpos[bad_rows, 1] = np.nan
+        return replay.Replay("run", "flat", None, 0.0, np.zeros((5, 3)), qpos, np.zeros((4, 6)), np.zeros((4, 3)), 1e-3)
+
+    assert replay.last_finite(rep([])) == 4  # len(sides): the whole replay
+    assert replay.last_finite(rep([3, 4])) == 2
+    assert replay.last_finite(rep([0])) == 0  # never negative
