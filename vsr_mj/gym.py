@@ -37,6 +37,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from vsr_mj import kernels
 from vsr_mj.config import ConfigError, compose
+from vsr_mj.render import FrameRenderer
 
 ENV_ID = "vsr_mj/VoxelRobot-v0"
 
@@ -160,37 +161,6 @@ def _spaces(world: _World) -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
-class _Renderer:
-    """Off-screen frames of copy `i`, as the run videos draw them."""
-
-    def __init__(self, world: _World, width: int, height: int):
-        import mujoco
-
-        from vsr_mj import gl
-
-        gl.require()
-        self.world, self.mujoco = world, mujoco
-        m = world.robot.model
-        self.model, self.data = m, mujoco.MjData(m)
-        self.geoms = np.array([m.body_geomadr[b] for b in world.robot.body_ids])
-        vis = m.vis.global_
-        vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
-        self.renderer = mujoco.Renderer(m, height, width)
-
-    def frame(self, i: int = 0) -> np.ndarray:
-        from vsr_mj.render import colour_voxels
-
-        w = self.world
-        self.data.qpos[:] = w.sim.qpos[i]
-        self.mujoco.mj_forward(self.model, self.data)
-        colour_voxels(self.model, self.geoms, w.sides[i], w.s0, w.delta_s)
-        self.renderer.update_scene(self.data, camera="track")
-        return self.renderer.render().copy()
-
-    def close(self) -> None:
-        self.renderer.close()
-
-
 class VoxelRobotEnv(gymnasium.Env):
     """One voxel robot (see the module docstring).
 
@@ -228,9 +198,10 @@ class VoxelRobotEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        w = self._world
         if self._renderer is None:
-            self._renderer = _Renderer(self._world, *self._size)
-        return self._renderer.frame(0)
+            self._renderer = FrameRenderer.live(w.robot, *self._size, w.s0, w.delta_s)
+        return self._renderer.draw(w.sim.qpos[0], w.sides[0])
 
     def close(self):
         if self._renderer is not None:
@@ -296,9 +267,10 @@ class VoxelRobotVectorEnv(VectorEnv):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        w = self._world
         if self._renderer is None:
-            self._renderer = _Renderer(self._world, *self._size)
-        return tuple(self._renderer.frame(i) for i in range(self.num_envs))
+            self._renderer = FrameRenderer.live(w.robot, *self._size, w.s0, w.delta_s)
+        return tuple(self._renderer.draw(w.sim.qpos[i], w.sides[i]) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         if self._renderer is not None:
