@@ -1,4 +1,5 @@
-"""The report: tables against direct computations, descriptors, MDS, real and broken sweeps."""
+"""The report package: runs and their rules, tables against direct computations, descriptors and MDS,
+figures, and the report of real and broken sweeps."""
 
 import math
 
@@ -94,39 +95,42 @@ def synthetic(tmp_path):
 
 def test_table2_equals_direct_computation(synthetic):
     root, _ = synthetic
-    rows = {r["morph"]: r for r in report.table2(report.load(root).runs)}
+    rows = {r.morph: r for r in report.table2(report.load(root).runs)}
     w = rows["worm"]
     ns, se = EVEN["worm"]["nonsensing"], EVEN["worm"]["sensing"]
-    assert w["nonsensing_mean"] == pytest.approx(np.mean(ns)) and w["nonsensing_sd"] == pytest.approx(np.std(ns, ddof=1))
-    assert w["sensing_mean"] == pytest.approx(np.mean(se)) and w["sensing_n"] == 4
-    assert w["p_value"] == pytest.approx(stats.mannwhitneyu(ns, se, alternative="two-sided").pvalue)
+    assert w.cells["nonsensing"].mean == pytest.approx(np.mean(ns)) and w.cells["nonsensing"].sd == pytest.approx(np.std(ns, ddof=1))
+    assert w.cells["sensing"].mean == pytest.approx(np.mean(se)) and w.cells["sensing"].n == 4 and w.cells["sensing"].rho is None
+    assert w.p_value == pytest.approx(stats.mannwhitneyu(ns, se, alternative="two-sided").pvalue)
     b = rows["biped"]
-    assert b["sensing_n"] == 1 and math.isnan(b["sensing_sd"]) and math.isnan(b["p_value"])
+    assert b.cells["sensing"].n == 1 and math.isnan(b.cells["sensing"].sd) and math.isnan(b.p_value)
+    cols = [f"{c}_{k}" for c in ("nonsensing", "sensing") for k in ("mean", "sd", "n", "diverged")]
+    assert list(w.flat()) == ["morph", *cols, "p_value"] and w["sensing_n"] == 4  # today's CSV columns
     md = report.table2_markdown(list(rows.values()))
     assert "| biped | 5.5 | 0.7 | 2 (0) | 7.0 | n/a | 1 (0) | n/a |" in md
 
 
 def test_table3_rho_and_p_values(synthetic):
     root, unev = synthetic
-    rows = {(r["measure"], r["morph"]): r for r in report.table3(report.load(root).runs)}
+    rows = {(r.measure, r.morph): r for r in report.table3(report.load(root).runs)}
     for sc in ("flat", "step", "sin"):
         r = rows[(sc, "tripod")]
         for ctrl, runs in unev.items():
             d = [v[sc] for _, v in runs]
             f = [fit for fit, _ in runs]
-            assert r[f"{ctrl}_mean"] == pytest.approx(np.mean(d))
-            assert r[f"{ctrl}_rho"] == pytest.approx(np.mean(d) / np.mean(f))
+            assert r.cells[ctrl].mean == pytest.approx(np.mean(d))
+            assert r.cells[ctrl].rho == pytest.approx(np.mean(d) / np.mean(f))
         a = [v[sc] for _, v in unev["nonsensing"]]
         b = [v[sc] for _, v in unev["sensing"]]
-        assert r["p_value"] == pytest.approx(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+        assert r.p_value == pytest.approx(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
     import csv
 
     report.write_table_csv(root / "t3.csv", list(rows.values()))
     got = {(r["measure"], r["morph"]): r for r in csv.DictReader(open(root / "t3.csv"))}
-    assert float(got[("sin", "tripod")]["sensing_rho"]) == pytest.approx(rows[("sin", "tripod")]["sensing_rho"])
+    assert float(got[("sin", "tripod")]["sensing_rho"]) == pytest.approx(rows[("sin", "tripod")].cells["sensing"].rho)
     assert got[("fitness", "tripod")]["sensing_rho"] == ""  # fitness rows have no rho
     fit = rows[("fitness", "tripod")]
-    assert fit["sensing_mean"] == pytest.approx(45.0) and fit["nonsensing_sd"] == pytest.approx(np.std([20, 24], ddof=1))
+    assert fit.cells["sensing"].mean == pytest.approx(45.0) and fit.cells["nonsensing"].sd == pytest.approx(np.std([20, 24], ddof=1))
+    assert fit.cells["sensing"].rho is None and "sensing_rho" not in fit.flat()
 
 
 def test_descriptor_of_a_sinusoid_peaks_at_its_frequency():
@@ -253,15 +257,15 @@ def _csv(path):
         return list(csv.DictReader(f))
 
 
-def test_outcome_is_the_one_rule(divergent):
+def test_measured_is_the_one_rule(divergent):
     root, _, _ = divergent
     runs = {(r.morph, r.controller, r.seed): r for r in report.load(root).runs}
-    assert report.outcome(runs[("worm", "sensing", 0)]) == 30.0
+    assert report.measured(runs[("worm", "sensing", 0)]) == 30.0
     for key in [("worm", "nonsensing", 3), ("worm", "sensing", 2), ("worm", "sensing", 3)]:
-        assert math.isnan(report.outcome(runs[key])), key
+        assert math.isnan(report.measured(runs[key])), key
     r = runs[("tripod", "sensing", 2)]
-    assert report.outcome(r, "flat") == 45.0 and math.isnan(report.outcome(r, "step"))  # NaN trajectory, finite distance
-    assert report.outcome(r, "nowhere") is None
+    assert report.measured(r, "flat") == 45.0 and math.isnan(report.measured(r, "step"))  # NaN trajectory, finite distance
+    assert report.measured(r, "nowhere") is None
     assert report.diverged_in(runs[("tripod", "nonsensing", 3)]) == ["fitness", "step", "sin"]
     assert report.diverged_in(runs[("worm", "sensing", 1)]) == []
 
@@ -295,29 +299,29 @@ def test_figures_leave_out_what_the_tables_leave_out(divergent):
     files = report.write_report(root)
     for name in ("fig2_even.png", "fig2_uneven.svg", "fig5.png", "fig5.svg", "fig6.png", "fig6.svg"):
         assert name in files and (root / "report" / name).stat().st_size > 0, name
-    t2 = {r["morph"]: r for r in report.table2(runs)}
-    t3 = {(r["measure"], r["morph"]): r for r in report.table3(runs)}
-    curves = {(cv["morph"], cv["controller"]): cv for cv in report.fitness_curves(runs, "even")}
-    assert {k: (cv["n"], cv["diverged"]) for k, cv in curves.items()} == expected2
+    t2 = {r.morph: r for r in report.table2(runs)}
+    t3 = {(r.measure, r.morph): r for r in report.table3(runs)}
+    curves = {(cv.morph, cv.controller): cv for cv in report.fitness_curves(runs, "even")}
+    assert {k: (cv.n, cv.diverged) for k, cv in curves.items()} == expected2
     for (morph, c), cv in curves.items():
-        assert (cv["n"], cv["diverged"]) == (t2[morph][f"{c}_n"], t2[morph][f"{c}_diverged"])
+        assert (cv.n, cv.diverged) == (t2[morph].cells[c].n, t2[morph].cells[c].diverged)
     ws = curves[("worm", "sensing")]  # seeds 0 (10, 20, 30) and 1 (-inf, -inf, 40)
-    np.testing.assert_allclose(ws["mean"], [10.0, 20.0, 35.0])
-    np.testing.assert_allclose(ws["sd"], [0.0, 0.0, np.std([30, 40], ddof=1)])
-    up = {cv["controller"]: cv for cv in report.fitness_curves(runs, "uneven")}
-    assert (up["nonsensing"]["n"], up["nonsensing"]["diverged"]) == expected3[("fitness", "nonsensing")]
+    np.testing.assert_allclose(ws.mean, [10.0, 20.0, 35.0])
+    np.testing.assert_allclose(ws.sd, [0.0, 0.0, np.std([30, 40], ddof=1)])
+    up = {cv.controller: cv for cv in report.fitness_curves(runs, "uneven")}
+    assert (up["nonsensing"].n, up["nonsensing"].diverged) == expected3[("fitness", "nonsensing")]
     even = report.behaviour_panels(runs, "even", lambda rs: ["fitness"])
     uneven = report.behaviour_panels(runs, "uneven", lambda rs: ["flat", "step", "sin"])
-    assert {(p["morph"], p["scenario"]) for p in even} == {("worm", "flat"), ("biped", "flat")}
+    assert {(p.morph, p.scenario) for p in even} == {("worm", "flat"), ("biped", "flat")}
     assert len(uneven) == 3
-    for p in even + uneven:
-        row = t2[p["morph"]] if p in even else t3[(p["measure"], p["morph"])]
+    for p, row in [(p, t2[p.morph]) for p in even] + [(p, t3[(p.measure, p.morph)]) for p in uneven]:
+        assert list(p.diverged) == ["nonsensing", "sensing"]
         for c in ("nonsensing", "sensing"):
-            assert p["spread"][f"{c}_diverged"] == row[f"{c}_diverged"], (p["morph"], p["measure"], c)
-            assert p["spread"][f"{c}_n"] == row[f"{c}_n"] == p["labels"].count(c), (p["morph"], p["measure"], c)
-        assert p["xy"].shape == (len(p["labels"]), 2) and np.isfinite(p["xy"]).all()
-    bio = next(p for p in even if p["morph"] == "biped")
-    assert bio["labels"] == [] and math.isnan(bio["spread"]["between_centres"])
+            assert p.diverged[c] == p.spread[f"{c}_diverged"] == row.cells[c].diverged, (p.morph, p.measure, c)
+            assert p.spread[f"{c}_n"] == row.cells[c].n == p.labels.count(c), (p.morph, p.measure, c)
+        assert p.xy.shape == (len(p.labels), 2) and np.isfinite(p.xy).all()
+    bio = next(p for p in even if p.morph == "biped")
+    assert bio.labels == [] and math.isnan(bio.spread["between_centres"])
     beh = {(r["env"], r["morph"], r["scenario"]): r for r in _csv(root / "report" / "behaviour.csv")}
     assert beh[("uneven", "tripod", "step")]["nonsensing_diverged"] == "3" and beh[("uneven", "tripod", "step")]["sensing_n"] == "2"
     assert beh[("even", "biped", "flat")]["sensing_diverged"] == "1" and beh[("even", "biped", "flat")]["sensing_n"] == "0"
@@ -429,8 +433,8 @@ def test_runs_at_two_timesteps_are_not_averaged(tmp_path):
             assert (int(row[f"{ctrl}_n"]), int(row[f"{ctrl}_diverged"])) == (len(kept), len(fs) - len(kept)), (g, ctrl)
         (fit,) = [r for r in _csv(out / f"table3_{g}.csv") if r["measure"] == "fitness"]
         assert float(fit["sensing_mean"]) == (2.0 if preset == "fast" else 20.0) and fit["sensing_n"] == "1"
-    curves = {cv["controller"]: cv for cv in report.fitness_curves(gs[1].runs, "even")}
-    np.testing.assert_allclose(curves["nonsensing"]["mean"][-1], 12.0)  # the figure of one group: its runs only
+    curves = {cv.controller: cv for cv in report.fitness_curves(gs[1].runs, "even")}
+    np.testing.assert_allclose(curves["nonsensing"].mean[-1], 12.0)  # the figure of one group: its runs only
     assert [r["group"] for r in _csv(out / "groups.csv")] == ["g1", "g2"] and _csv(out / "groups.csv")[0]["sim.timestep_s"] == "0.0005"
     md = (out / "report.md").read_text()
     assert "| group | sim.timestep_s | sim.n_sim | runs | diverged | duplicates |" in md
@@ -496,9 +500,9 @@ def test_a_cell_with_two_controller_frequencies_is_split_and_named(tmp_path):
     gs = {g.keys["controller.frequency_hz"]: g for g in report.groups(runs)}
     assert set(gs) == {20.0, 40.0} and not any(g.duplicates for g in gs.values())
     (r40,) = report.table2(gs[40.0].runs)  # both controllers at 40 Hz side by side
-    assert (r40["sensing_mean"], r40["sensing_n"], r40["nonsensing_n"]) == (35.0, 2, 2) and np.isfinite(r40["p_value"])
+    assert (r40.cells["sensing"].mean, r40.cells["sensing"].n, r40.cells["nonsensing"].n) == (35.0, 2, 2) and np.isfinite(r40.p_value)
     (r20,) = report.table2(gs[20.0].runs)
-    assert (r20["sensing_mean"], r20["sensing_n"]) == (6.0, 2) and "nonsensing_n" not in r20
+    assert (r20.cells["sensing"].mean, r20.cells["sensing"].n) == (6.0, 2) and list(r20.cells) == ["sensing"]
     report.write_report(tmp_path)
     md = (tmp_path / "report" / "report.md").read_text()
     assert "## Group g1: controller.frequency_hz=20.0" in md and "## Group g2: controller.frequency_hz=40.0" in md
@@ -512,9 +516,27 @@ def test_morph_and_env_keys_must_agree_within_a_row(tmp_path):
     make_run(tmp_path, "biped", "sensing", "even", 0, 1.0, config={"morph.layers": ["#"]})  # differs from worm's row only
     runs = report.load(tmp_path).runs
     assert report.split_keys(runs) == (["env.gravity_norm"], {"env.gravity_norm": ["even/worm"]})
-    cells = {report.show(g.keys["env.gravity_norm"]): sorted((r.env, r.morph, r.controller) for r in g.runs) for g in report.groups(runs)}
+    cells = {
+        report.format_value(g.keys["env.gravity_norm"]): sorted((r.env, r.morph, r.controller) for r in g.runs) for g in report.groups(runs)
+    }
     assert cells == {
         "9.8": [("even", "worm", "sensing")],
         "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
         "(absent)": [("even", "biped", "sensing")],
     }  # a key a run lacks is a value of its own
+
+
+def test_todays_names_stay_importable_for_one_release():
+    from vsr_mj.report import flat, outcome, show, split
+
+    assert (flat, outcome, show, split) == (report.flatten, report.measured, report.format_value, report.kept_and_diverged)
+
+
+def test_help_gives_the_two_rules_of_runs_py(capsys):
+    with pytest.raises(SystemExit) as e:
+        report.main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    rules = report.runs.__doc__.partition("\n\n")[2]  # the docstring after its first line: written once, there
+    assert rules.startswith("Diverged runs") and "\nGroups: runs" in rules and rules in out
+    assert "* table2.md / table2.csv" in out and "With one group the files are those above." in out

@@ -1,0 +1,195 @@
+"""The paper's Tables 2 and 3: statistics per controller as typed cells, flattened to CSV and Markdown at the edge."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from vsr_mj import records
+from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, kept_and_diverged, measured, order
+
+
+# ---------------------------------------------------------------------------- statistics
+def summary(values) -> tuple[float, float, int]:
+    """(mean, sd with ddof 1 (nan if n < 2), n) of the finite values."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
+    if len(v) == 0:
+        return math.nan, math.nan, 0
+    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else math.nan, len(v)
+
+
+def u_test(a, b) -> float:
+    """Two-sided Mann-Whitney U p-value; nan when either group has fewer than 2 values."""
+    a = [x for x in a if np.isfinite(x)]
+    b = [x for x in b if np.isfinite(x)]
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    return float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+
+
+def fmt(x: float | None, digits: int = 1) -> str:
+    """A number as the Markdown tables write it: `digits` decimals, n/a when missing or not finite."""
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def fmt_p(p: float) -> str:
+    """A p-value to 2 significant digits, n/a when not finite."""
+    return "n/a" if not np.isfinite(p) else f"{p:.2g}"
+
+
+# ---------------------------------------------------------------------------- cells and rows
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One controller's runs in one table row.
+
+    Attributes:
+        mean, sd: of the kept runs' measure (mm); sd with ddof 1, nan below 2 runs.
+        n: the runs kept; diverged: the runs left out (the divergence rule, `runs.measured`).
+        rho: mean distance / mean fitness (Table 3's validation rows); None where a row has none.
+    """
+
+    mean: float
+    sd: float
+    n: int
+    diverged: int
+    rho: float | None = None
+
+    def flat(self, controller: str) -> dict:
+        """Today's CSV columns of the cell: `<controller>_mean`, `_sd`, `_n`, `_diverged` (and `_rho`)."""
+        out = {
+            f"{controller}_mean": self.mean,
+            f"{controller}_sd": self.sd,
+            f"{controller}_n": self.n,
+            f"{controller}_diverged": self.diverged,
+        }
+        if self.rho is not None:
+            out[f"{controller}_rho"] = self.rho
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    """One row of Table 2 (`measure` None) or Table 3: a cell per controller, in column order, and the U test."""
+
+    morph: str
+    cells: dict  # controller -> Cell
+    p_value: float  # nonsensing vs sensing (the first two columns); nan with fewer
+    measure: str | None = None  # Table 3: "fitness" or a validation scenario
+
+    def labels(self) -> dict:
+        """The row's key columns: {measure (Table 3), morph}."""
+        return ({} if self.measure is None else {"measure": self.measure}) | {"morph": self.morph}
+
+    def flat(self) -> dict:
+        """The row as today's CSV columns: measure, morph, per controller its cell's columns, p_value."""
+        out = self.labels()
+        for c, cell in self.cells.items():
+            out |= cell.flat(c)
+        return out | {"p_value": self.p_value}
+
+    def __getitem__(self, key: str):
+        """A flat column (`row["sensing_n"]`), as the rows of today's dicts, for one release."""
+        return self.flat()[key]
+
+
+def _cells(runs: list, ctrls: list, measure: str, rho: bool) -> tuple[dict, float]:
+    """({controller: Cell}, p-value) of `runs` (one row's) in `measure`."""
+    cells, values = {}, []
+    for c in ctrls:
+        kept, diverged = kept_and_diverged([r for r in runs if r.controller == c], measure)
+        vals = [measured(r, measure) for r in kept]
+        values.append(vals)
+        ratio = None
+        if rho:
+            both = kept_and_diverged(kept)[0]
+            dm, fm = summary([measured(r, measure) for r in both])[0], summary([measured(r) for r in both])[0]
+            ratio = dm / fm if np.isfinite(dm) and np.isfinite(fm) and fm != 0 else math.nan
+        cells[c] = Cell(*summary(vals), len(diverged), ratio)
+    return cells, (u_test(*values[:2]) if len(values) >= 2 else math.nan)
+
+
+def table2(runs: list) -> list[Row]:
+    """Rows of Table 2 (env even): per morph, per controller mean/sd/n/diverged (left out), p-value."""
+    even = [r for r in runs if r.env == "even"]
+    ctrls = order({r.controller for r in even}, CONTROLLERS)
+    rows = []
+    for morph in order({r.morph for r in even}, MORPHS):
+        cells, p = _cells([r for r in even if r.morph == morph], ctrls, "fitness", rho=False)
+        rows.append(Row(morph, cells, p))
+    return rows
+
+
+def table3(runs: list, env: str = "uneven") -> list[Row]:
+    """Rows of Table 3 (env uneven, or any env with validation cases: a terrain's, e.g. `hilly`):
+    per (measure, morph), per controller mean/sd/n/diverged/rho, p-value.
+
+    rho = mean distance / mean fitness over the runs kept in the distance cell whose fitness is kept too.
+    """
+    uneven = [r for r in runs if r.env == env]
+    ctrls = order({r.controller for r in uneven}, CONTROLLERS)
+    scenarios = order({s for r in uneven for s in r.validation}, SCENARIOS)
+    rows = []
+    for measure in ["fitness", *scenarios]:
+        for morph in order({r.morph for r in uneven}, MORPHS):
+            cells, p = _cells([r for r in uneven if r.morph == morph], ctrls, measure, rho=measure != "fitness")
+            rows.append(Row(morph, cells, p, measure))
+    return rows
+
+
+# ---------------------------------------------------------------------------- Markdown and CSV
+_MEAN = ("mean (mm)", lambda cell: fmt(cell.mean))
+_SD = ("sd", lambda cell: fmt(cell.sd))
+_N = ("n (diverged)", lambda cell: f"{cell.n} ({cell.diverged})")
+_RHO = ("rho", lambda cell: "" if cell.rho is None else fmt(cell.rho, 2))
+
+
+def _table_markdown(rows: list[Row], fields: list[tuple[str, object]], empty: str) -> str:
+    """A Markdown table: the rows' key columns, then per controller the `fields` (label, text(cell)), then p."""
+    if not rows:
+        return f"_{empty}_\n"
+    keys, ctrls = list(rows[0].labels()), list(rows[0].cells)
+    head = "| " + " | ".join(keys) + " | " + " | ".join(f"{c} {label}" for c in ctrls for label, _ in fields) + " | p-value |"
+    lines = [head, "|" + "---|" * (len(keys) + len(ctrls) * len(fields) + 1)]
+    for r in rows:
+        cells = [str(v) for v in r.labels().values()] + [text(r.cells[c]) for c in ctrls for _, text in fields] + [fmt_p(r.p_value)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def table2_markdown(rows: list[Row]) -> str:
+    return _table_markdown(rows, [_MEAN, _SD, _N], "No even-environment runs.")
+
+
+def table3_markdown(rows: list[Row], env: str = "uneven") -> str:
+    return _table_markdown(rows, [_MEAN, _SD, _RHO, _N], f"No {env}-environment runs.")
+
+
+def validated_envs(runs: list) -> list[str]:
+    """The environments of Table 3 and Figure 6: `uneven` (always, as the paper's) and every other
+    environment but `even` that some run has (terrain environments validate on other terrains)."""
+    return order({"uneven"} | {r.env for r in runs if r.env != "even"}, ("uneven",))
+
+
+def env_stem(stem: str, env: str) -> str:
+    """table3, fig6 for the paper's uneven environment; table3_hilly, fig6_hilly for the others."""
+    return stem if env == "uneven" else f"{stem}_{env}"
+
+
+def write_rows_csv(path: Path, rows: list[dict]) -> Path:
+    """Dict rows as a CSV: every row's keys as columns, in first-seen order; non-finite numbers empty."""
+    cols = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["morph"]
+    records.write_csv(
+        path,
+        cols,
+        [{k: ("" if isinstance(v, float) and not np.isfinite(v) else v) for k, v in ((k, r.get(k, "")) for k in cols)} for r in rows],
+    )
+    return Path(path)
+
+
+def write_table_csv(path: Path, rows: list[Row]) -> Path:
+    """Table rows as today's CSV columns (`Row.flat`)."""
+    return write_rows_csv(path, [r.flat() for r in rows])
