@@ -33,8 +33,9 @@ import numpy as np
 
 import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
+from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
-from vsr_mj.evaluator import usable_cores
+from vsr_mj.cores import usable_cores
 from vsr_mj.plots import trajectory_figure, write_trajectory_plot  # noqa: F401  (trajectory_figure moved there; importable from here for one release)
 from vsr_mj.replay import REPLAY_MEMORY, Replay, last_finite, replay  # noqa: F401  (moved there; importable from here for one release)
 
@@ -355,11 +356,11 @@ def main(argv=None) -> int:
             print(f"vsr_mj.render: could not render {len(failed)} of {len(runs)} runs:", file=sys.stderr)
             for run, why in failed:
                 print(f"  {run}: {why}", file=sys.stderr)
-            return 1
+            return EXIT_FAILED
         return 0
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         print(f"vsr_mj.render: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
 
 
 if __name__ == "__main__":

@@ -39,19 +39,6 @@ from vsr_mj.physics import BondTendon, Constants, bond_layout, bond_stiffness, c
 BondParameters, bond_parameters = Constants, constants
 
 
-_OLD_INDEX_NAMES = {
-    "_pos_cols",
-    "_vel_cols",
-    "_bond_cols_i",
-    "_bond_cols_j",
-    "_tendon_i",
-    "_tendon_j",
-    "_lateral2",
-    "_incident",
-    "_inv_degree",
-}
-
-
 def voxel_name(coord) -> str:
     """MJCF body name of the voxel at lattice coordinate (x, y, z)."""
     x, y, z = (int(c) for c in coord)
@@ -153,12 +140,6 @@ class Robot:
         self.index = VoxelIndex.of(self)
         self.body_ids, self.qpos_adr, self.dof_adr = self.index.body_ids, self.index.qpos_adr, self.index.dof_adr
         self.rest_key = self.index.rest_key
-
-    def __getattr__(self, name: str):
-        # The private index maps of earlier releases (`robot._pos_cols`): `robot.index.pos_cols`.
-        if name in _OLD_INDEX_NAMES:
-            return getattr(self.index, name[1:])
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @property
     def params(self) -> Constants:

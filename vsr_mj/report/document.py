@@ -10,6 +10,7 @@ from collections import Counter
 from pathlib import Path
 
 from vsr_mj import records
+from vsr_mj.cli import EXIT_CONFIG
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, figure2
@@ -271,7 +272,7 @@ def main(argv=None) -> int:
         files, sweep = _write_report(a.sweep, a.out)
     except records.RecordError as e:
         print(f"vsr_mj.report: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
     for p in sweep.problems:
         print(f"skipped {p[0]}: {p[1]}", file=sys.stderr)
     print(files["report.md"])
