@@ -179,6 +179,28 @@ def finished_run(tmp_path_factory):
     return d
 
 
+# An uneven biped run whose best replays on every validation scenario: the render and replay tests share it.
+UNEVEN_RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
+
+
+@pytest.fixture(scope="session")
+def uneven_run(tmp_path_factory):
+    """A finished `UNEVEN_RUN`, shared: tests may add renders to it, never change its records."""
+    d = tmp_path_factory.mktemp("uneven") / "run"
+    res = cli("vsr_mj.main", *UNEVEN_RUN, f"hydra.run.dir={d}")
+    assert res.returncode == 0, res.stderr
+    return d
+
+
+def at_rest(robot, nsim: int = 1):
+    """A `Simulation` of `robot` with `nsim` simulations at its rest keyframe."""
+    from vsr_mj.simulation import Simulation
+
+    sim = Simulation(robot, nsim, 1)
+    sim.reset(nsim)
+    return sim
+
+
 def crafted(finished_run: Path, folder: Path, **best_changes) -> Path:
     """A copy of `finished_run`'s best, result and config in `folder`/crafted, best.json changed at dotted keys."""
     from vsr_mj import records

@@ -10,15 +10,10 @@ from PIL import Image
 
 from vsr_mj import records, render
 
-RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
 
-
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("run")
-    res = cli("vsr_mj.main", *RUN, f"hydra.run.dir={d}")
-    assert res.returncode == 0, res.stderr
-    return d
+@pytest.fixture
+def run_dir(uneven_run):
+    return uneven_run
 
 
 @pytest.mark.slow

@@ -2,19 +2,13 @@
 
 import numpy as np
 import pytest
-from conftest import cli
 
 from vsr_mj import records, replay
 
-RUN = ["experiment=smoke", "morph=biped", "env=uneven", "controller=nonsensing", "sim=fast", "sim.n_sim=400", "ea.n_gen=3"]
 
-
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("run")
-    res = cli("vsr_mj.main", *RUN, f"hydra.run.dir={d}")
-    assert res.returncode == 0, res.stderr
-    return d
+@pytest.fixture
+def run_dir(uneven_run):
+    return uneven_run
 
 
 def test_replay_is_the_recorded_trajectory_bit_for_bit(run_dir):

@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
-from conftest import BUILTINS, SIM_PRESETS, built
+from conftest import BUILTINS, SIM_PRESETS, at_rest, built
 
 from vsr_mj import morphology
 from vsr_mj.config import PhysicsConfig
@@ -12,13 +12,6 @@ from vsr_mj.simulation import Simulation
 
 S0 = 0.01
 DELTA_S = 0.001
-
-
-def rest_data(robot: Robot) -> Simulation:
-    """One simulation of `robot` at its rest keyframe, stepped with the floor (vsr_mj.simulation)."""
-    sim = Simulation(robot, 1, 1)
-    sim.reset(1)
-    return sim
 
 
 def hold(robot: Robot, sim: Simulation, sides, seconds: float, record_every: int = 50):
@@ -88,7 +81,7 @@ def test_stretch_stiffness_on_the_simulation():
     """A free 2-voxel bar pulled apart by +-F in zero gravity stretches by F / (E s0)."""
     bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
     r = Robot(bar, gravity=(0.0, 0.0, 0.0))
-    d = rest_data(r)
+    d = at_rest(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # off the floor
     force = 5.0  # 1 % strain: small enough for the linear stiffness to hold
     d.external[:, 0, 0] = -force
@@ -103,7 +96,7 @@ def test_stretch_stiffness_on_the_simulation():
 @pytest.mark.parametrize("name", BUILTINS)
 def test_rest_settles_and_holds_its_shape(name, sim):
     r = built(name, sim)
-    d = rest_data(r)
+    d = at_rest(r)
     com = hold(r, d, S0, 1.4)
     last = com[-int(0.5 / (r.model.opt.timestep * 50)) :]
     drift = np.linalg.norm(last[-1, :2] - last[0, :2])
@@ -122,16 +115,16 @@ def test_rest_settles_and_holds_its_shape(name, sim):
 def test_scaling_sets_bond_lengths(name, factor, sim):
     # Floating (no gravity, no floor): every bond reaches the commanded factor * s0.
     free = Robot(morphology.builtin(name), sim=built(name, sim).sim, gravity=(0.0, 0.0, 0.0))
-    d = rest_data(free)
+    d = at_rest(free)
     d.qpos[0, free.qpos_adr[:, None] + 2] += 0.1
     hold(free, d, factor * S0, 0.7)
     np.testing.assert_allclose(bond_distances(free, d), factor * S0, rtol=0.002)
     # On the floor, relative to the loaded rest shape: feet that stick (static friction) hold
     # the body back a little, as in Voxelyze, but no bond misses the factor by more than 3 %.
     r = built(name, sim)
-    rest = rest_data(r)
+    rest = at_rest(r)
     hold(r, rest, S0, 0.7)
-    d = rest_data(r)
+    d = at_rest(r)
     hold(r, d, factor * S0, 0.7)
     np.testing.assert_allclose(bond_distances(r, d) / bond_distances(r, rest), factor, rtol=0.03)
 
@@ -140,7 +133,7 @@ def test_scaling_sets_bond_lengths(name, factor, sim):
 @pytest.mark.parametrize("name", BUILTINS)
 def test_random_targets_are_stable(name, sim):
     r = built(name, sim)
-    d = rest_data(r)
+    d = at_rest(r)
     rng = np.random.default_rng(1)
     vmax = 0.0
     for _ in range(int(round(1.4 / r.model.opt.timestep))):
@@ -157,7 +150,7 @@ def test_random_targets_are_stable(name, sim):
 def test_sensed_side_follows_the_body_not_the_command():
     """Command s0 everywhere but pull the worm's ends apart: the sensed sides grow."""
     r = Robot(morphology.builtin("worm"), gravity=(0.0, 0.0, 0.0))
-    d = rest_data(r)
+    d = at_rest(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     force = 5.0
     d.external[:, 0, 0] = -force
@@ -172,7 +165,7 @@ def test_sensed_side_follows_the_body_not_the_command():
 
 def test_sensed_side_tracks_commanded_expansion_when_free():
     r = built("worm")
-    d = rest_data(r)
+    d = at_rest(r)
     hold(r, d, 1.1 * S0, 0.5)
     np.testing.assert_allclose(r.sensed_sides(d.qpos)[0], 1.1 * S0, rtol=0.01)
 
@@ -180,7 +173,7 @@ def test_sensed_side_tracks_commanded_expansion_when_free():
 def test_sensed_speed_and_acceleration():
     r = Robot(morphology.builtin("biped"))
     sensor = r.sensor(1)
-    d = rest_data(r)
+    d = at_rest(r)
     hold(r, d, S0, 1.0)
     s = sensor.read(d.qpos, d.qvel)
     d.step()
@@ -190,7 +183,7 @@ def test_sensed_speed_and_acceleration():
     # Pushed at a known velocity in the air (no viscous drag): every voxel senses that speed,
     # then the velocity of free fall, and the acceleration g.
     r = Robot(morphology.builtin("biped"), PhysicsConfig(global_damping_ratio=0.0))
-    d = rest_data(r)
+    d = at_rest(r)
     d.qpos[0, r.qpos_adr[:, None] + 2] += 0.1
     push = np.array([0.3, 0.0, 0.4])  # 0.5 m/s
     d.qvel[0, r.index.vel_cols] = push

@@ -7,7 +7,7 @@ import logging
 import mujoco
 import numpy as np
 import pytest
-from conftest import built
+from conftest import at_rest, built
 
 from vsr_mj import morphology
 from vsr_mj.config import PhysicsConfig, SimConfig
@@ -17,13 +17,6 @@ from vsr_mj.simulation import MUJOCO_WARNINGS, Simulation, WarningLog
 S0 = 0.01
 G = 9.81
 DELTA_S = 0.001
-
-
-def rest_data(robot: Robot) -> Simulation:
-    """One simulation of `robot` at its rest keyframe."""
-    sim = Simulation(robot, 1, 1)
-    sim.reset(1)
-    return sim
 
 
 def _sim(robot: Robot) -> Simulation:
@@ -129,7 +122,7 @@ def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timest
 def test_held_sides_step_like_sides_set_again():
     """Without a new `set_sides`, a step holds the last sides: the rest-rate term acts once."""
     r = built("biped")
-    a, b = rest_data(r), rest_data(r)
+    a, b = at_rest(r), at_rest(r)
     sides = S0 + np.random.default_rng(0).uniform(-DELTA_S, DELTA_S, (1, r.n))
     for sim in (a, b):
         sim.set_sides(sides)
@@ -138,7 +131,7 @@ def test_held_sides_step_like_sides_set_again():
         a.set_sides(sides)  # the same sides again: no rate term
         assert not a.step() and not b.step()
     assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
-    c = rest_data(r)  # a step with the rate term every time moves differently
+    c = at_rest(r)  # a step with the rate term every time moves differently
     for k in range(51):
         c.set_sides(sides + (k % 2) * 1e-4)
         c.step()

@@ -132,9 +132,10 @@ def test_the_report_tabulates_terrain_environments_and_their_validation_grounds(
             res = cli("vsr_mj.main", *base, f"controller={ctrl}", f"seed={seed}", f"hydra.run.dir={sweep / f'{ctrl}{seed}'}")
             assert res.returncode == 0, res.stderr
     files = report.write_report(sweep)
-    rows = {(r["measure"], r["morph"]): r for r in report.table3(report.load(sweep).runs, "hilly")}
+    rows = {(r.measure, r.morph): r for r in report.table3(report.load(sweep).runs, "hilly")}
     assert set(m for m, _ in rows) == {"fitness", "hills1", "hills2", "hills3", "flat_ground"}
-    assert rows[("hills2", "worm")]["sensing_n"] == 2 and np.isfinite(rows[("hills2", "worm")]["nonsensing_rho"])
+    hills2 = rows[("hills2", "worm")].cells
+    assert hills2["sensing"].n == 2 and np.isfinite(hills2["nonsensing"].rho)
     assert "table3_hilly.md" in files and "fig6_hilly.png" in files and "fig2_hilly.png" in files
     md = (sweep / "report" / "report.md").read_text()
     assert "Table 3: hilly environment" in md and "| hills1 | worm |" in md

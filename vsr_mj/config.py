@@ -17,8 +17,11 @@ from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from hydra import compose as hydra_compose
+from hydra import initialize_config_module
 from hydra.core.config_store import ConfigStore
-from omegaconf import II, MISSING
+from omegaconf import II, MISSING, DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 CONF_DIR = Path(str(importlib.resources.files("vsr_mj.conf")))  # conf/ in a checkout; inside the wheel
 
@@ -322,9 +325,6 @@ def register() -> None:
 
 def to_object(node: Any, schema: type):
     """Turn a composed config node into its dataclass (a plain object passes through)."""
-    from omegaconf import DictConfig, OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
-
     if isinstance(node, schema):
         return node
     if isinstance(node, DictConfig):
@@ -382,8 +382,6 @@ class Tagged:
             ConfigError: naming `key.<field>` for an unknown type or key, a missing or non-finite
                 value, or one out of its range.
         """
-        from omegaconf import DictConfig, OmegaConf
-
         if isinstance(spec, DictConfig):
             spec = OmegaConf.to_container(spec, resolve=True)
         if not isinstance(spec, Mapping):
@@ -453,8 +451,6 @@ def check_terrain(spec: Any, key: str) -> dict | None:
 
 def check_scenario(terms: Any, key: str) -> list[dict]:
     """A gravity scenario (a list of terms), each term with its defaults filled in."""
-    from omegaconf import ListConfig, OmegaConf
-
     if isinstance(terms, ListConfig):
         terms = OmegaConf.to_container(terms, resolve=True)
     if isinstance(terms, (str, bytes)) or not isinstance(terms, Sequence):
@@ -535,9 +531,6 @@ def compose(overrides=(), config_name: str = "config", return_hydra_config: bool
     The one compose helper of tests, benchmarks and library users; user config folders come in
     as on the command line (`hydra.searchpath=[file:///my/conf]`).
     """
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-
     register()
     with initialize_config_module(config_module="vsr_mj.conf", version_base="1.3"):
         return hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)

@@ -19,6 +19,7 @@ import dataclasses
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from vsr_mj.config import CONF_DIR, ConfigError, is_integer
 
@@ -202,8 +203,6 @@ def from_config(cfg) -> Morphology:
 
 def builtin(name: str) -> Morphology:
     """Load a built-in morphology (`worm`, `biped`, `tripod`, ...) from `conf/morph/NAME.yaml`."""
-    from omegaconf import OmegaConf
-
     path = _CONF_MORPH / f"{name}.yaml"
     if not path.is_file():
         known = sorted(p.stem for p in _CONF_MORPH.glob("*.yaml"))
