@@ -1,6 +1,6 @@
 """Per-step cost of MuJoCo's contact and solver options (the lever study of 6ef8228), at `physics.floor=mujoco`.
 
-MuJoCo alone: pure C microseconds per MuJoCo step per simulation. Since the default floor is
+MuJoCo alone: pure C microseconds per MuJoCo step per simulation, on the tendon bonds (`beam`). Since the default floor is
 vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matter only at
 `physics.floor=mujoco`; the physics levers of the parity work are `benchmarks/parity_levers.py`.
 
@@ -66,7 +66,7 @@ def jiggle(batch, robot: Robot, steps: int, timestep_s: float, rng, moving: bool
 
 def us_per_step(name: str, phys: dict, sim: dict, moving: bool, P: int = 31, n: int = 2000) -> float:
     # The contact and solver variants only mean something where MuJoCo handles the floor.
-    r = Robot(morphology.builtin(name), PhysicsConfig(**{"floor": "mujoco", **phys}), SimConfig(**sim))
+    r = Robot(morphology.builtin(name), PhysicsConfig(**{"floor": "mujoco", "bond_layout": "beam", **phys}), SimConfig(**sim))
     b = mjbatch.Batch(r.model, P, 1)
     b.reset(keyframe=r.rest_key)
     rng = np.random.default_rng(0)

@@ -140,7 +140,7 @@ def main(argv=None) -> None:
     )
     print("|---|---|---|---|" + "---|" * (len(args.dt) + 1))
     for morph in args.morph:
-        robot = Robot(morphology.builtin(morph), PhysicsConfig(), SimConfig())
+        robot = Robot(morphology.builtin(morph), PhysicsConfig(bond_layout="beam"), SimConfig())  # a tendon study
         variants = {
             "free bodies, euler": (robot.xml, "euler"),
             "free bodies, implicitfast": (robot.xml, "implicitfast"),

@@ -64,6 +64,12 @@ LEVERS = [
     ("physical, x8 bonds", "the physical preset with the 8-tendon bond", ["physics=physical", X8], LENGTH),
     ("physical", "the preset: damper on the actual length change only", ["physics=physical"], LENGTH),
 ]
+# The study of the tendon bonds: every lever on the tendon form (`beam`) unless it names another
+# layout (later overrides win), and the compiled beam, the default since, as one more row.
+LEVERS = [(name, what, ["physics.bond_layout=beam", *over], ref) for name, what, over, ref in LEVERS]
+LEVERS.append(
+    ("kernel bonds = voxelyze", "the preset: Voxelyze's beam itself, by a compiled kernel", ["physics.bond_layout=kernel"], VOXELYZE)
+)
 KINDS = ("random_s0", "random_rest", "search")
 
 

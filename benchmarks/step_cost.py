@@ -4,18 +4,21 @@
 
 For each morphology, one `MjData` stepped with `mj_step` at the paper's Δt (0.14 ms, euler), the
 robot floating at its rest controls (gravity off: MuJoCo's share only; vsr_mj's floor and damper
-kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for five bond models:
+kernels, which `benchmarks/evaluate.py` times with the rest, are left out), for six bond models:
 
-* `as built`: the model vsr_mj simulates (`bond_layout=beam`, 17 tendons per bond, each a spring
-  whose rest length, `springlength`, is the control);
+* `beam`: the tendon form (`bond_layout=beam`, 17 tendons per bond, each a spring whose rest
+  length, `springlength`, is the control), the default before the compiled beam;
 * `actuators`: the same tendons driven by position actuators (control = rest length), as the
   model was before: the same forces, plus MuJoCo's actuation stage;
 * `beam13`: `bond_layout=beam13` as built (13 tendons per bond: the beam without its edges);
 * `x8`: `bond_layout=x8` as built (8 tendons per bond);
+* `kernel`: `bond_layout=kernel`, no tendons: the free bodies' step plus `kernels.beam` (every
+  bond as one compiled beam, its forces and moments into `xfrc_applied`) before each step;
 * `no bonds`: the voxels' free bodies alone, the floor under any bond model.
 
 Reported: microseconds per step (wall, the fastest of --repeat) and MuJoCo's `data.timer` per
-stage, and microseconds per step per voxel (the scaling).
+stage, microseconds per step per voxel (the scaling), and per bond over `no bonds` (what each
+bond adds to a step).
 """
 
 from __future__ import annotations
@@ -27,19 +30,19 @@ import time
 import mujoco
 import numpy as np
 
-from vsr_mj import morphology
+from vsr_mj import kernels, morphology
 from vsr_mj.config import PhysicsConfig
 from vsr_mj.robot import Robot
 
 STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
-VARIANTS = ("as built", "actuators", "beam13", "x8", "no bonds")
-_LAYOUT = {"x8": "x8", "beam13": "beam13"}  # the variants that are another bond layout, as built
+VARIANTS = ("beam", "actuators", "beam13", "x8", "kernel", "no bonds")
+_LAYOUT = {"x8": "x8", "beam13": "beam13", "kernel": "kernel"}  # the variants that are another bond layout, as built
 
 
 def variant(morph: str, name: str) -> mujoco.MjModel:
     """The compiled model of `morph` for bond model `name` (see the module docstring)."""
     r = Robot(morphology.builtin(morph), PhysicsConfig(bond_layout=_LAYOUT.get(name, "beam")))
-    if name in ("as built", *_LAYOUT):
+    if name in ("beam", *_LAYOUT):
         return r.model
     spec = mujoco.MjSpec.from_string(r.xml)
     if name == "actuators":
@@ -57,18 +60,34 @@ def variant(morph: str, name: str) -> mujoco.MjModel:
     return spec.compile()
 
 
-def time_steps(models: list[mujoco.MjModel], steps: int, repeat: int) -> list[tuple[float, dict[str, float]]]:
+def beam_step(robot: Robot):
+    """For a kernel robot, what vsr_mj does before each MuJoCo step: `kernels.beam` into `xfrc_applied`."""
+    n, nb = robot.n, len(robot.bonds)
+    args = (robot.qpos_adr, robot.dof_adr, robot.body_ids, np.ascontiguousarray(robot.bonds))
+    rest, rate, zero, force = np.full((1, nb), robot.s0), np.zeros((1, nb)), np.zeros((1, n, 3)), np.zeros((1, n, 3))
+
+    def before(d: mujoco.MjData) -> None:
+        kernels.beam(d.qpos[None], d.qvel[None], *args, rest, rate, robot.beam_k, robot.beam_c, zero, force, d.xfrc_applied[None], True)
+
+    return before
+
+
+def time_steps(models: list[mujoco.MjModel], steps: int, repeat: int, before=None) -> list[tuple[float, dict[str, float]]]:
     """Per model: (wall microseconds per step, {stage: microseconds per step}) of its fastest repetition.
 
     The models are timed in turn, repetition by repetition, so that the machine's drifts (these
-    machines vary by 15-50 % over minutes) fall on all of them alike: compare ratios.
+    machines vary by 15-50 % over minutes) fall on all of them alike: compare ratios. `before`:
+    per model, None or what runs before each of its steps (timed with it).
     """
+    before = before or [None] * len(models)
     datas = []
-    for m in models:
+    for m, hook in zip(models, before):
         m.opt.gravity[:] = 0.0
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, 0)
         for _ in range(100):
+            if hook:
+                hook(d)
             mujoco.mj_step(m, d)
         datas.append(d)
     best = [(np.inf, {}) for _ in models]
@@ -76,8 +95,11 @@ def time_steps(models: list[mujoco.MjModel], steps: int, repeat: int) -> list[tu
         for i, (m, d) in enumerate(zip(models, datas)):
             for t in d.timer:
                 t.duration, t.number = 0.0, 0
+            hook = before[i]
             t0 = time.perf_counter()
             for _ in range(steps):
+                if hook:
+                    hook(d)
                 mujoco.mj_step(m, d)
             wall = (time.perf_counter() - t0) / steps * 1e6
             if wall < best[i][0]:
@@ -93,16 +115,28 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--repeat", type=int, default=3, help="timed simulations; the fastest counts")
     args = ap.parse_args(argv)
     print(f"mujoco {mujoco.__version__}; one MjData, mj_step, dt 0.14 ms, euler; {time.strftime('%Y-%m-%d')}")
-    print("| morph | voxels | bonds | ntendon | nu | us / step | us / step / voxel | " + " | ".join(STAGES) + " |")
-    print("|---|---|---|---|---|---|---|" + "---|" * len(STAGES))
+    print(
+        "| morph | voxels | bonds | ntendon | nu | us / step | us / step / voxel | us / step / bond over no bonds | "
+        + " | ".join(STAGES)
+        + " |"
+    )
+    print("|---|---|---|---|---|---|---|---|" + "---|" * len(STAGES))
     rows = []
     for morph in args.morph:
         n = morphology.builtin(morph).n
         models = [variant(morph, name) for name in args.variant]
-        for name, m, (wall, stages) in zip(args.variant, models, time_steps(models, args.steps, args.repeat)):
-            rows.append(dict(morph=morph, variant=name, voxels=n, ntendon=m.ntendon, nu=m.nu, us_step=wall, **stages))
+        hooks = [
+            beam_step(Robot(morphology.builtin(morph), PhysicsConfig(bond_layout="kernel"))) if v == "kernel" else None
+            for v in args.variant
+        ]
+        timed = list(zip(args.variant, models, time_steps(models, args.steps, args.repeat, hooks)))
+        floor = {name: wall for name, _, (wall, _) in timed}.get("no bonds")
+        nb = len(morphology.builtin(morph).bonds())
+        for name, m, (wall, stages) in timed:
+            per_bond = (wall - floor) / nb if floor is not None else float("nan")
+            rows.append(dict(morph=morph, variant=name, voxels=n, ntendon=m.ntendon, nu=m.nu, us_step=wall, us_bond=per_bond, **stages))
             print(
-                f"| {morph} | {n} | {name} | {m.ntendon} | {m.nu} | {wall:.2f} | {wall / n:.2f} | "
+                f"| {morph} | {n} | {name} | {m.ntendon} | {m.nu} | {wall:.2f} | {wall / n:.2f} | {per_bond:.3f} | "
                 + " | ".join(f"{stages[s]:.2f}" for s in STAGES)
                 + " |",
                 flush=True,

@@ -21,17 +21,20 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 SIM_PRESETS = ("paper", "fast")
 
 
+BOND_FORMS = ("beam", "kernel")  # the tendon bonds (the default) and the compiled beam
+
+
 @functools.cache
-def built(name: str, sim: str = "paper"):
-    """A Robot for a built-in morphology at the default physics and a `conf/sim` preset (cached)."""
+def built(name: str, sim: str = "paper", layout: str = "beam"):
+    """A Robot for a built-in morphology at the default physics, a `conf/sim` preset and a bond layout (cached)."""
     from omegaconf import OmegaConf
 
     from vsr_mj import morphology
-    from vsr_mj.config import SimConfig
+    from vsr_mj.config import PhysicsConfig, SimConfig
     from vsr_mj.robot import Robot
 
     preset = OmegaConf.merge(OmegaConf.structured(SimConfig), OmegaConf.load(ROOT / "conf" / "sim" / f"{sim}.yaml"))
-    return Robot(morphology.builtin(name), sim=preset)
+    return Robot(morphology.builtin(name), PhysicsConfig(bond_layout=layout), sim=preset)
 
 
 @functools.cache

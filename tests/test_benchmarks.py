@@ -122,9 +122,9 @@ def test_model(capsys):
     assert [r[0] for r in rows] == ["worm", "tripod", "worm"]
     (worm, tripod, worm_x8) = rows
     assert int(worm[1]) == 5 and int(tripod[1]) == 9  # the voxels and the world
-    assert int(worm_x8[2]) < int(worm[2])  # the 8-tendon bond: fewer tendons
+    assert int(worm[2]) == int(tripod[2]) == 0 and int(worm_x8[2]) == 3 * 8  # kernel bonds (the default): no tendons
     for r in rows:
-        assert int(r[2]) > 0 and int(r[3]) == 0  # tendons, springs with no actuators
+        assert int(r[3]) == 0  # no actuators
         err_up, err_down = (float(x) for x in r[5].split("/"))
         assert 0 <= float(r[4]) < 0.5 and 0 <= err_up < 0.5 and 0 <= err_down < 0.5
         assert number(r[6]) >= 0
@@ -218,11 +218,12 @@ def test_step_cost(capsys):
     assert [r["variant"] for r in rows] == list(step_cost.VARIANTS)
     by = {r["variant"]: r for r in rows}
     # worm: 3 bonds of 17 tendons (beam) or 8 (x8); springs as built, one actuator per tendon otherwise
-    assert (by["as built"]["ntendon"], by["as built"]["nu"]) == (51, 0)
+    assert (by["beam"]["ntendon"], by["beam"]["nu"]) == (51, 0)
     assert (by["actuators"]["ntendon"], by["actuators"]["nu"]) == (51, 51)
-    assert (by["beam13"]["ntendon"], by["x8"]["ntendon"], by["no bonds"]["ntendon"]) == (39, 24, 0)
+    assert (by["beam13"]["ntendon"], by["x8"]["ntendon"], by["kernel"]["ntendon"], by["no bonds"]["ntendon"]) == (39, 24, 0, 0)
     assert all(r["us_step"] > 0 and r["pos_kinematics"] > 0 for r in rows)
-    assert len(table(capsys.readouterr().out)) == 5
+    assert by["no bonds"]["us_bond"] == 0.0 and by["kernel"]["us_bond"] > 0  # over the no-bond floor
+    assert len(table(capsys.readouterr().out)) == 6
 
 
 def test_gym_env(capsys):
@@ -243,7 +244,7 @@ def test_step_cost_actuators_are_the_same_robot():
     from benchmarks import step_cost
 
     traj = []
-    for name in ("as built", "actuators", "no bonds"):
+    for name in ("beam", "actuators", "no bonds"):
         m = step_cost.variant("worm", name)
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, 0)
@@ -267,3 +268,39 @@ def test_presets_replays_a_runs_best_at_each_preset(tmp_path, capsys):
     assert row["coarse"] != row["fast"] and all(math.isfinite(row[s]) for s in ("coarse", "fast"))
     body = table(capsys.readouterr().out)
     assert len(body) == 2 and body[0][1] == "custom" and body[1][2] == "1"
+
+
+def test_step_cost_kernel_variant_is_the_kernel_robot():
+    """The kernel variant's model has no tendons and its hook (`kernels.beam`) holds a bent worm together."""
+    import mujoco
+    import numpy as np
+
+    from benchmarks import step_cost
+    from vsr_mj import morphology
+    from vsr_mj.config import PhysicsConfig
+    from vsr_mj.robot import Robot
+
+    traj = []
+    for name in ("kernel", "no bonds"):
+        m = step_cost.variant("worm", name)
+        hook = step_cost.beam_step(Robot(morphology.builtin("worm"), PhysicsConfig(bond_layout="kernel"))) if name == "kernel" else None
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        d.qpos[2::7] += np.array([0.0, 1e-3, 0.0, -1e-3])
+        for _ in range(500):
+            if hook:
+                hook(d)
+            mujoco.mj_step(m, d)
+        traj.append(d.qpos.copy())
+    assert step_cost.variant("worm", "kernel").ntendon == 0
+    assert np.abs(traj[0] - traj[1]).max() > 1e-4
+
+
+def test_engine_ratio_times_both_bond_forms_without_the_engine(capsys):
+    from benchmarks import engine_ratio
+
+    rows = engine_ratio.main(["--n", "2", "--rounds", "1", "--morph", "worm", "--n-sim", "50", "--engine", ""])
+    assert [(r["morph"], r["controller"]) for r in rows] == [("worm", "nonsensing"), ("worm", "sensing")]
+    assert all(r["beam"] > 0 and r["kernel"] > 0 and "engine" not in r for r in rows)
+    body = table(capsys.readouterr().out)
+    assert len(body) == 2 and body[0][:2] == ["worm", "nonsensing"] and body[0][2] == ""

@@ -94,10 +94,13 @@ def test_a_config_is_checked_once_and_a_checked_one_not_again(monkeypatch):
     assert checked.terrain["type"] == "hilly" and checked.physics == PhysicsConfig() and config.check_main(checked) is checked
     calls.clear()
     parts = build(checked, capacity=1)
-    assert calls == [] and parts.robot.physics is checked.physics
+    # (kernel bonds, the default, also make their tendon form for the stability check: a physics of its own)
+    assert all(s is PhysicsConfig for s in calls) and parts.robot.physics is checked.physics
+    assert parts.robot.tendon_form().physics.bond_layout == "beam" and len(calls) == (parts.robot.physics.bond_layout == "kernel")
     assert parts.robot.terrain.spec == checked.terrain
+    calls.clear()
     build(cfg, capacity=None)
-    assert sorted(s.__name__ for s in calls) == sorted(once)
+    assert sorted(s.__name__ for s in calls if s is not PhysicsConfig) == sorted(once - {"PhysicsConfig"})
 
 
 def test_a_world_only_build_has_no_evaluator():

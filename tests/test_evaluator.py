@@ -14,9 +14,10 @@ def built_for(controller="sensing", morph="worm", env="even", capacity=31, extra
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("layout", ["beam", "kernel"])
 @pytest.mark.parametrize("controller", ["sensing", "nonsensing"])
-def test_fitness_is_bit_identical_alone_batched_threaded_shuffled(controller):
-    extra = ["sim.n_sim=1500"]
+def test_fitness_is_bit_identical_alone_batched_threaded_shuffled(controller, layout):
+    extra = ["sim.n_sim=1500", f"physics.bond_layout={layout}"]
     rng = np.random.default_rng(7)
     b2 = built_for(controller, "biped", "uneven", extra=[*extra, "sim.nthread=3"])  # threads need not be cores
     theta = b2.controller.random(rng, 31)
@@ -92,8 +93,7 @@ def test_an_unstable_individual_is_flagged_and_others_are_unaffected():
     b = built_for("sensing", extra=["sim.n_sim=400"], capacity=4)
     th = b.controller.random(np.random.default_rng(2), 4)
     clean = b.evaluator.evaluate(th).fitness_mm
-    stiffness = b.evaluator.batch.expand("tendon_stiffness")
-    stiffness[2] = 1e13  # absurd bond springs for simulation 2 only
+    b.evaluator.batch.expand("body_mass")[2] = 1e-9  # feather-light voxels for simulation 2 only: its bonds blow it up
     ev = b.evaluator.evaluate(th)
     assert ev.diverged.tolist() == [False, False, True, False]
     assert ev.fitness_mm[2] == -np.inf and "step" in ev.messages[2]
@@ -118,7 +118,7 @@ def test_diverged_individuals_have_nan_after_the_step_and_the_others_are_untouch
     b = build(compose_main(["controller=sensing", "sim.n_sim=300"]), 3)
     th = b.controller.random(np.random.default_rng(2), 3)
     clean = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
-    b.evaluator.batch.expand("tendon_stiffness")[1] = 1e13  # simulation 1's bond springs blow it up
+    b.evaluator.batch.expand("body_mass")[1] = 1e-9  # simulation 1's feather-light voxels: its bonds blow it up
     ev = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
     assert ev.diverged.tolist() == [False, True, False]
     k = int(ev.messages[1].split()[1].rstrip(":"))

@@ -150,6 +150,6 @@ def test_a_mujoco_warning_ends_that_copys_episode_as_diverged():
     venv._world.sim.batch.warning[1, int(mujoco.mjtWarning.mjWARN_BADQACC), 1] = 1  # as if MuJoCo had flagged copy 1
     obs, reward, term, trunc, info = venv.step(np.zeros((3, 4)))
     assert term.tolist() == [False, True, False] and info["diverged"].tolist() == [False, True, False]
-    assert reward[1] == 0.0 and np.all(obs[1] == 0.0) and reward[0] != 0.0
+    assert reward[1] == 0.0 and np.all(obs[1] == 0.0) and np.any(obs[0] != 0.0)  # copy 0 senses on
     obs, reward, term, _, _ = venv.step(np.zeros((3, 4)))  # restarted: the warning is forgotten
     assert not term.any()

@@ -5,10 +5,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from conftest import at_rest
 
-from vsr_mj import morphology
+from vsr_mj import kernels, morphology
 from vsr_mj.config import PhysicsConfig
-from vsr_mj.physics import bond_matrices, bond_stiffness, constants
+from vsr_mj.physics import beam_matrices, bond_matrices, bond_stiffness, constants
 from vsr_mj.robot import Robot
 
 S0 = 0.01
@@ -92,3 +93,119 @@ def test_the_floor_constants_are_voxelyzes():
     assert k.floor_damping_n_s_m == pytest.approx(0.8 * 2 * np.sqrt(5e6 * S0))
     timeconst, dampratio = k.contact_solref
     assert dampratio == 0.8 and 1.0 / (dampratio * timeconst) == pytest.approx(np.sqrt(2 * 5e6 * S0 / 1.0))
+
+
+# ---------------------------------------------------------------------------- the kernel beam
+def _bar_kernel(**physics) -> Robot:
+    p = PhysicsConfig(bond_layout="kernel", floor="mujoco", **physics)
+    return Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), p, gravity=(0.0, 0.0, 0.0))
+
+
+def _kernel_wrench(r: Robot, dq: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """The kernel's (force, torque) on the far voxel of a bar displaced by dq and moving at dv (its (u, w))."""
+    q = r.rest_qpos()[None].copy()
+    v = np.zeros((1, r.model.nv))
+    a, d = r.qpos_adr[1], r.dof_adr[1]
+    q[0, a : a + 3] += dq[:3]
+    angle = np.linalg.norm(dq[3:])
+    if angle > 0:
+        mujoco.mju_axisAngle2Quat(q[0, a + 3 : a + 7], dq[3:] / angle, angle)
+    v[0, d : d + 3] = dv[:3]
+    v[0, d + 3 : d + 6] = dv[3:]  # the body frame is the world's at rest
+    force, xfrc = np.zeros((1, r.n, 3)), np.zeros((1, r.model.nbody, 6))
+    rest, rate = np.full((1, 1), S0), np.zeros((1, 1))
+    kernels.beam(q, v, r.qpos_adr, r.dof_adr, r.body_ids, r.bonds, rest, rate, r.beam_k, r.beam_c, np.zeros_like(force), force, xfrc, True)
+    return np.concatenate([force[0, 1], xfrc[0, r.body_ids[1], 3:]])
+
+
+@pytest.mark.parametrize("layout_kwargs", [{}, {"poisson_ratio": 0.2, "youngs_modulus_pa": 2e7}])
+def test_the_kernel_bond_is_the_beams_closed_form_in_every_mode(layout_kwargs):
+    """Its stiffness and damping matrices (finite differences about rest) against `beam_matrices`."""
+    r = _bar_kernel(**layout_kwargs)
+    k_closed, c_closed = beam_matrices(r.physics)
+    eps = 1e-7
+    k = np.empty((6, 6))
+    c = np.empty((6, 6))
+    for col in range(6):
+        e = np.zeros(6)
+        e[col] = eps
+        k[:, col] = -(_kernel_wrench(r, e, 0 * e) - _kernel_wrench(r, -e, 0 * e)) / (2 * eps)
+        c[:, col] = -(_kernel_wrench(r, 0 * e, e) - _kernel_wrench(r, 0 * e, -e)) / (2 * eps)
+    np.testing.assert_allclose(k, k_closed, rtol=1e-9, atol=1e-9 * np.abs(k_closed).max())
+    np.testing.assert_allclose(c, c_closed, rtol=1e-9, atol=1e-9 * np.abs(c_closed).max())
+    e, s0 = r.physics.youngs_modulus_pa, S0
+    g = e / (2 * (1 + r.physics.poisson_ratio))
+    assert np.diag(k_closed) == pytest.approx([e * s0, e * s0, e * s0, g * s0**3 / 6, e * s0**3 / 3, e * s0**3 / 3])
+    assert k_closed[2, 4] == pytest.approx(e * s0**2 / 2)  # coupling 6 E I / L^2
+    critical = np.sqrt(1.0 * e * s0)  # Voxelyze: zeta sqrt(m E s0) on stretch and shear
+    assert c_closed[0, 0] == pytest.approx(critical) and c_closed[1, 1] == pytest.approx(critical)
+
+
+def test_the_tendon_form_matches_the_kernel_beam_to_its_bending_error():
+    """The `beam` tendons and the kernel are one beam: equal in stretch, shear, torsion, coupling; bending 95 %."""
+    tendons, _ = bond_matrices(PhysicsConfig(bond_layout="beam"))
+    kernel, _ = beam_matrices(PhysicsConfig(bond_layout="kernel"))
+    for i in (0, 1, 2, 3):
+        assert tendons[i, i] == pytest.approx(kernel[i, i], rel=1e-9)
+    assert tendons[2, 4] == pytest.approx(kernel[2, 4], rel=1e-9)
+    assert tendons[4, 4] == pytest.approx(0.95 * kernel[4, 4], rel=0.01)
+    assert np.array_equal(bond_matrices(PhysicsConfig(bond_layout="kernel"))[0], tendons)  # its tendon form
+
+
+def test_an_undamped_kernel_bar_keeps_its_energy_and_momentum():
+    """No damping, no gravity, no floor: a stretched and bent bar rings for 10,000 steps without drift."""
+    r = _bar_kernel(link_damping_ratio=0.0, global_damping_ratio=0.0)
+    sim = at_rest(r)
+    sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.05  # in the air
+    sim.qpos[0, r.qpos_adr[1]] += 2e-4  # stretched
+    sim.qpos[0, r.qpos_adr[1] + 2] += 1e-4  # and sheared
+    sim.qvel[0, r.dof_adr[0] + 1] = 0.05  # and moving
+    k, _ = beam_matrices(r.physics)
+    mass, inertia = 1.0, S0**2 / 6
+
+    def energy():
+        """Kinetic energy plus the beam's, from j's pose in i's frame (the beam's own coordinates)."""
+        c = r.centres(sim.qpos)[0]
+        qi, qj = (sim.qpos[0, a + 3 : a + 7] for a in r.qpos_adr)
+        x, conj, rel = np.zeros(6), np.zeros(4), np.zeros(4)
+        mujoco.mju_negQuat(conj, qi)
+        mujoco.mju_rotVecQuat(x[:3], c[1] - c[0], conj)
+        x[0] -= S0
+        mujoco.mju_mulQuat(rel, conj, qj)
+        mujoco.mju_quat2Vel(x[3:], rel, 1.0)
+        v = sim.qvel[0].reshape(2, 6)
+        return 0.5 * x @ k @ x + 0.5 * mass * (v[:, :3] ** 2).sum() + 0.5 * inertia * (v[:, 3:] ** 2).sum()
+
+    p0 = sim.qvel[0, r.index.vel_cols].sum(axis=0)
+    e0 = energy()
+    energies = []
+    sim.set_sides(np.full((1, 2), S0))
+    for _ in range(10_000):
+        assert not sim.step()
+        energies.append(energy())
+    energies = np.array(energies)
+    np.testing.assert_allclose(sim.qvel[0, r.index.vel_cols].sum(axis=0), p0, atol=1e-12)  # equal and opposite forces
+    # semi-implicit Euler keeps a nearby energy: it oscillates within a step's worth, with no drift
+    assert abs(energies[-1000:].mean() - energies[:1000].mean()) < 2e-3 * e0
+    assert energies.max() < 1.02 * e0 and energies.min() > 0.98 * e0
+
+
+def test_a_kernel_cantilever_sags_under_its_own_weight_as_the_beam_formula_says():
+    """The near voxel held, the far one hangs: its centre sinks m g L^3 / (3 E I) (a tip load's deflection)."""
+    e = 5e7  # stiff enough to stay linear
+    r = Robot(
+        morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"),
+        PhysicsConfig(bond_layout="kernel", floor="mujoco", youngs_modulus_pa=e),
+        gravity=(0.0, 0.0, -9.81),
+    )
+    sim = at_rest(r)
+    sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.05
+    held_q = sim.qpos[0, r.qpos_adr[0] : r.qpos_adr[0] + 7].copy()
+    sim.set_sides(np.full((1, 2), S0))
+    for _ in range(20_000):
+        sim.step()
+        sim.qpos[0, r.qpos_adr[0] : r.qpos_adr[0] + 7] = held_q
+        sim.qvel[0, r.dof_adr[0] : r.dof_adr[0] + 6] = 0.0
+    sag = held_q[2] - sim.qpos[0, r.qpos_adr[1] + 2]
+    tip_load = 1.0 * 9.81
+    assert sag == pytest.approx(tip_load * S0**3 / (3 * e * S0**4 / 12), rel=0.01)

@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
-from conftest import BUILTINS, SIM_PRESETS, at_rest, built
+from conftest import BOND_FORMS, BUILTINS, SIM_PRESETS, at_rest, built
 
 from vsr_mj import morphology
 from vsr_mj.config import PhysicsConfig
@@ -92,10 +92,11 @@ def test_stretch_stiffness_on_the_simulation():
 
 
 # ---------------------------------------------------------------------------- rest and scaling
+@pytest.mark.parametrize("layout", BOND_FORMS)
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("name", BUILTINS)
-def test_rest_settles_and_holds_its_shape(name, sim):
-    r = built(name, sim)
+def test_rest_settles_and_holds_its_shape(name, sim, layout):
+    r = built(name, sim, layout)
     d = at_rest(r)
     com = hold(r, d, S0, 1.4)
     last = com[-int(0.5 / (r.model.opt.timestep * 50)) :]
@@ -109,19 +110,20 @@ def test_rest_settles_and_holds_its_shape(name, sim):
     assert d.batch.warning[..., 1].sum() == 0
 
 
+@pytest.mark.parametrize("layout", BOND_FORMS)
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("factor", [1.1, 0.9])
 @pytest.mark.parametrize("name", BUILTINS)
-def test_scaling_sets_bond_lengths(name, factor, sim):
+def test_scaling_sets_bond_lengths(name, factor, sim, layout):
     # Floating (no gravity, no floor): every bond reaches the commanded factor * s0.
-    free = Robot(morphology.builtin(name), sim=built(name, sim).sim, gravity=(0.0, 0.0, 0.0))
+    free = Robot(morphology.builtin(name), built(name, sim, layout).physics, built(name, sim).sim, gravity=(0.0, 0.0, 0.0))
     d = at_rest(free)
     d.qpos[0, free.qpos_adr[:, None] + 2] += 0.1
     hold(free, d, factor * S0, 0.7)
     np.testing.assert_allclose(bond_distances(free, d), factor * S0, rtol=0.002)
     # On the floor, relative to the loaded rest shape: feet that stick (static friction) hold
     # the body back a little, as in Voxelyze, but no bond misses the factor by more than 3 %.
-    r = built(name, sim)
+    r = built(name, sim, layout)
     rest = at_rest(r)
     hold(r, rest, S0, 0.7)
     d = at_rest(r)
@@ -129,10 +131,11 @@ def test_scaling_sets_bond_lengths(name, factor, sim):
     np.testing.assert_allclose(bond_distances(r, d) / bond_distances(r, rest), factor, rtol=0.03)
 
 
+@pytest.mark.parametrize("layout", BOND_FORMS)
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("name", BUILTINS)
-def test_random_targets_are_stable(name, sim):
-    r = built(name, sim)
+def test_random_targets_are_stable(name, sim, layout):
+    r = built(name, sim, layout)
     d = at_rest(r)
     rng = np.random.default_rng(1)
     vmax = 0.0

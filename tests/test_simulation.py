@@ -101,21 +101,28 @@ def test_the_floor_force_acts_at_the_centre_with_no_moment():
 
 
 # ---------------------------------------------------------------------------- the bond damper
+@pytest.mark.parametrize("layout", ["kernel", "beam"])
 @pytest.mark.parametrize("timestep_s", [1.4e-4, 5e-4])
-def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timestep_s):
+def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timestep_s, layout):
     """9 -> 11 mm in one step: the neighbour gets c * delta(rest) / m = 0.224 m/s, at any dt."""
     kicks = {}
     for damper in ("strain_rate", "length_rate"):
         bar = morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar")
-        r = Robot(bar, PhysicsConfig(bond_damper=damper), SimConfig(timestep_s=timestep_s), gravity=(0.0, 0.0, 0.0))
+        physics = PhysicsConfig(bond_damper=damper, bond_layout=layout)
+        r = Robot(bar, physics, SimConfig(timestep_s=timestep_s), gravity=(0.0, 0.0, 0.0))
         sim = _sim(r)
         sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # floating
         _run(r, sim, 0.05, [0.009, 0.010])
         sim.set_sides(np.array([[0.011, 0.010]]))
         sim.step()
         kicks[damper] = sim.qvel[0, r.index.vel_cols[1, 0]]  # the neighbour, pushed along +x
-    # (the spring adds k delta dt / m: 0.007 m/s at 0.14 ms, 0.025 at 0.5 ms)
-    assert kicks["strain_rate"] == pytest.approx(np.sqrt(1.0 * 5e6 * S0) * 1e-3, rel=0.1)
+    # The spring adds k delta dt / m: 0.007 m/s at 0.14 ms, 0.025 at 0.5 ms; the kernel's single
+    # axial damper gives exactly the sum, the tendons' spread over 17 tendons within 10 % of the kick.
+    kick, spring = np.sqrt(1.0 * 5e6 * S0) * 1e-3, 5e4 * 1e-3 * timestep_s
+    if layout == "kernel":
+        assert kicks["strain_rate"] == pytest.approx(kick + spring, rel=0.01)
+    else:
+        assert kicks["strain_rate"] == pytest.approx(kick, rel=0.1)
     assert abs(kicks["length_rate"]) < 1.1 * 5e4 * 1e-3 * timestep_s  # the spring alone
 
 

@@ -58,12 +58,14 @@ def test_analysis_does_not_alter_the_robot():
     np.testing.assert_array_equal(robot.model.tendon_damping, before[2])
 
 
-def test_build_warns_and_the_warning_comes_true(caplog):
-    cfg = compose_main(["morph=tripod", "controller=nonsensing", "sim.timestep_s=1.4e-3", "sim.n_sim=300"])
+@pytest.mark.parametrize("layout, dt_ms", [("beam", 1.4), ("kernel", 1.6)])
+def test_build_warns_and_the_warning_comes_true(caplog, layout, dt_ms):
+    """Kernel bonds are checked on their tendon form, whose limit (1.0 ms) is below theirs (about 1.4 ms)."""
+    over = ["morph=tripod", "controller=nonsensing", f"sim.timestep_s={dt_ms * 1e-3}", "sim.n_sim=1000", f"physics.bond_layout={layout}"]
     with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
-        parts = build(cfg, 4)
+        parts = build(compose_main(over), 4)
     warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.stability"]
-    assert len(warned) == 1 and "sim.timestep_s = 1.4 ms" in warned[0]
+    assert len(warned) == 1 and f"sim.timestep_s = {dt_ms:g} ms" in warned[0]
     theta = parts.controller.random(np.random.default_rng(0), 4)
     with caplog.at_level(logging.ERROR, logger="vsr_mj.evaluator"):
         assert parts.evaluator.evaluate(theta).diverged.all()

@@ -59,7 +59,8 @@ def test_a_step_taller_than_a_voxel_stops_a_gait_that_walks_on_flat_ground():
     assert flat > 100.0
     # one step 1.5 sides tall, 1 side ahead of the worm's front (the front is 20 mm ahead of the start)
     assert walk("{type: steppy, height: 1.5, width: 100, start: 1}") < 40.0
-    assert walk("{type: steppy, height: 0.3, width: 100, start: 1}") > 0.5 * flat  # a low step: climbed
+    assert walk("{type: steppy, height: 0.2, width: 100, start: 1}") > 0.5 * flat  # a low step: climbed
+    # (the threshold is sharp: this gait climbs 0.2 sides, not 0.3, with kernel bonds; 0.3, not 0.5, with tendons)
     assert walk("{type: slope, angle: 5, start: 1}") < walk("{type: slope, angle: -5, start: 1}")
 
 

@@ -34,7 +34,7 @@ MAX_PIXELS = 8192  # the largest render width or height
 
 # The vocabularies of the string keys (`choice` fields); vsr_mj/arena.py maps the `sim` ones to
 # MuJoCo's enums by name (`integrator: rk4` -> mjINT_RK4).
-BOND_LAYOUTS = ("x8", "beam", "beam13")
+BOND_LAYOUTS = ("x8", "beam", "beam13", "kernel")
 BOND_DAMPERS = ("strain_rate", "length_rate")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
@@ -185,9 +185,12 @@ class PhysicsConfig:
     density_kg_m3: float = num(1.0e6, gt=0)  # 1 kg per 1 cm voxel
     youngs_modulus_pa: float = num(5.0e6, gt=0)
     poisson_ratio: float = num(0.35, gt=-1.0, lt=0.5)  # sets the torsion of a `beam` bond (G = E / 2(1 + nu))
-    # The tendons of a bond: `beam` (17, the Voxelyze beam in all four modes), `beam13` (the beam
-    # without its edge tendons) or `x8` (8 face diagonals); vsr_mj/physics.py derives each.
-    bond_layout: str = choice("beam", BOND_LAYOUTS)
+    # What holds two voxels together: `kernel`, Voxelyze's beam itself, exact and damped mode by
+    # mode, computed by a compiled kernel each step (`kernels.beam`; MJCF export writes its `beam`
+    # tendons); or MuJoCo tendon springs: `beam` (17, the same beam in all four modes, bending
+    # 95 %), `beam13` (the beam without its edge tendons) or `x8` (8 face diagonals).
+    # vsr_mj/physics.py derives each.
+    bond_layout: str = choice("kernel", BOND_LAYOUTS)
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
     link_damping_ratio: float = num(1.0, ge=0)
     # What a bond's damper resists: `strain_rate`, the rate of (length - rest length), so a

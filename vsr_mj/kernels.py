@@ -183,6 +183,29 @@ def drive(sides, tendon_i, tendon_j, lateral2, gain, rate, rest, prev, lengths, 
 
 
 @_jit
+def beam_drive(sides, bond_i, bond_j, zeros, inv_period, rate_on, rest, prev, rate):
+    """Kernel bonds' controls for target sides: rest = (s_i + s_j) / 2 per bond and its rate.
+
+    With `rate_on` (the `strain_rate` damper), rate = (rest - prev) / control period and
+    prev <- rest; else rate = 0.
+
+    Args:
+        sides: (P, n). bond_i, bond_j: (nb,) the bonds' voxels. zeros: (nb,) zeros (`controls`'
+            lateral spacings). inv_period: 1 / control period (1/s). rest, prev, rate: (P, nb), written.
+    """
+    controls(sides, bond_i, bond_j, zeros, rest)
+    P, nb = rest.shape
+    for p in range(P):
+        for b in range(nb):
+            if rate_on:
+                rate[p, b] = (rest[p, b] - prev[p, b]) * inv_period
+                prev[p, b] = rest[p, b]
+            else:
+                rate[p, b] = 0.0
+    return rate
+
+
+@_jit
 def springs(lengths, spring):
     """spring[p, t, 0] = spring[p, t, 1] = lengths[p, t]: a linear spring of rest length `lengths`."""
     P, nu = lengths.shape
@@ -410,3 +433,136 @@ def floor_after_terrain(
             if m == FLOOR_STUCK:
                 _hold(qpos, qvel, pos_cols, vel_cols, held, p, i)
     return qpos
+
+
+@_jit
+def _rotate(q, v0, v1, v2, inverse):
+    """q (w, x, y, z) applied to the vector v (or its conjugate, with `inverse`): (3,) tuple."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    if inverse:
+        x, y, z = -x, -y, -z
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    tx = 2.0 * (y * v2 - z * v1)
+    ty = 2.0 * (z * v0 - x * v2)
+    tz = 2.0 * (x * v1 - y * v0)
+    return (v0 + w * tx + (y * tz - z * ty), v1 + w * ty + (z * tx - x * tz), v2 + w * tz + (x * ty - y * tx))
+
+
+@_jit
+def _sel(x0, x1, x2, i):
+    """x_i of three numbers."""
+    return x0 if i == 0 else (x1 if i == 1 else x2)
+
+
+@_jit
+def _rotvec(qa, qb):
+    """The rotation vector (rad) of conj(qa) qb, in qa's frame: qb relative to qa, as (3,) tuple."""
+    aw, ax, ay, az = qa[0], -qa[1], -qa[2], -qa[3]
+    bw, bx, by, bz = qb[0], qb[1], qb[2], qb[3]
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    f = 2.0 * math.atan2(s, w) / s
+    return (f * x, f * y, f * z)
+
+
+@_jit
+def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, force, xfrc, write_force):
+    """Every bond as one Euler-Bernoulli beam between its two rigid voxels: the forces and moments.
+
+    Voxelyze's small-angle bond (`CVXS_BondInternal::CalcLinForce`, `AddDampForces`). Bond
+    (i, j, axis) works in voxel i's frame, link axis 1 along the bond's lattice axis and 2, 3 the
+    next two (cyclic): d = R_i^T (p_j - p_i) is j's position from i (at rest (L, 0, 0), L the mean
+    of the two commanded sides, `rest`) and t = rotvec(q_i* q_j) j's rotation relative to i. With
+    k = (a1, a2, b1, b2, b3) = (EA/L, GJ/L, 12EI/L^3, 6EI/L^2, 2EI/L), the forces on j (on i the
+    opposite) and the moments on i and j:
+
+        f_j = -(a1 (d1 - L),  b1 d2 - b2 t3,  b1 d3 + b2 t2)
+        m_i = (a2 t1,  -(b2 d3 + b3 t2),  b2 d2 - b3 t3)
+        m_j = (-a2 t1,  -(b2 d3 + 2 b3 t2),  b2 d2 - 2 b3 t3)
+
+    Damping adds the same with the rates of d and t in i's rotating frame and the coefficients
+    c = (ca1, ca2, cb1, cb2 in forces, cb2 in moments, cb3); the axial damper resists d1' - `rate`
+    (the rest distance's rate: the `strain_rate` damper; 0 gives `length_rate`).
+
+    Args:
+        qpos: (P, nq); qvel: (P, nv). qadr, dadr: (n,) each voxel's free joint's qpos / dof address
+            (position, quaternion w x y z; linear velocity, angular velocity in the body frame).
+        bonds: (nb, 3) i, j, axis. rest, rate: (P, nb) rest distance (m) and its rate (m/s).
+        k: (5,) stiffnesses (N/m, N m/rad, N/m, N, N m/rad). c: (6,) dampings (N s/m, N m s/rad, ...).
+        body_ids: (n,) each voxel's body. external: (P, n, 3) other forces at the centres (N).
+        force: (P, n, 3), written: external + the bonds' forces (N, world frame), what the floor
+            rule then takes as the voxels' other forces.
+        xfrc: (P, nbody, 6): the voxels' torques written (N m, world frame); with `write_force`
+            their forces too (where no floor rule writes them).
+    """
+    P = qpos.shape[0]
+    nb = bonds.shape[0]
+    a1, a2, b1, b2, b3 = k[0], k[1], k[2], k[3], k[4]
+    ca1, ca2, cb1, cb2f, cb2m, cb3 = c[0], c[1], c[2], c[3], c[4], c[5]
+    n = body_ids.shape[0]
+    qi = np.empty(4)
+    qj = np.empty(4)
+    torque = np.zeros((n, 3))
+    for p in range(P):
+        for v in range(n):
+            for e in range(3):
+                force[p, v, e] = external[p, v, e]
+                torque[v, e] = 0.0
+        for b in range(nb):
+            i, j, ax = bonds[b, 0], bonds[b, 1], bonds[b, 2]
+            oi, oj = qadr[i], qadr[j]
+            for e in range(4):
+                qi[e] = qpos[p, oi + 3 + e]
+                qj[e] = qpos[p, oj + 3 + e]
+            vi, vj = dadr[i], dadr[j]
+            # in voxel i's frame (body coordinates x, y, z)
+            dx, dy, dz = _rotate(qi, qpos[p, oj] - qpos[p, oi], qpos[p, oj + 1] - qpos[p, oi + 1], qpos[p, oj + 2] - qpos[p, oi + 2], True)
+            t = _rotvec(qi, qj)
+            ux, uy, uz = _rotate(qi, qvel[p, vj] - qvel[p, vi], qvel[p, vj + 1] - qvel[p, vi + 1], qvel[p, vj + 2] - qvel[p, vi + 2], True)
+            wx, wy, wz = qvel[p, vi + 3], qvel[p, vi + 4], qvel[p, vi + 5]  # i's angular velocity, its own frame
+            gx, gy, gz = _rotate(qj, qvel[p, vj + 3], qvel[p, vj + 4], qvel[p, vj + 5], False)  # j's, world
+            gx, gy, gz = _rotate(qi, gx, gy, gz, True)  # j's, in i's frame
+            # rates in i's rotating frame: d' = u - w_i x d, t' = w_j - w_i
+            ux -= wy * dz - wz * dy
+            uy -= wz * dx - wx * dz
+            uz -= wx * dy - wy * dx
+            s = (gx - wx, gy - wy, gz - wz)
+            d = (dx, dy, dz)
+            u = (ux, uy, uz)
+            r1, r2, r3 = ax, (ax + 1) % 3, (ax + 2) % 3  # link axis 1, 2, 3 -> body component
+            d1, d2, d3 = d[r1], d[r2], d[r3]
+            u1, u2, u3 = u[r1], u[r2], u[r3]
+            t1, t2, t3 = t[r1], t[r2], t[r3]
+            s1, s2, s3 = s[r1], s[r2], s[r3]
+            fj1 = -(a1 * (d1 - rest[p, b]) + ca1 * (u1 - rate[p, b]))
+            fj2 = -(b1 * d2 - b2 * t3 + cb1 * u2 - cb2f * s3)
+            fj3 = -(b1 * d3 + b2 * t2 + cb1 * u3 + cb2f * s2)
+            mi1 = a2 * t1 + ca2 * s1
+            mi2 = -(b2 * d3 + b3 * t2 + cb2m * u3 + cb3 * s2)
+            mi3 = b2 * d2 - b3 * t3 + cb2m * u2 - cb3 * s3
+            mj2 = -(b2 * d3 + 2.0 * b3 * t2 + cb2m * u3 + 2.0 * cb3 * s2)
+            mj3 = b2 * d2 - 2.0 * b3 * t3 + cb2m * u2 - 2.0 * cb3 * s3
+            # back: link axes -> i's frame (body component c is link axis (c - axis) mod 3) -> world
+            l0, l1, l2 = (3 - ax) % 3, (4 - ax) % 3, (5 - ax) % 3
+            fw = _rotate(qi, _sel(fj1, fj2, fj3, l0), _sel(fj1, fj2, fj3, l1), _sel(fj1, fj2, fj3, l2), False)
+            miw = _rotate(qi, _sel(mi1, mi2, mi3, l0), _sel(mi1, mi2, mi3, l1), _sel(mi1, mi2, mi3, l2), False)
+            mjw = _rotate(qi, _sel(-mi1, mj2, mj3, l0), _sel(-mi1, mj2, mj3, l1), _sel(-mi1, mj2, mj3, l2), False)
+            for e in range(3):
+                force[p, j, e] += fw[e]
+                force[p, i, e] -= fw[e]
+                torque[i, e] += miw[e]
+                torque[j, e] += mjw[e]
+        for v in range(n):
+            bv = body_ids[v]
+            for e in range(3):
+                xfrc[p, bv, 3 + e] = torque[v, e]
+                if write_force:
+                    xfrc[p, bv, e] = force[p, v, e]
+    return force

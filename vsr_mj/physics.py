@@ -1,10 +1,12 @@
 """The bonds and constants of the physical model, derived from `physics` (plain numpy, no MuJoCo).
 
 Each voxel is one rigid body of side s0 and mass rho s0^3 (1 kg by default). Each pair of
-face-adjacent voxels (a *bond*) is held by spatial tendons between sites on the two voxels, each a
-spring whose rest length is the control (`vsr_mj.robot` builds them, `vsr_mj.simulation` sets the
-rest lengths). The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section
-normal to the bond axis (and, for the axis tendon, at the centres).
+face-adjacent voxels (a *bond*) is Voxelyze's Euler-Bernoulli beam: by default (`bond_layout:
+kernel`) the beam itself, computed each step by a compiled kernel; or its tendon form, spatial
+tendons between sites on the two voxels, each a spring whose rest length is the control
+(`vsr_mj.robot` builds them, `vsr_mj.simulation` sets the rest lengths; MJCF export writes them).
+The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section normal to the bond
+axis (and, for the axis tendon, at the centres).
 
 A Voxelyze bond is an Euler-Bernoulli beam of length s0 and square section s0^2: stretch
 EA/L = E s0, shear 12EI/L^3 = E s0, bending 4EI/L = E s0^3/3, coupling 6EI/L^2 = E s0^2/2,
@@ -12,7 +14,7 @@ torsion GJ/L with J = s0^4/6. A tendon of stiffness k and unit direction n contr
 k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
 (`bond_matrices` sums them; tests/test_physics.py checks the figures below).
 
-- `bond_layout: beam` (default): h = s0/sqrt 3, which makes every offset tendon's bending
+- `bond_layout: beam` (the tendon form of the default): h = s0/sqrt 3, which makes every offset tendon's bending
   stiffness a third of its stretch, as the beam's is. Four families: the 8 face diagonals (an X
   on each side face), the 4 space diagonals through the axis, the 4 straight edge tendons and
   one weak axis tendon between the centres; their stiffnesses solve stretch, shear and torsion
@@ -25,6 +27,13 @@ k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
 - `bond_layout: x8`: h = s0/2, the 8 face diagonals alone at 45 degrees, k = E s0/4 each:
   stretch and the cantilever compliance (tip deflection under a tip load) exactly, shear 50 %,
   bending 75 %, torsion 5x (legs and overhangs sway too easily: benchmarks/README.md, "Physics levers").
+- `bond_layout: kernel` (default): no tendons. Each bond is Voxelyze's beam itself (`beam_coefficients`),
+  its forces and moments computed each MuJoCo step by `kernels.beam` from the two voxels' poses
+  and velocities and applied at their centres, damped mode by mode as Voxelyze damps (forces
+  zeta sqrt(k m), moments zeta sqrt(k I)/2). Its tendon form (MJCF export) is `beam`'s. It is
+  Voxelyze's small-angle bond (the bond frame is the lower voxel's); Voxelyze switches to a frame
+  along the centre line past about 1 degree of relative rotation, which changes distances by up to
+  3 % (benchmarks/README.md, "The compiled beam").
 
 Damping: the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
 zeta = 1; Voxelyze's convention: 0.71 of critical for a bonded pair of reduced mass m/2), and so
@@ -198,16 +207,17 @@ def bond_layout(physics: PhysicsConfig) -> tuple[float, list[BondTendon]]:
     the rest of the axial damping, the edges none; bending is then damped 1.6x Voxelyze's
     (a tendon at offset h damps bending h^2 times its axial share), not 2x as with c = tau k.
     """
+    layout = "beam" if physics.bond_layout == "kernel" else physics.bond_layout  # a kernel's tendon form
     s0, e = physics.side_m, physics.youngs_modulus_pa
     mass = physics.density_kg_m3 * s0**3
     c_axial = physics.link_damping_ratio * math.sqrt(mass * e * s0)  # Voxelyze's sqrt(m E s0)
-    if physics.bond_layout == "x8":
+    if layout == "x8":
         h = s0 / 2.0
         stiff, damp = {"face": e * s0 / 4.0}, {"face": c_axial / 4.0}
     else:
         g_j_l = e / (2.0 * (1.0 + physics.poisson_ratio)) * s0**4 / 6.0 / s0
         k_axis = _AXIS_STIFFNESS * e * s0
-        if physics.bond_layout == "beam":
+        if layout == "beam":
             h = s0 / math.sqrt(3.0)
             fams = ("face", "space", "edge")
             stiff = _solve_families(fams, h, s0, [e * s0 - k_axis, e * s0, g_j_l])
@@ -254,3 +264,52 @@ def bond_matrices(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
 def bond_stiffness(physics: PhysicsConfig, damping: bool = False) -> np.ndarray:
     """`bond_matrices(physics)`'s stiffness, or with `damping` its damping (the name of earlier releases)."""
     return bond_matrices(physics)[1 if damping else 0]
+
+
+def beam_coefficients(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The constants of `bond_layout: kernel` (`kernels.beam`): Voxelyze's beam and its damping.
+
+    A square section s0^2 of length s0: I = s0^4/12, J = s0^4/6, G = E / 2(1 + nu). Damping as
+    Voxelyze's bond (`CVX_Bond::UpdateConstants`, `AddDampForces`): each force term
+    zeta sqrt(k m) (sqrt(b2 m s0/2) for the coupling, m s0/2 the voxel's first moment), each
+    moment term zeta sqrt(k I)/2 (I = m s0^2/6).
+
+    Returns:
+        k: (5,) (a1, a2, b1, b2, b3) = (EA/L, GJ/L, 12EI/L^3, 6EI/L^2, 2EI/L).
+        c: (6,) (ca1, ca2, cb1, cb2 in forces, cb2 in moments, cb3).
+    """
+    s0, e, zeta = physics.side_m, physics.youngs_modulus_pa, physics.link_damping_ratio
+    g = e / (2.0 * (1.0 + physics.poisson_ratio))
+    i_sec, j_sec = s0**4 / 12.0, s0**4 / 6.0
+    a1, a2 = e * s0**2 / s0, g * j_sec / s0
+    b1, b2, b3 = 12.0 * e * i_sec / s0**3, 6.0 * e * i_sec / s0**2, 2.0 * e * i_sec / s0
+    m = physics.density_kg_m3 * s0**3
+    first, inertia = m * s0 / 2.0, m * s0**2 / 6.0
+    k = np.array([a1, a2, b1, b2, b3])
+    c = zeta * np.array(
+        [
+            math.sqrt(a1 * m),
+            0.5 * math.sqrt(a2 * inertia),
+            math.sqrt(b1 * m),
+            math.sqrt(b2 * first),
+            0.5 * math.sqrt(b2 * first),
+            0.5 * math.sqrt(b3 * inertia),
+        ]
+    )
+    return k, c
+
+
+def beam_matrices(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The 6x6 stiffness and damping of a rest `beam` bond along x for the far voxel (near voxel fixed).
+
+    The closed form of `beam_coefficients`, in `bond_matrices`' layout (ux, uy, uz, wx, wy, wz).
+    """
+    k, c = beam_coefficients(physics)
+
+    def matrix(a1, a2, b1, b2f, b2m, b3):
+        out = np.diag([a1, b1, b1, a2, 2.0 * b3, 2.0 * b3])
+        out[1, 5], out[5, 1] = -b2f, -b2m  # uy with wz: the force's and the moment's coupling
+        out[2, 4], out[4, 2] = b2f, b2m
+        return out
+
+    return matrix(k[0], k[1], k[2], k[3], k[3], k[4]), matrix(*c)

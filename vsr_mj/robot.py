@@ -33,7 +33,7 @@ from vsr_mj import arena, kernels, records
 from vsr_mj.arena import ARENA_XML, DEFAULT_GRAVITY, MODELS_DIR  # noqa: F401  (their home before vsr_mj.arena)
 from vsr_mj.config import BOND_DAMPERS, BOND_LAYOUTS, FLOOR_DEPTHS, FLOORS, PhysicsConfig, SimConfig, to_object  # noqa: F401
 from vsr_mj.morphology import Morphology
-from vsr_mj.physics import BondTendon, Constants, bond_layout, bond_stiffness, constants, site_offsets  # noqa: F401
+from vsr_mj.physics import BondTendon, Constants, beam_coefficients, bond_layout, bond_stiffness, constants, site_offsets  # noqa: F401
 
 # The names of earlier releases, kept for one release.
 BondParameters, bond_parameters = Constants, constants
@@ -53,9 +53,10 @@ class VoxelIndex:
         body_ids, qpos_adr, dof_adr: (n,) each voxel's body id and free joint's qpos / dof address.
         pos_cols, vel_cols: (n, 3) columns of each voxel's centre in qpos and linear velocity in qvel.
         bond_cols_i, bond_cols_j: (nb, 3) the qpos columns of each bond's two ends.
-        tendon_i, tendon_j: (ntendon,) the two voxels whose mean side sets each tendon's bond rest distance.
-        lateral2: (ntendon,) each tendon's squared lateral site spacing (m^2): its rest length is
-            sqrt(L^2 + lateral2) for its bond's rest distance L.
+        tendon_i, tendon_j: (ncontrol,) the two voxels whose mean side sets each control's bond rest
+            distance (a control per tendon, or per bond with `bond_layout: kernel`).
+        lateral2: (ncontrol,) each tendon's squared lateral site spacing (m^2): its rest length is
+            sqrt(L^2 + lateral2) for its bond's rest distance L (0 for a kernel bond: the control is L).
         incident: (n, width) each voxel's bonds, padded with `nb` (a zero column in the kernels).
         inv_degree: (n,) 1 / each voxel's number of bonds.
         rest_key: the id of the keyframe `rest`.
@@ -78,7 +79,7 @@ class VoxelIndex:
     @classmethod
     def of(cls, robot: Robot) -> VoxelIndex:
         """The index of `robot`'s compiled model, looked up by name."""
-        m, bonds, per_bond = robot.model, robot.bonds, robot.tendons_per_bond
+        m, bonds, per_bond = robot.model, robot.bonds, robot.controls_per_bond
         ids = np.array([m.body(voxel_name(v)).id for v in robot.morph.voxels])
         qpos_adr = np.array([m.jnt_qposadr[m.body_jntadr[b]] for b in ids])
         dof_adr = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in ids])
@@ -90,7 +91,7 @@ class VoxelIndex:
         padded = np.full((n, max(len(x) for x in incident)), nb)
         for i, x in enumerate(incident):
             padded[i, : len(x)] = x
-        assert m.ntendon == nb * per_bond and m.nu == 0
+        assert m.ntendon == (0 if robot.kernel else nb * per_bond) and m.nu == 0
         return cls(
             body_ids=ids,
             qpos_adr=qpos_adr,
@@ -101,7 +102,7 @@ class VoxelIndex:
             bond_cols_j=pos_cols[bonds[:, 1]],
             tendon_i=np.repeat(bonds[:, 0], per_bond),
             tendon_j=np.repeat(bonds[:, 1], per_bond),
-            lateral2=np.tile([t.lateral2_m2 for t in robot.bond_tendons], nb),
+            lateral2=np.zeros(nb) if robot.kernel else np.tile([t.lateral2_m2 for t in robot.bond_tendons], nb),
             incident=padded,
             inv_degree=1.0 / np.array([len(x) for x in incident], dtype=np.float64),
             rest_key=m.key("rest").id,
@@ -129,8 +130,14 @@ class Robot:
         self.sim = to_object(sim if sim is not None else SimConfig(), SimConfig)
         self.constants = constants(self.physics)
         self.s0 = self.physics.side_m
-        self.site_offset_m, self.bond_tendons = bond_layout(self.physics)
+        self.kernel = self.physics.bond_layout == "kernel"  # bonds by `kernels.beam`, no tendons
+        if self.kernel:
+            self.site_offset_m, self.bond_tendons = 0.0, []
+            self.beam_k, self.beam_c = beam_coefficients(self.physics)
+        else:
+            self.site_offset_m, self.bond_tendons = bond_layout(self.physics)
         self.tendons_per_bond = len(self.bond_tendons)
+        self.controls_per_bond = 1 if self.kernel else self.tendons_per_bond
         self.bonds = morph.bonds()  # (n_bond, 3): i, j, axis
         # Compile what the MJCF export writes (MuJoCo saves 6 significant digits), so that the
         # in-memory model and an exported file simulate bit for bit alike.
@@ -140,6 +147,21 @@ class Robot:
         self.index = VoxelIndex.of(self)
         self.body_ids, self.qpos_adr, self.dof_adr = self.index.body_ids, self.index.qpos_adr, self.index.dof_adr
         self.rest_key = self.index.rest_key
+        self._tendon_form = None
+
+    @property
+    def n_controls(self) -> int:
+        """The number of controls: tendon rest lengths, or (kernel bonds) bond rest distances."""
+        return len(self.bonds) * self.controls_per_bond
+
+    def tendon_form(self) -> Robot:
+        """This robot with tendon bonds: itself, or for kernel bonds the same robot with `beam` tendons."""
+        if not self.kernel:
+            return self
+        if self._tendon_form is None:
+            physics = dataclasses.replace(self.physics, bond_layout="beam")
+            self._tendon_form = Robot(self.morph, physics, self.sim, tuple(self.model.opt.gravity), self.terrain)
+        return self._tendon_form
 
     @property
     def params(self) -> Constants:
@@ -178,7 +200,7 @@ class Robot:
             )
             if any(t.qi < 0 for t in self.bond_tendons):
                 body.add_site(name=f"{name}_c", pos=[0.0, 0.0, 0.0], size=[s0 * 0.04], group=4)
-            for axis in sorted(used_axes[idx]):  # only the sites its bonds use
+            for axis in sorted(used_axes[idx]) if self.bond_tendons else ():  # only the sites its tendons use
                 for q in range(4):
                     body.add_site(  # group 4: not drawn by default
                         name=f"{name}_e{axis}{q}", pos=mids[axis, q].tolist(), size=[s0 * 0.04], group=4
@@ -217,19 +239,19 @@ class Robot:
         return self.morph.n
 
     def controls(self, sides: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The controls (tendon rest lengths) for target voxel sides.
+        """The controls (tendon rest lengths, or kernel bonds' rest distances) for target voxel sides.
 
         Args:
             sides: (P, n) target sides, m.
-            out: optional (P, ntendon) array to write into.
+            out: optional (P, n_controls) array to write into.
 
         Returns:
-            (P, ntendon) rest lengths; the T tendons of bond b (`tendons_per_bond`) are columns
-            Tb..Tb+T-1, each sqrt(L^2 + l^2) for the bond's rest distance L = (s_i + s_j) / 2
-            and the tendon's fixed lateral site spacing l.
+            (P, n_controls) rest lengths; the T controls of bond b (`controls_per_bond`) are
+            columns Tb..Tb+T-1, each sqrt(L^2 + l^2) for the bond's rest distance L =
+            (s_i + s_j) / 2 and the tendon's fixed lateral site spacing l (l = 0: a kernel bond's L).
         """
         if out is None:
-            out = np.empty((sides.shape[0], self.model.ntendon))
+            out = np.empty((sides.shape[0], self.n_controls))
         ix = self.index
         return kernels.controls(np.asarray(sides, dtype=np.float64), ix.tendon_i, ix.tendon_j, ix.lateral2, out)
 
@@ -276,7 +298,7 @@ class Robot:
         return self.model.key_qpos[self.rest_key].copy()
 
     def rest_lengths(self) -> np.ndarray:
-        """The tendons' rest lengths with every voxel at s0 (the model's `springlength` as built), (ntendon,)."""
+        """The controls with every voxel at s0 (the tendons' `springlength` as built), (n_controls,)."""
         return self.controls(np.full((1, self.n), self.s0))[0]
 
     def lattice_offsets(self) -> np.ndarray:
@@ -286,8 +308,9 @@ class Robot:
 
     # ------------------------------------------------------------------ export
     def to_xml(self) -> str:
-        """The compiled robot and arena as an MJCF string (the text `self.model` was compiled from)."""
-        return self.xml
+        """The robot and arena as an MJCF string: the text `self.model` was compiled from, with its
+        tendon bonds (for kernel bonds, those of `tendon_form`: a file that runs in a bare MuJoCo)."""
+        return self.tendon_form().xml
 
     def export(self, path: str | os.PathLike) -> Path:
         """Write the MJCF atomically to `path` and return it."""

@@ -92,8 +92,10 @@ class Simulation:
         self.batch = mjbatch.Batch(robot.model, self.nsim, int(nthread))
         b = self.batch
         self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
-        self._spring = b.expand("tendon_lengthspring")  # (nsim, ntendon, 2), live
-        self.lengths = np.empty((self.nsim, robot.model.ntendon))
+        self.kernel = robot.kernel  # bonds by `kernels.beam` (no tendons)
+        nc = robot.n_controls
+        self._spring = b.expand("tendon_lengthspring") if not self.kernel else np.empty((self.nsim, 0, 2))  # (nsim, ntendon, 2), live
+        self.lengths = np.empty((self.nsim, nc))
         self._xfrc = b.bind("xfrc_applied")
         self._warning = b.warning  # (nsim, nwarning, 2) live: MuJoCo's warning counters
         phys, p = robot.physics, robot.constants
@@ -107,7 +109,7 @@ class Simulation:
         self._floor_k, self._floor_c = p.floor_stiffness_n_m, p.floor_damping_n_s_m
         self._mu_s, self._mu_d = phys.static_friction, phys.dynamic_friction
         self._depth = phys.floor_depth
-        n, nu = robot.n, robot.model.ntendon
+        n, nu = robot.n, nc
         self._mode = np.zeros((self.nsim, n), dtype=np.int8)
         self._normal = np.zeros((self.nsim, n))
         self._held = np.zeros((self.nsim, n, 2))
@@ -118,9 +120,14 @@ class Simulation:
         # The rest length's rate is spread over a control period, so the kick c * delta(rest)
         # is the same at any number of substeps.
         m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
-        tau = m.tendon_damping / m.tendon_stiffness
+        tau = m.tendon_damping / m.tendon_stiffness if not self.kernel else np.zeros(nc)
         self._rate_gain = np.ascontiguousarray(tau / robot.control_period_s)
         self._rest_pending = False  # the springs still hold a rest-rate term that has had its step
+        # Kernel bonds: the rest distance's rate (m/s) during the control period after a change,
+        # and the voxels' forces besides the floor's (external + bonds).
+        self._beam_rate = np.zeros((self.nsim, nc))
+        self._inv_period = 1.0 / robot.control_period_s
+        self._force = np.zeros((self.nsim, robot.n, 3))
         self.terrain = robot.terrain if self.floor else None  # with `floor: mujoco` the height field collides
         self._unit_normal = np.zeros((self.nsim, n, 3))
         self._gravity = np.array(robot.model.opt.gravity)
@@ -149,7 +156,9 @@ class Simulation:
         self._prev_rest[ids] = rest
         self._rest[ids] = rest
         self.lengths[ids] = rest
-        self._spring[ids] = rest[:, None]
+        if not self.kernel:
+            self._spring[ids] = rest[:, None]
+        self._beam_rate[ids] = 0.0
         self._depth_sides[ids] = r.s0
 
     def set_sides(self, sides: np.ndarray) -> None:
@@ -159,7 +168,10 @@ class Simulation:
         `step` only (one control period), so call it every control step, as the evaluator does.
         """
         P = self._P
-        kernels.drive(sides, *self._drive_args)
+        if self.kernel:
+            kernels.beam_drive(sides, *self._beam_drive_args)
+        else:
+            kernels.drive(sides, *self._drive_args)
         self._rest_pending = False
         if self._depth == "commanded":
             self._depth_sides[:P] = sides
@@ -237,12 +249,17 @@ class Simulation:
             ids = self._all
         failed: dict[int, str] = {}
         if self._rest_pending:  # sides held since the last step: the rest-rate term is over
-            self._push(P)
+            if self.kernel:
+                self._beam_rate[:P] = 0.0
+            else:
+                self._push(P)
             self._rest_pending = False
         for _ in range(self.substeps):
+            if self.kernel:  # the bonds' forces at the centres (with `external`), their moments
+                kernels.beam(*self._beam_args)
             if self.floor:
                 self._floor_before(P)
-            else:
+            elif not self.kernel:
                 self._xfrc[:P, self.robot.body_ids, :3] = self.external[:P]
             try:
                 b.step(ids, nstep=1)
@@ -255,7 +272,8 @@ class Simulation:
             if self.floor:
                 self._floor_after(P)
         if self._rate:  # the rest-rate term lasts one control period: sides held still have none
-            self.lengths[:P] = self._rest[:P]
+            if not self.kernel:  # (a kernel bond's rate is zeroed at the next step instead)
+                self.lengths[:P] = self._rest[:P]
             self._rest_pending = True  # into the springs at the next step, unless `set_sides` comes first
         return failed
 
@@ -268,12 +286,13 @@ class Simulation:
         r, pas_con = self.robot, tuple(x[:P] for x in self._qfrc) if self.floor else ()
         q, v, cols = self.qpos[:P], self.qvel[:P], (self._pos_cols, self._vel_cols)
         mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
+        others = self._force[:P] if self.kernel else self.external[:P]  # what the floor rule adds to
         self._before_args = (
-            q, v, *cols, r.body_ids, self._depth_sides[:P], self.external[:P], self._mass,
+            q, v, *cols, r.body_ids, self._depth_sides[:P], others, self._mass,
             self._floor_k, self._floor_c, self._mu_d, self.timestep_s, mode, normal, held, self._xfrc[:P],
         )  # fmt: skip
         self._all = np.arange(P) if P < self.nsim else None  # the ids of `step`: None is all
-        self._after_args = (q, v, *cols, *pas_con, self.external[:P], self._mu_s, mode, normal, held)
+        self._after_args = (q, v, *cols, *pas_con, others, self._mu_s, mode, normal, held)
         t = self.terrain
         if t is not None:
             self._before_args += (t.heights, t.x0, t.y0, 1.0 / t.dx, 1.0 / t.dy, self._unit_normal[:P])
@@ -282,6 +301,17 @@ class Simulation:
             r.index.tendon_i, r.index.tendon_j, r.index.lateral2, self._rate_gain, self._rate,
             self._rest[:P], self._prev_rest[:P], self.lengths[:P], self._spring[:P],
         )  # fmt: skip
+        if self.kernel:
+            ix = r.index
+            self._beam_drive_args = (
+                ix.tendon_i, ix.tendon_j, ix.lateral2, self._inv_period, self._rate,
+                self.lengths[:P], self._prev_rest[:P], self._beam_rate[:P],
+            )  # fmt: skip
+            self._beam_args = (
+                q, v, np.ascontiguousarray(r.qpos_adr), np.ascontiguousarray(r.dof_adr), np.ascontiguousarray(r.body_ids),
+                np.ascontiguousarray(r.bonds), self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c,
+                self.external[:P], self._force[:P], self._xfrc[:P], not self.floor,
+            )  # fmt: skip
 
     def _floor_before(self, P: int) -> None:
         if self._depth == "measured":

@@ -43,6 +43,7 @@ def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = Tr
         timestep_s: the MuJoCo timestep to analyse (default: the robot's).
         damped: False zeroes the tendon damping (the bonds' stiffness alone).
     """
+    robot = robot.tendon_form() if hasattr(robot, "tendon_form") else robot  # kernel bonds: their tendon form
     m = copy.copy(robot.model)
     if timestep_s is not None:
         m.opt.timestep = timestep_s
@@ -82,9 +83,12 @@ def warn_if_unstable(robot) -> bool:
     Only `CHECKED_INTEGRATORS` are checked, and robots of at most `MAX_CHECKED_DOFS` degrees of
     freedom (100 voxels).
 
+    Kernel bonds (`bond_layout: kernel`) are checked on their tendon form, the same beam.
+
     Returns:
         True if it warned.
     """
+    robot = robot.tendon_form()
     if robot.sim.integrator not in CHECKED_INTEGRATORS:
         log.debug("integrator %s: timestep stability not checked", robot.sim.integrator)
         return False
