@@ -1,7 +1,7 @@
 """The batched evaluator: closed-loop simulation of a population on one `mujoco.batch.Batch`.
 
 Every control step: read senses (state after step k-1) -> controller -> target sides (clipped)
--> tendon rest lengths -> `Batch.step`. Fitness is the centre of mass's displacement along +x
+-> bond rest lengths -> `Batch.step`. Fitness is the centre of mass's displacement along +x
 over the n_sim control steps, in mm. A simulation that diverges (`Simulation.diverged`: a
 MuJoCo error or warning at a step, a non-finite state at the end) gets fitness -inf and a flag,
 stops being stepped, and never disturbs the others. Stepping, the floor, the damper term and

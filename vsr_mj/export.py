@@ -2,8 +2,9 @@
 
 Any Hydra override of the `morph`, `physics` and `sim` groups applies. The file loads with
 `mujoco.MjModel.from_xml_path` and opens in MuJoCo's viewer (`python -m mujoco.viewer
---mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0, and its bond tendons
-are springs at their rest lengths (the controls: vsr_mj sets each tendon's `springlength`
+--mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0, and its bonds are the
+tendon form (for the default `bond_layout=kernel`, whose beam MuJoCo alone cannot compute, the
+`beam` tendons: the same beam, bending 95 %), springs at their rest lengths (the controls: vsr_mj sets each tendon's `springlength`
 every control step; the file has no actuators). What the file cannot
 hold is `vsr_mj.simulation`'s part of the physics: at the default `physics.floor=centre` the
 floor is vsr_mj's force law, so in a bare MuJoCo the robot falls through it (export with

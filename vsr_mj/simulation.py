@@ -1,16 +1,19 @@
 """Stepping P simulations of one robot: MuJoCo's step, what MuJoCo does not do for us, and the rule for "diverged".
 
-MuJoCo integrates the voxels, their tendon bonds and their collisions with each other. Done here,
-every MuJoCo step:
+MuJoCo integrates the voxels and their collisions with each other (and the bonds' tendons, where
+a bond is its tendon form). Done here, every MuJoCo step:
 
+- The bonds (`physics.bond_layout: kernel`, the default): each one Voxelyze's beam, its forces and
+  moments from the two voxels' poses and velocities (`kernels.beam`), applied at their centres.
 - The floor (`physics.floor: centre`): Voxelyze's rule, a force at each voxel's centre; its one
   description is `kernels.floor_before` (on a terrain, `kernels.floor_before_terrain`).
-- The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the controls carry
-  tau d(rest)/dt on top of the rest lengths (`kernels.rest_rate`).
+- The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the kernel's axial
+  damper resists d(length)/dt - d(rest)/dt; tendons' controls carry tau d(rest)/dt on top of their
+  rest lengths (`kernels.rest_rate`).
 - Uneven gravity, as a force at each voxel's centre (`Simulation.apply_gravity`).
 
-The controls are the bond tendons' rest lengths, written into the Batch's per-simulation
-`tendon_lengthspring` (the tendons are springs; the model has no actuators).
+The controls are the bonds' rest distances (kernel) or the tendons' rest lengths, written into the
+Batch's per-simulation `tendon_lengthspring` (the tendons are springs); the model has no actuators.
 
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
 the gym, the tests, the benchmarks) steps it through this class, so the physics is the same
