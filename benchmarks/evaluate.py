@@ -1,6 +1,6 @@
 """Evaluation speed of the framework, and where its time goes.
 
-    python -m benchmarks.evaluate [--sim paper fast] [--pop 31] [--morph worm ...]
+    python -m benchmarks.evaluate [overrides ...] [--sim paper fast] [--pop 31] [--morph worm ...]
 
 For each morphology and controller: `Evaluator.evaluate` of P random individuals (closed loop,
 every control step, the floor and the damper term of `vsr_mj.simulation` every MuJoCo step), on
@@ -93,6 +93,7 @@ VOXELYZE_WORM_STEPS = 0.8e6  # its steps/s for the 4-voxel worm; 46 k steps/s fo
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of every evaluated config, e.g. physics.bond_layout=beam (the tendons)")
     ap.add_argument("--pop", type=int, default=31, help="population evaluated at once (P)")
     ap.add_argument("--sim", nargs="+", default=["paper", "fast"], help="sim presets (conf/sim)")
     ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442", "block444"])
@@ -105,7 +106,7 @@ def main(argv=None) -> None:
     cores = usable_cores()
     print(
         f"mujoco {mujoco.__version__}, {cores} usable cores, {args.nthread or cores} Batch threads, P = {args.pop}; "
-        f"{time.strftime('%Y-%m-%d')}"
+        f"{time.strftime('%Y-%m-%d')}; overrides: {' '.join(args.overrides) or '(none)'}"
     )
     print(f"Voxelyze reference (worm, one core): {VOXELYZE_WORM_MS:.0f} ms per 1.4 s evaluation, {VOXELYZE_WORM_STEPS / 1e3:.0f} k steps/s")
     print(
@@ -117,7 +118,7 @@ def main(argv=None) -> None:
     for sim in args.sim:
         for morph in args.morph:
             for ctrl in args.controller:
-                over = [f"morph={morph}", f"controller={ctrl}", f"sim={sim}"]
+                over = [f"morph={morph}", f"controller={ctrl}", f"sim={sim}", *args.overrides]
                 b = build(compose(over), args.pop, args.nthread)
                 n_sim, P, nth = b.robot.sim.n_sim, args.pop, b.evaluator.nthread
                 steps = n_sim * b.robot.sim.substeps

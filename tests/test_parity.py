@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BUILTINS, ROOT, SIM_PRESETS, compose_main
+from conftest import BOND_FORMS, BUILTINS, ROOT, SIM_PRESETS, compose_main
 
 from vsr_mj import morphology
 from vsr_mj.build import build
@@ -87,16 +87,26 @@ def _mirrored(morph: morphology.Morphology, theta: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("layout", BOND_FORMS)
 @pytest.mark.parametrize("sim", SIM_PRESETS)
 @pytest.mark.parametrize("preset", list(PRESETS))
-def test_the_best_reference_gaits_travel_as_in_voxelyze(preset, sim):
+def test_the_best_reference_gaits_travel_as_in_voxelyze(preset, sim, layout):
     """Each body's best `search` gait, and its mirror image, go the reference's way, within 2x."""
     rows = _reference_rows(PRESETS[preset])
     for morph in BUILTINS:
         best = max((r for r in rows if r["morph"] == morph and r["kind"] == "search"), key=lambda r: float(r["distance_mm"]))
         ref = float(best["distance_mm"])
         b = build(
-            compose_main(["controller=nonsensing", f"morph={morph}", f"physics={preset}", f"sim={sim}", "env.gravity_norm=9.81"]),
+            compose_main(
+                [
+                    "controller=nonsensing",
+                    f"morph={morph}",
+                    f"physics={preset}",
+                    f"sim={sim}",
+                    "env.gravity_norm=9.81",
+                    f"physics.bond_layout={layout}",
+                ]
+            ),
             capacity=2,
         )
         th = _theta(best)
