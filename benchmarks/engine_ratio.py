@@ -3,7 +3,7 @@
     python -m benchmarks.engine_ratio [--engine BIN] [--rounds 2] [--n 31] [--morph worm biped tripod]
 
 The same 31 controllers per morphology: the first `random_rest` rows of the reference
-(`../shared/voxelyze-reference/open_loop.csv`: non-sensing, eq. 1; random ones for a body it does
+(`benchmarks/data/open_loop.csv`: non-sensing, eq. 1; random ones for a body it does
 not hold, e.g. `block444`) and 31 random sensing ones.
 vsr_mj evaluates them as one population on one Batch thread at `sim=paper` (10,000 steps of
 0.14 ms), once per bond form (`physics.bond_layout=beam`: the tendons; `kernel`: the compiled
@@ -32,7 +32,8 @@ from vsr_mj.build import build
 from vsr_mj.config import compose
 
 ROOT = Path(__file__).resolve().parent.parent
-REFERENCE = ROOT.parent / "shared" / "voxelyze-reference"
+REFERENCE = ROOT.parent / "shared" / "voxelyze-reference"  # the engine's harness (with --engine only)
+CONTROLLERS = ROOT / "benchmarks" / "data" / "open_loop.csv"  # the reference's open-loop rows, shipped here
 FORMS = ("beam", "kernel")
 
 
@@ -43,7 +44,7 @@ def _children_cpu() -> float:
 
 def reference_rows(morph: str, n: int) -> list[dict]:
     """The first `n` `random_rest` rows of the reference for `morph`."""
-    with open(REFERENCE / "open_loop.csv", newline="") as f:
+    with open(CONTROLLERS, newline="") as f:
         return [r for r in csv.DictReader(f) if r["morph"] == morph and r["kind"] == "random_rest"][:n]
 
 
