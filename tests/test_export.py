@@ -77,3 +77,12 @@ def test_bad_export_arguments_write_nothing(tmp_path, override, message):
     res = cli("vsr_mj.export", override, cwd=tmp_path)
     assert res.returncode == 2 and message in res.stderr
     assert list(tmp_path.rglob("*")) == []
+
+
+def test_a_kernel_robot_exports_its_tendon_form(tmp_path):
+    """The compiled beam has no MJCF form: the file is the same robot with the `beam` tendons."""
+    kernel, tendons = built("biped", layout="kernel"), built("biped")
+    assert kernel.model.ntendon == 0 and tendons.model.ntendon == 5 * 17
+    path = kernel.export(tmp_path / "biped.xml")
+    assert path.read_text() == tendons.to_xml()
+    assert mujoco.MjModel.from_xml_path(str(path)).ntendon == 5 * 17
