@@ -509,12 +509,11 @@ def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, fo
     n = body_ids.shape[0]
     qi = np.empty(4)
     qj = np.empty(4)
-    torque = np.zeros((n, 3))
     for p in range(P):
         for v in range(n):
             for e in range(3):
                 force[p, v, e] = external[p, v, e]
-                torque[v, e] = 0.0
+                xfrc[p, body_ids[v], 3 + e] = 0.0  # the moments are summed in place
         for b in range(nb):
             i, j, ax = bonds[b, 0], bonds[b, 1], bonds[b, 2]
             oi, oj = qadr[i], qadr[j]
@@ -554,15 +553,14 @@ def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, fo
             fw = _rotate(qi, _sel(fj1, fj2, fj3, l0), _sel(fj1, fj2, fj3, l1), _sel(fj1, fj2, fj3, l2), False)
             miw = _rotate(qi, _sel(mi1, mi2, mi3, l0), _sel(mi1, mi2, mi3, l1), _sel(mi1, mi2, mi3, l2), False)
             mjw = _rotate(qi, _sel(-mi1, mj2, mj3, l0), _sel(-mi1, mj2, mj3, l1), _sel(-mi1, mj2, mj3, l2), False)
+            bi, bj = body_ids[i], body_ids[j]
             for e in range(3):
                 force[p, j, e] += fw[e]
                 force[p, i, e] -= fw[e]
-                torque[i, e] += miw[e]
-                torque[j, e] += mjw[e]
-        for v in range(n):
-            bv = body_ids[v]
-            for e in range(3):
-                xfrc[p, bv, 3 + e] = torque[v, e]
-                if write_force:
-                    xfrc[p, bv, e] = force[p, v, e]
+                xfrc[p, bi, 3 + e] += miw[e]
+                xfrc[p, bj, 3 + e] += mjw[e]
+        if write_force:
+            for v in range(n):
+                for e in range(3):
+                    xfrc[p, body_ids[v], e] = force[p, v, e]
     return force
