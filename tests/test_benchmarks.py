@@ -304,3 +304,26 @@ def test_engine_ratio_times_both_bond_forms_without_the_engine(capsys):
     assert all(r["beam"] > 0 and r["kernel"] > 0 and "engine" not in r for r in rows)
     body = table(capsys.readouterr().out)
     assert len(body) == 2 and body[0][:2] == ["worm", "nonsensing"] and body[0][2] == ""
+
+
+def test_closed_loop_summarises_each_morph_and_controller(tmp_path, capsys):
+    import csv
+
+    from benchmarks import closed_loop
+
+    out = tmp_path / "closed.csv"
+    rows = closed_loop.main(["sim.n_sim=300", "--out", str(out)])
+    assert [(r["morph"], r["controller"]) for r in rows] == [
+        ("worm", "nonsensing"),
+        ("worm", "sensing"),
+        ("biped", "nonsensing"),
+        ("biped", "sensing"),
+    ]
+    with open(closed_loop.DATA, newline="") as f:
+        ref = [r for r in csv.DictReader(f) if r["morph"] == "worm" and r["controller"] == "nonsensing"]
+    assert rows[0]["n"] == len(ref) == 5
+    assert rows[0]["engine_mean_mm"] == pytest.approx(sum(float(r["voxelyze_mm"]) for r in ref) / 5)
+    assert all(0.0 <= r["same_sign"] <= 1.0 and r["mj_mean_mm"] != r["engine_mean_mm"] for r in rows)
+    with open(out, newline="") as f:
+        assert csv.DictReader(f).fieldnames == closed_loop.COLUMNS
+    assert len(table(capsys.readouterr().out)) == 4
