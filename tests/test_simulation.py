@@ -113,8 +113,9 @@ def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timest
         sim = _sim(r)
         sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.1  # floating
         _run(r, sim, 0.05, [0.009, 0.010])
-        sim.set_sides(np.array([[0.011, 0.010]]))
-        sim.step()
+        for _ in range(2):  # the step it is set before, then the one it acts in (`next_step`)
+            sim.set_sides(np.array([[0.011, 0.010]]))
+            sim.step()
         kicks[damper] = sim.qvel[0, r.index.vel_cols[1, 0]]  # the neighbour, pushed along +x
     # The spring adds k delta dt / m: 0.007 m/s at 0.14 ms, 0.025 at 0.5 ms; the kernel's single
     # axial damper gives exactly the sum, the tendons' spread over 17 tendons within 10 % of the kick.
@@ -124,6 +125,46 @@ def test_a_side_switch_kicks_the_neighbour_through_the_strain_rate_damper(timest
     else:
         assert kicks["strain_rate"] == pytest.approx(kick, rel=0.1)
     assert abs(kicks["length_rate"]) < 1.1 * 5e4 * 1e-3 * timestep_s  # the spring alone
+
+
+# ---------------------------------------------------------------------------- the update order
+@pytest.mark.parametrize("layout", ["kernel", "beam"])
+@pytest.mark.parametrize("damper", ["strain_rate", "length_rate"])
+def test_a_side_commanded_before_step_k_acts_from_step_k_plus_1(layout, damper):
+    """`next_step` (Voxelyze's order): step k moves two copies that differ only in the command
+    set before it identically, bit for bit (bonds, damper term, floor depth); step k+1 does not.
+    `same_step` moves them apart in step k itself."""
+    for acts in ("next_step", "same_step"):
+        phys = PhysicsConfig(bond_layout=layout, bond_damper=damper, command_acts=acts)
+        r = Robot(morphology.builtin("biped"), phys, gravity=(0.0, 0.0, -G))
+        sim = Simulation(r, 2, 1)
+        sim.reset(2)
+        sides = np.full((2, r.n), r.s0)
+        for _ in range(200):  # settle on the floor, both copies alike
+            sim.set_sides(sides)
+            assert not sim.step()
+        assert np.array_equal(sim.qpos[0], sim.qpos[1])
+        sides[1] += DELTA_S * np.random.default_rng(1).uniform(-1.0, 1.0, r.n)  # copy 1 only
+        moved = []
+        for _ in range(2):  # step k, step k+1
+            sim.set_sides(sides)
+            assert not sim.step()
+            moved.append(not (np.array_equal(sim.qpos[0], sim.qpos[1]) and np.array_equal(sim.qvel[0], sim.qvel[1])))
+        assert moved == ([False, True] if acts == "next_step" else [True, True])
+
+
+def test_the_command_of_the_last_step_still_acts_in_the_next_one_without_a_new_command():
+    """A command set before step k acts in step k+1 even with no `set_sides` before it."""
+    r = built("worm")
+    held, again = at_rest(r), at_rest(r)
+    sides = r.s0 + np.random.default_rng(2).uniform(-DELTA_S, DELTA_S, (1, r.n))
+    for sim in (held, again):
+        sim.set_sides(sides)
+        sim.step()
+    again.set_sides(sides)
+    held.step(), again.step()
+    assert np.array_equal(held.qpos, again.qpos) and np.array_equal(held.qvel, again.qvel)
+    assert not np.array_equal(held.qpos, at_rest(r).qpos)
 
 
 def test_held_sides_step_like_sides_set_again():

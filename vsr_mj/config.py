@@ -38,6 +38,7 @@ BOND_LAYOUTS = ("x8", "beam", "beam13", "kernel")
 BOND_DAMPERS = ("strain_rate", "length_rate")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
+COMMAND_ACTS = ("next_step", "same_step")
 COLLISION_SHAPES = ("box", "sphere")
 INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
 SOLVERS = ("newton", "cg", "pgs")
@@ -197,6 +198,12 @@ class PhysicsConfig:
     # change of a voxel's commanded side kicks its neighbours (Voxelyze), or `length_rate`, the
     # rate of the bond's actual length only (a physical dashpot).
     bond_damper: str = choice("strain_rate", BOND_DAMPERS)
+    # When a commanded side starts to act (the bonds' rest lengths, the strain-rate damper term,
+    # the floor depth): `next_step`, from the control step after the one whose controller chose
+    # it, as in Voxelyze (a step's bond forces are computed before its controller runs), or
+    # `same_step`, in the step it was chosen for (vsr_mj before 2026-12-17). Either way the
+    # controller at step k reads the state after step k-1.
+    command_acts: str = choice("next_step", COMMAND_ACTS)
     global_damping_ratio: float = num(0.01, ge=0)  # each voxel against the world: zeta * 2 sqrt(m E s0)
     # The floor: `centre`, Voxelyze's force law at each voxel's centre (`kernels.floor_before`),
     # or `mujoco`, MuJoCo's contact.

@@ -11,6 +11,10 @@ a bond is its tendon form). Done here, every MuJoCo step:
   damper resists d(length)/dt - d(rest)/dt; tendons' controls carry tau d(rest)/dt on top of their
   rest lengths (`kernels.rest_rate`).
 - Uneven gravity, as a force at each voxel's centre (`Simulation.apply_gravity`).
+- The engine's update order (`physics.command_acts: next_step`): sides commanded before step k
+  (`Simulation.set_sides`) take effect when step k ends, so every effect of a command (the bonds'
+  rest lengths, the damper's rest-length term, the floor depth) starts at step k+1, as in
+  Voxelyze, whose step computes the bond forces before its controller runs.
 
 The controls are the bonds' rest distances (kernel) or the tendons' rest lengths, written into the
 Batch's per-simulation `tendon_lengthspring` (the tendons are springs); the model has no actuators.
@@ -120,6 +124,10 @@ class Simulation:
         self._rest = np.empty((self.nsim, nu))
         self._prev_rest = np.empty((self.nsim, nu))
         self._rate = phys.bond_damper == "strain_rate"
+        # `next_step`: the sides of `set_sides`, held here until the step they were set for ends
+        self._next_step = phys.command_acts == "next_step"
+        self._queued = np.full((self.nsim, n), robot.s0)
+        self._is_queued = False
         # The rest length's rate is spread over a control period, so the kick c * delta(rest)
         # is the same at any number of substeps.
         m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
@@ -145,6 +153,7 @@ class Simulation:
         self._bind(P)
         self.restart(np.arange(P))
         self._rest_pending = False
+        self._is_queued = False
 
     def restart(self, ids: np.ndarray) -> None:
         """Put simulations `ids` (among the P of `reset`) back at the rest keyframe; the others run on."""
@@ -163,13 +172,25 @@ class Simulation:
             self._spring[ids] = rest[:, None]
         self._beam_rate[ids] = 0.0
         self._depth_sides[ids] = r.s0
+        self._queued[ids] = r.s0
 
     def set_sides(self, sides: np.ndarray) -> None:
         """Command target sides (P, n) (m) until the next call: the controls of the bonds.
 
-        With the `strain_rate` damper the change since the previous call acts during the next
-        `step` only (one control period), so call it every control step, as the evaluator does.
+        With `physics.command_acts: next_step` (the default) they act from the step after the
+        next `step`: that step still has the sides set before it (the sides are copied, so the
+        caller may reuse the array). With `same_step` they act in the next `step`.
+        With the `strain_rate` damper the change since the previous command acts during one
+        step only (one control period), so call it every control step, as the evaluator does.
         """
+        if self._next_step:
+            np.copyto(self._queued[: self._P], sides)
+            self._is_queued = True
+        else:
+            self._command(sides)
+
+    def _command(self, sides: np.ndarray) -> None:
+        """Sides (P, n) into the controls from the next step on: rest lengths, their rate, the floor depth."""
         P = self._P
         if self.kernel:
             kernels.beam_drive(sides, *self._beam_drive_args)
@@ -277,7 +298,10 @@ class Simulation:
         if self._rate:  # the rest-rate term lasts one control period: sides held still have none
             if not self.kernel:  # (a kernel bond's rate is zeroed at the next step instead)
                 self.lengths[:P] = self._rest[:P]
-            self._rest_pending = True  # into the springs at the next step, unless `set_sides` comes first
+            self._rest_pending = True  # into the springs at the next step, unless a command comes first
+        if self._is_queued:  # `next_step`: what was set before this step acts from the next one
+            self._command(self._queued[:P])
+            self._is_queued = False
         return failed
 
     def _push(self, P: int) -> None:
