@@ -327,3 +327,41 @@ def test_closed_loop_summarises_each_morph_and_controller(tmp_path, capsys):
     with open(out, newline="") as f:
         assert csv.DictReader(f).fieldnames == closed_loop.COLUMNS
     assert len(table(capsys.readouterr().out)) == 4
+
+
+def test_protocol_compares_each_cell_with_the_engine_and_answers_rq1(tmp_path, capsys):
+    from benchmarks import protocol
+
+    public = protocol.read(protocol.PUBLIC)
+    base = dict(env="even", physics="voxelyze", sim="paper", n_pop="30", n_gen="200", status="complete", theta="[]")
+    rows = [dict(base, morph=r["morph"], controller=r["controller"], seed=str(i), fitness_mm=repr(0.5 * float(r["voxelyze_mm"])))
+            for i, r in enumerate(public)]  # fmt: skip
+    rows.append(dict(base, morph="worm", controller="sensing", seed="9", fitness_mm="", sim="fast"))  # another cell, diverged
+    path = tmp_path / "runs.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    out = tmp_path / "cells.csv"
+    assert protocol.main([str(path), "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
+    printed = table(capsys.readouterr().out)
+    with open(out, newline="") as f:
+        got = list(csv.DictReader(f))
+    worm_ns = next(c for c in got if (c["morph"], c["controller"], c["sim"]) == ("worm", "nonsensing", "paper"))
+    mine = [0.5 * float(r["voxelyze_mm"]) for r in public if (r["morph"], r["controller"]) == ("worm", "nonsensing")]
+    assert int(worm_ns["n"]) == 5 and float(worm_ns["mean_mm"]) == pytest.approx(sum(mine) / 5)
+    assert float(worm_ns["ratio"]) == pytest.approx(sum(mine) / 5 / protocol.ENGINE["worm", "nonsensing"][0])
+    assert float(worm_ns["u_p"]) < 0.05  # half the engine's distances: told apart
+    fast = next(c for c in got if c["sim"] == "fast")
+    assert fast["n"] == "0" and fast["engine_mean_mm"] == ""  # no engine figure outside the engine's cell
+    assert (tmp_path / "p.png").stat().st_size > 0
+    assert len(printed) == 5 + 2  # five cells; RQ1 where both controllers ran: worm and biped at sim=paper
+    assert [r[7] for r in printed[5:]] == ["sensing worse", "sensing worse"] and [r[10] for r in printed[5:]] == ["sensing worse"] * 2
+
+
+def test_protocol_rq1_answers_from_the_means_and_the_u_test():
+    from benchmarks import protocol
+
+    assert protocol.answer(2.0, 1.0, 0.01) == "sensing better"
+    assert protocol.answer(1.0, 2.0, 0.01) == "sensing worse"
+    assert protocol.answer(1.0, 2.0, 0.2) == "sensing worse (not significant)"

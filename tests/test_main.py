@@ -164,14 +164,27 @@ def test_moved_names_stay_importable_from_main():
     )
 
 
+def test_a_shorter_run_is_the_first_generations_of_a_longer_one(tmp_path):
+    """What `experiment=repro_small` relies on: nothing in a generation depends on `ea.n_gen`."""
+    short, long = tmp_path / "short", tmp_path / "long"
+    assert main(*SMALL, "ea.n_gen=2", f"hydra.run.dir={short}").returncode == 0
+    assert main(*SMALL, "ea.n_gen=4", f"hydra.run.dir={long}").returncode == 0
+    assert history_without_wall(short) == history_without_wall(long)[:3]
+
+
 @pytest.mark.parametrize("experiment", group_options("experiment"))
 def test_every_experiment_file_composes(experiment):
     cfg = compose_main([f"experiment={experiment}"], return_hydra_config=True)
     assert cfg.ea.n_pop >= 1 and cfg.sim.n_sim >= 1
+    assert cfg.sim.timestep_s == 1.4e-4  # every preset's sensing results are at the paper's timestep
     if experiment.startswith("paper"):
         assert cfg.hydra.mode.name == "MULTIRUN"
         params = cfg.hydra.sweeper.params
+        assert (cfg.ea.n_pop, cfg.ea.n_gen, cfg.sim.n_sim, cfg.sim.timestep_s) == (30, 200, 10000, 1.4e-4)
+        if experiment == "paper_protocol":  # the cells the engine ran, seeds outermost
+            assert list(params) == ["seed", "morph", "controller"] and params.morph == "worm,biped"
+            assert params.seed == "range(10)" and cfg.env.name == "even"
+            return
         assert params.morph == "worm,biped,tripod" and params.controller == "nonsensing,sensing"
         assert params.seed == "range(30)"
-        assert (cfg.ea.n_pop, cfg.ea.n_gen, cfg.sim.n_sim, cfg.sim.timestep_s) == (30, 200, 10000, 1.4e-4)
         assert cfg.env.name == experiment.removeprefix("paper_")

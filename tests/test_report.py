@@ -1,6 +1,7 @@
 """The report package: runs and their rules, tables against direct computations, descriptors and MDS,
 figures, and the report of real and broken sweeps."""
 
+import json
 import math
 
 import numpy as np
@@ -9,6 +10,8 @@ from conftest import cli, crafted
 from scipy import stats
 
 from vsr_mj import records, report
+from vsr_mj.build import build
+from vsr_mj.config import compose
 
 
 def make_run(
@@ -171,6 +174,7 @@ ONE_GROUP_FILES = (
     "fig6.png",
     "fig6.svg",
     "behaviour.csv",
+    "runs.csv",
     "report.md",
 )
 
@@ -211,6 +215,18 @@ def test_report_on_a_real_smoke_sweep(tmp_path):
         assert (out / name).exists(), name
     md = (out / "report.md").read_text()
     assert "4 complete runs" in md and "| even | worm | nonsensing | 2 |" in md and "| even | worm | sensing | 2 |" in md
+    rows = _csv(out / "runs.csv")  # one per run, each best re-evaluates from its row alone
+    assert sorted((r["controller"], r["seed"]) for r in rows) == [
+        ("nonsensing", "0"),
+        ("nonsensing", "1"),
+        ("sensing", "0"),
+        ("sensing", "1"),
+    ]
+    assert {(r["physics"], r["sim"], r["n_pop"], r["n_gen"]) for r in rows} == {("voxelyze", "custom", "4", "2")}
+    for r in rows:
+        parts = build(compose(["experiment=smoke", f"controller={r['controller']}", f"seed={r['seed']}"]), 1)
+        theta = np.array([json.loads(r["theta"])])
+        assert parts.evaluator.evaluate(theta, parts.gravity[parts.evolution]).fitness_mm[0] == float(r["fitness_mm"])
     res = cli("vsr_mj.report", str(tmp_path / "nowhere"))
     assert res.returncode == 2 and "no such folder" in res.stderr
 

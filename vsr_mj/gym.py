@@ -13,7 +13,10 @@ physics, sim, env: its evolution scenario's gravity and its terrain), stepped by
 - Observation (3n + 1,): the sensing controller's inputs (eq. 3): each voxel's sensed side (m),
   speed (m/s) and acceleration (m/s^2), voxel by voxel, then the drive sin(2 pi f k dt) of the
   next control step (f: `controller.frequency_hz`).
-- Action (n,) in [-1, 1]: the target sides s0 + delta_s a (eq. 2, `controller.delta_s_m`).
+- Action (n,) in [-1, 1]: the target sides s0 + delta_s a (eq. 2, `controller.delta_s_m`). As
+  every command, it acts from the control step after the one it is given for
+  (`physics.command_acts: next_step`, the paper's engine's order), so the first of an env step's
+  `action_repeat` control steps still has the previous action's sides.
 - Reward: the centre of mass's +x progress during the step, in mm (an episode's return is the
   evaluator's fitness of the same controls).
 - Episode: `sim.n_sim` control steps; each env step holds its action for `action_repeat` of

@@ -1,16 +1,17 @@
 # @package _global_
-# Both of the paper's experiments at a budget for one 2-core machine: 3 morphologies x 2
-# controllers x 2 environments x 5 seeds = 60 runs, n_pop 20 and n_gen 80 (instead of 30 and 200)
-# at sim=fast, two jobs at a time. Its run time and results: docs/reproduction.md; its sensing
-# results are sim=fast's, not the paper's (benchmarks/README.md, "Convergence"). Then:
+# Both of the paper's experiments at a budget for one 2-core machine, at the paper's timestep
+# (sim=paper, dt 0.14 ms): 3 morphologies x 2 controllers x 2 environments x 5 seeds = 60 runs,
+# the paper's n_pop 30 and 120 of its 200 generations, two jobs at a time, about 2 hours on 2
+# cores (measured: docs/reproduction.md, "experiment=repro_small"). A run is the first 120
+# generations of the paper's run with the same seed (nothing in a generation depends on n_gen).
+# Then:
 #   python -m vsr_mj.report multirun/repro_small/<date>
 defaults:
-  - override /sim: fast
   - override /hydra/launcher: joblib
 
 ea:
-  n_pop: 20
-  n_gen: 80
+  n_pop: 30
+  n_gen: 120
 quiet: true
 
 hydra:
@@ -21,7 +22,7 @@ hydra:
     dir: multirun/repro_small/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
+      seed: range(5)
       env: even,uneven
       morph: worm,biped,tripod
       controller: nonsensing,sensing
-      seed: range(5)

@@ -18,6 +18,7 @@ from vsr_mj.report.runs import SCENARIOS, Sweep, diverged_in, format_value, grou
 from vsr_mj.report.tables import (
     env_stem,
     fmt,
+    runs_table,
     table2,
     table2_markdown,
     table3,
@@ -43,6 +44,9 @@ seeds) and writes, into --out (default SWEEP_DIR/report):
   scenario): behaviour maps, the DFT magnitudes of the best's CoM x and z trajectories embedded in
   2-D by metric MDS, coloured by controller; behaviour.csv quantifies them: the mean pairwise
   descriptor distance within each controller's cloud and the distance between the clouds' centres;
+* runs.csv: one row per finished run (all groups): morph, controller, env, the physics and sim
+  presets it matches ("custom" where none), n_pop, n_gen, seed, status, fitness_mm, the validation
+  distances (<scenario>_mm) and its best's theta as a JSON list, enough to re-evaluate the best;
 * report.md: all of it together, with the number of runs behind every cell, the runs that
   were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
 """
@@ -101,6 +105,7 @@ def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], S
             for g in grouped
         ]
         files["groups.csv"] = records.write_csv(out / "groups.csv", ["group", *keys, "runs", "duplicates"], rows)
+    files["runs.csv"] = write_rows_csv(out / "runs.csv", runs_table(sweep.runs, sweep_dir))
     files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sweep, grouped, tables, files))
     return files, sweep
 

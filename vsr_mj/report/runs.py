@@ -65,6 +65,7 @@ class Run:
     history: list | None
     trajectories: dict
     config: dict = dataclasses.field(default_factory=dict)  # dotted key -> value: the fingerprint without seed
+    theta: list | None = None  # best.json's parameters; None where it has none
 
 
 @dataclasses.dataclass
@@ -122,6 +123,7 @@ def load(folder: Path) -> Sweep:
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
                 config=flatten(records.fingerprint(_container(cfg), drop=("seed",))),
+                theta=records.Best.read(d / records.BEST).theta if (d / records.BEST).exists() else None,
             )
         except (records.RecordError, KeyError, TypeError, ValueError, OSError, OmegaConfBaseException) as e:
             problems.append((d, f"failed to read: {e}"))

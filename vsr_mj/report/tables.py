@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import math
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
 from vsr_mj import records
-from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, kept_and_diverged, measured, order
+from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, flatten, kept_and_diverged, measured, order
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -193,3 +196,63 @@ def write_rows_csv(path: Path, rows: list[dict]) -> Path:
 def write_table_csv(path: Path, rows: list[Row]) -> Path:
     """Table rows as today's CSV columns (`Row.flat`)."""
     return write_rows_csv(path, [r.flat() for r in rows])
+
+
+# ---------------------------------------------------------------------------- runs.csv
+RUN_COLUMNS = ["run", "morph", "controller", "env", "physics", "sim", "n_pop", "n_gen", "seed", "status", "fitness_mm"]
+
+
+@functools.cache
+def presets(group: str) -> dict[str, dict]:
+    """The shipped presets of a config group (`conf/<group>/*.yaml`): name -> its dotted keys and values."""
+    from vsr_mj.config import compose  # Hydra's compose, only where a preset is named
+
+    names = sorted(f.name[: -len(".yaml")] for f in resources.files("vsr_mj.conf").joinpath(group).iterdir() if f.name.endswith(".yaml"))
+    out = {}
+    for name in names:
+        fp = flatten(records.fingerprint(compose([f"{group}={name}"])))
+        out[name] = {k: v for k, v in fp.items() if k.startswith(f"{group}.")}
+    return out
+
+
+def preset_of(config: dict, group: str) -> str:
+    """The shipped preset of `group` whose every value a run's config (dotted keys) has, else "custom"."""
+    mine = {k: v for k, v in config.items() if k.startswith(f"{group}.")}
+    return next((name for name, values in presets(group).items() if values == mine), "custom")
+
+
+def runs_table(runs: list, root: Path) -> list[dict]:
+    """One row per run: its cell, presets, budget, seed, fitness (mm, as result.json has it), the
+    validation distances (`<scenario>_mm`) and its best's θ as a JSON list, so that a best can be
+    re-evaluated from the row alone. Sorted by env, morph, controller, physics, sim, seed."""
+    scenarios = order({s for r in runs for s in r.validation}, SCENARIOS)
+    rank = {name: i for i, name in enumerate((*MORPHS, *CONTROLLERS))}
+    out = []
+    for r in runs:
+        row = dict(
+            run=r.path.relative_to(root).as_posix(),
+            morph=r.morph,
+            controller=r.controller,
+            env=r.env,
+            physics=preset_of(r.config, "physics"),
+            sim=preset_of(r.config, "sim"),
+            n_pop=r.config.get("ea.n_pop"),
+            n_gen=r.config.get("ea.n_gen"),
+            seed=r.seed,
+            status=r.status,
+            fitness_mm=r.fitness,
+        )
+        row |= {f"{s}_mm": r.validation.get(s, math.nan) for s in scenarios}
+        row["theta"] = "" if r.theta is None else json.dumps(r.theta)
+        out.append(row)
+    key = lambda x: (
+        x["env"],
+        rank.get(x["morph"], 99),
+        x["morph"],
+        rank.get(x["controller"], 99),
+        x["controller"],
+        x["physics"],
+        x["sim"],
+        x["seed"],
+    )
+    return sorted(out, key=key)
