@@ -29,6 +29,7 @@ hydra:
   job_logging:
     handlers:
       file:
+        class: vsr_mj.cli.RunLog  # a FileHandler that never writes through a link
         delay: true       # main.log opens at its first line: a refused run leaves none
   callbacks:
     vsr_mj_sweep:         # locks the sweep folder; a failing job fails alone (vsr_mj/sweep.py)

@@ -231,7 +231,13 @@ def test_a_checkpoint_of_the_wrong_shape_is_refused_naming_the_field(interrupted
 
 @pytest.mark.robustness
 def test_a_checkpoint_with_nan_or_of_another_shape_exits_2(tmp_path):
-    for text, message in (('{"version": 1, "theta": [NaN]}', "NaN is not JSON"), ("[1, 2]", "it is not a JSON object")):
+    cases = (
+        ('{"version": 1, "theta": [NaN]}', "NaN is not JSON"),
+        ("[1, 2]", "it is not a JSON object"),
+        ('{"version": 1, "theta": [1e999]}', "the number 1e999 is not finite"),
+        ('{"version": ' + "[" * 100_000 + "]" * 100_000 + "}", "nested more than 32 levels deep"),  # no RecursionError
+    )
+    for text, message in cases:
         folder = tmp_path / str(len(text))
         folder.mkdir()
         (folder / records.CHECKPOINT).write_text(text)

@@ -1,10 +1,13 @@
 """Run records: one writer per folder (the lock), ordinary file modes, and the config's fingerprint."""
 
+import io
 import os
 import signal
 import subprocess
 import sys
+import zipfile
 
+import numpy as np
 import pytest
 from conftest import ROOT, SMALL, cli, compose_main, snapshot, start_main, wait_for_generation
 from omegaconf import OmegaConf
@@ -103,3 +106,93 @@ def test_records_honour_the_umask(tmp_path):
     modes = {p.name: p.stat().st_mode & 0o777 for p in run.iterdir() if p.is_file()}
     assert modes[records.RESULT] == modes[records.CHECKPOINT] == modes[records.TRAJECTORIES] == 0o640
     assert set(modes.values()) == {0o640}, modes  # main.log, written by logging, alike
+
+
+# ---------------------------------------------------------------------------- reading foreign records
+def _npz_declaring(shape) -> bytes:
+    """An .npz whose one array declares `shape` of float64 but holds 1 kB: a decompression bomb's header."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z, z.open("com_flat.npy", "w") as f:
+        np.lib.format.write_array_header_1_0(f, {"descr": "<f8", "fortran_order": False, "shape": shape})
+        f.write(b"\0" * 1000)
+    return buf.getvalue()
+
+
+FOREIGN = [
+    (
+        "big.json",
+        lambda p: p.write_text("[" + "0," * (records.MAX_TEXT_BYTES // 2) + "0]"),
+        records.read_json,
+        "more than a record may hold",
+    ),
+    ("deep.json", lambda p: p.write_text("[" * 200_000 + "]" * 200_000), records.read_json, "nested more than 32 levels deep"),
+    ("inf.json", lambda p: p.write_text('{"fitness_mm": 1e999}'), records.read_json, "1e999 is not finite"),
+    ("fifo.json", lambda p: os.mkfifo(p), records.read_json, "not a regular file"),
+    ("zero.json", lambda p: p.symlink_to("/dev/zero"), records.read_json, "not a regular file"),
+    ("bomb.npz", lambda p: p.write_bytes(_npz_declaring((200_000_000,))), records.read_npz, "declare more than"),
+    ("obj.npz", lambda p: np.savez(p, a=np.array([{}], dtype=object)), records.read_npz, "holds objects"),
+    ("fifo.csv", lambda p: os.mkfifo(p), records.read_history, "not a regular file"),
+    ("alias.yaml", lambda p: p.write_text("a: &x [1, 2]\nb: [*x, *x]\n"), records.read_yaml, "alias or anchor"),
+    ("tag.yaml", lambda p: p.write_text("seed: !!python/object/apply:os.getcwd []\n"), records.read_yaml, "a YAML tag"),
+    ("env.yaml", lambda p: p.write_text("env:\n  name: ${oc.env:HOME}\n"), records.read_yaml, "env.name is an interpolation"),
+    ("typo.yaml", lambda p: p.write_text("morph: {name: worm\n"), records.read_yaml, "not valid YAML"),
+    ("deep.yaml", lambda p: p.write_text("a: " + "[" * 50 + "]" * 50 + "\n"), records.read_yaml, "nested more than 32 levels deep"),
+]
+
+
+@pytest.mark.parametrize("name, make, reader, message", FOREIGN, ids=[f[0] for f in FOREIGN])
+def test_a_foreign_record_is_refused_naming_the_file_within_bounded_time_and_memory(tmp_path, name, make, reader, message):
+    import resource
+    import signal
+
+    path = tmp_path / name
+    make(path)
+    signal.alarm(20)  # a reader that blocks (a FIFO) fails the test instead of hanging it
+    try:
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        with pytest.raises(records.RecordError) as e:
+            reader(path)
+        grew_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
+    finally:
+        signal.alarm(0)
+    assert str(path) in str(e.value) and message in str(e.value)
+    assert grew_mib < 600  # the 1.6 GB the bomb declares is never allocated
+
+
+def test_the_readers_take_what_vsr_mj_writes(tmp_path):
+    records.write_json(tmp_path / "r.json", {"a": [1.5, float("inf")], "b": {"c": 1}})
+    assert records.read_json(tmp_path / "r.json") == {"a": [1.5, None], "b": {"c": 1}}
+    records.write_npz(tmp_path / "t.npz", com=np.arange(6.0).reshape(2, 3))
+    assert records.read_npz(tmp_path / "t.npz")["com"].tolist() == [[0, 1, 2], [3, 4, 5]]
+    (tmp_path / "c.yaml").write_text("sim:\n  timestep_s: 1.4e-4\nmorph:\n  layers: [['####']]\n")
+    assert records.read_yaml(tmp_path / "c.yaml") == {"sim": {"timestep_s": 1.4e-4}, "morph": {"layers": [["####"]]}}
+
+
+# ---------------------------------------------------------------------------- links planted in a folder
+@pytest.mark.robustness
+@pytest.mark.parametrize("name", ["main.log", records.LOCK, ".hydra", records.CHECKPOINT, ".hydra/config.yaml"])
+def test_a_link_planted_in_a_run_folder_is_refused_and_its_target_untouched(tmp_path, name):
+    run, target = tmp_path / "run", tmp_path / "theirs"
+    target.mkdir()
+    (target / "file.txt").write_text("precious\n")
+    (run / ".hydra").mkdir(parents=True, exist_ok=name != ".hydra")
+    if name == ".hydra":
+        (run / ".hydra").rmdir()
+    (run / name).symlink_to(target if name == ".hydra" else target / "file.txt")
+    before, inside = snapshot(target), {p.relative_to(run) for p in run.rglob("*")}
+    res = main(*SMALL, f"hydra.run.dir={run}")
+    assert res.returncode == 2, res.stderr
+    assert f"holds {name} (a link to" in res.stderr or "its lock file .vsr_mj.lock is a link" in res.stderr, res.stderr
+    assert "remove it" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert snapshot(target) == before and {p.relative_to(run) for p in run.rglob("*")} == inside
+
+
+@pytest.mark.robustness
+def test_a_link_planted_in_a_sweep_folder_is_refused_before_any_job(tmp_path):
+    sweep_dir, theirs = tmp_path / "sweep", tmp_path / "theirs.yaml"
+    sweep_dir.mkdir()
+    theirs.write_text("precious\n")
+    (sweep_dir / "multirun.yaml").symlink_to(theirs)
+    res = main("-m", *SMALL, "seed=0,1", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 2 and "holds multirun.yaml (a link to" in res.stderr
+    assert theirs.read_text() == "precious\n" and [p.name for p in sweep_dir.iterdir()] == ["multirun.yaml"]

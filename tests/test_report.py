@@ -589,3 +589,31 @@ def test_help_gives_the_two_rules_of_runs_py(capsys):
     rules = report.runs.__doc__.partition("\n\n")[2]  # the docstring after its first line: written once, there
     assert rules.startswith("Diverged runs") and "\nGroups: runs" in rules and rules in out
     assert "* table2.md / table2.csv" in out and "With one group the files are those above." in out
+
+
+@pytest.mark.robustness
+def test_bad_records_are_listed_and_no_resolver_runs_on_them(tmp_path, monkeypatch):
+    """A YAML typo, a !!python tag, an interpolation of the reader's environment and a trajectory
+    bomb each spoil one run: the report lists it, reports the others and leaks nothing."""
+    monkeypatch.setenv("VSR_MJ_SECRET", "hunter2")
+    for s in range(3):
+        for ctrl in ("nonsensing", "sensing"):
+            make_run(tmp_path, "worm", ctrl, "even", s, 10.0 + s)
+    bad = {
+        make_run(tmp_path, "biped", "sensing", "even", 0, 5.0): lambda d: (d / records.CONFIG).write_text("morph: {name: biped\n"),
+        make_run(tmp_path, "biped", "sensing", "even", 1, 5.0): lambda d: (d / records.CONFIG).write_text(
+            "morph: {name: biped}\nseed: !!python/object/apply:os.getpid []\n"
+        ),
+        make_run(tmp_path, "biped", "sensing", "even", 2, 5.0): lambda d: (d / records.CONFIG).write_text(
+            (d / records.CONFIG).read_text().replace("name: even", "name: ${oc.env:VSR_MJ_SECRET}")
+        ),
+    }
+    for d, spoil in bad.items():
+        spoil(d)
+    files = report.write_report(tmp_path)
+    md = files["report.md"].read_text()
+    assert "6 complete runs" in md and "| even | worm |" in md
+    for d, why in zip(bad, ("not valid YAML", "a YAML tag", "env.name is an interpolation")):
+        line = next(x for x in md.splitlines() if str(d.relative_to(tmp_path)) in x)
+        assert why in line, line
+    assert not any("hunter2" in p.read_text(errors="replace") for p in (tmp_path / "report").iterdir() if p.suffix in (".md", ".csv"))

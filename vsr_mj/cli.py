@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import logging
+import os
 import sys
 
 import numpy as np
@@ -14,6 +16,23 @@ from vsr_mj.records import RecordError
 EXIT_FAILED = 1  # a sweep with a failed job, or a bug (with its traceback); Hydra's composition errors exit 1 too
 EXIT_CONFIG = 2  # a config or input mistake
 EXIT_DIVERGED = 3  # every evaluation of the run diverged: its records are complete but hold no result
+
+
+class RunLog(logging.FileHandler):
+    """The run's main.log (Hydra's job log), never written through a link.
+
+    Opened with O_NOFOLLOW; while main.log is a link nothing is written to it (the error that
+    refuses the folder, `records.FolderLock`, names the link on stderr).
+    """
+
+    def _open(self):
+        fd = os.open(self.baseFilename, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o666)
+        return os.fdopen(fd, "a", encoding=self.encoding, errors=self.errors)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.stream is None and os.path.islink(self.baseFilename):
+            return
+        super().emit(record)
 
 
 class RunDiverged(RuntimeError):

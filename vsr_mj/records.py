@@ -2,6 +2,12 @@
 
 Every file is written to a temporary name in its folder and renamed into place, so a reader (or
 a run killed mid-write) sees either the old file or the new one, never half of one.
+
+Records are data, and a folder may come from anyone: every reader here takes only a regular file
+(not a FIFO, a device or a link to one), at most `MAX_TEXT_BYTES` of JSON, YAML or CSV and
+`MAX_NPZ_BYTES` of arrays (their decoded size from the arrays' own declared shapes), nested no
+deeper than `MAX_DEPTH`, with no YAML aliases, no tags, no interpolations (`${...}`) and no
+non-finite numbers in JSON, or raises `RecordError` naming the file and what is wrong.
 """
 
 from __future__ import annotations
@@ -15,13 +21,16 @@ import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 CONFIG = "config.yaml"  # the resolved config of the run
 HISTORY = "history.csv"
@@ -149,18 +158,127 @@ def write_json(path: Path, obj: Any) -> Path:
     return write_text(path, json.dumps(_jsonable(obj), indent=1, allow_nan=False) + "\n")
 
 
-def read_json(path: Path) -> Any:
+# ---------------------------------------------------------------------------- reading, with limits
+MAX_TEXT_BYTES = 64 * 2**20  # a JSON, YAML or CSV record (the paper's largest checkpoint: ~1 MB)
+MAX_NPZ_BYTES = 1 * 2**30  # an .npz record, on disk and decoded (the paper's trajectories: ~1 MB)
+MAX_DEPTH = 32  # nesting of a JSON or YAML record (vsr_mj writes at most 7 levels)
+
+
+def read_bytes(path: Path, limit: int = MAX_TEXT_BYTES) -> bytes:
+    """The bytes of the regular file at `path`, at most `limit` of them, or RecordError.
+
+    Opened without blocking (a FIFO is refused, not waited on) and checked on the open file, so
+    a link to a device or a FIFO is refused too.
+    """
     path = Path(path)
     try:
-        return json.loads(path.read_text(), parse_constant=_no_constant)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise RecordError(f"{path}: no such file") from None
+    except OSError as e:
+        raise RecordError(f"{path}: cannot be read ({e.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise RecordError(f"{path}: not a regular file (a record is one)")
+        if st.st_size > limit:
+            raise RecordError(f"{path}: {st.st_size:,} bytes, more than a record may hold ({limit:,})")
+        try:
+            data = f.read(limit + 1)
+        except OSError as e:
+            raise RecordError(f"{path}: cannot be read ({e.strerror})") from None
+    if len(data) > limit:
+        raise RecordError(f"{path}: more than {limit:,} bytes, more than a record may hold")
+    return data
+
+
+def _depth(obj: Any) -> int:
+    """How deeply lists and dicts nest in `obj` (0 for a scalar), without recursion."""
+    deepest, stack = 0, [(obj, 0)]
+    while stack:
+        x, d = stack.pop()
+        if isinstance(x, (dict, list)):
+            deepest = max(deepest, d + 1)
+            if deepest > MAX_DEPTH:
+                return deepest
+            stack.extend((v, d + 1) for v in (x.values() if isinstance(x, dict) else x))
+    return deepest
+
+
+def _check_depth(path: Path, obj: Any) -> Any:
+    if _depth(obj) > MAX_DEPTH:
+        raise RecordError(f"{path}: nested more than {MAX_DEPTH} levels deep (no record vsr_mj writes is)")
+    return obj
+
+
+def read_json(path: Path) -> Any:
+    """A JSON record: no NaN, Infinity or overflowing numbers (records hold them as null), limits as `read_bytes`."""
+    path = Path(path)
+    data = read_bytes(path)
+    try:
+        obj = json.loads(data, parse_constant=_no_constant, parse_float=_finite_float)
+    except RecursionError:
+        raise RecordError(f"{path}: nested more than {MAX_DEPTH} levels deep (no record vsr_mj writes is)") from None
+    except _NotFinite as e:
+        raise RecordError(f"{path}: {e}") from None
     except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as e:
         raise RecordError(f"{path}: not valid JSON ({e})") from None
+    return _check_depth(path, obj)
+
+
+class _NotFinite(ValueError):
+    pass
 
 
 def _no_constant(name: str):
-    raise ValueError(f"{name} is not JSON (records hold non-finite numbers as null)")
+    raise _NotFinite(f"{name} is not JSON (records hold non-finite numbers as null)")
+
+
+def _finite_float(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):
+        raise _NotFinite(f"the number {text[:40]} is not finite (records hold non-finite numbers as null)")
+    return x
+
+
+def refuse_interpolations(path: Path, obj: Any, where: str = "") -> None:
+    """RecordError if any string in `obj` is an OmegaConf interpolation (`${...}`): records hold values."""
+    stack = [(obj, where)]
+    while stack:
+        x, key = stack.pop()
+        if isinstance(x, dict):
+            stack.extend((v, f"{key}.{k}" if key else str(k)) for k, v in x.items())
+        elif isinstance(x, list):
+            stack.extend((v, f"{key}[{i}]") for i, v in enumerate(x))
+        elif isinstance(x, str) and "${" in x:
+            raise RecordError(f"{path}: {key or 'a value'} is an interpolation ({x[:60]!r}); a record holds values, and none is resolved")
+
+
+def read_yaml(path: Path) -> dict:
+    """A YAML record (config.yaml) as a plain dict, read as data: no aliases or anchors, no tags,
+    no interpolation (none is resolved), limits as `read_bytes`; its numbers as OmegaConf reads them."""
+    path = Path(path)
+    try:
+        text = read_bytes(path).decode("utf-8")
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):
+                raise RecordError(f"{path}: holds a YAML alias or anchor (line {ev.start_mark.line + 1}); records hold plain values")
+            if getattr(ev, "tag", None) is not None:  # an explicit tag: !!python/..., !!binary, ...
+                raise RecordError(f"{path}: holds a YAML tag {ev.tag[:40]!r} (line {ev.start_mark.line + 1}); records hold plain values")
+        d = OmegaConf.to_container(OmegaConf.create(text), resolve=False)
+    except UnicodeDecodeError:
+        raise RecordError(f"{path}: not UTF-8 text") from None
+    except RecursionError:
+        raise RecordError(f"{path}: nested more than {MAX_DEPTH} levels deep (no record vsr_mj writes is)") from None
+    except yaml.YAMLError as e:
+        raise RecordError(f"{path}: not valid YAML ({' '.join(str(e).split())[:200]})") from None
+    except OmegaConfBaseException as e:
+        raise RecordError(f"{path}: not a config ({' '.join(str(e).split())[:200]})") from None
+    if not isinstance(d, dict):
+        raise RecordError(f"{path}: not a config (not a YAML mapping)")
+    _check_depth(path, d)
+    refuse_interpolations(path, d)
+    return d
 
 
 def floats(values, *, worst: float = -math.inf) -> np.ndarray:
@@ -187,10 +305,9 @@ def read_history(path: Path) -> list[dict]:
     """history.csv as a list of dicts of numbers."""
     path = Path(path)
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
+        rows = list(csv.DictReader(io.StringIO(read_bytes(path).decode("utf-8"), newline="")))
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise RecordError(f"{path}: not a CSV record ({e})") from None
     out = []
     for i, row in enumerate(rows):
         try:
@@ -213,15 +330,33 @@ def write_npz(path: Path, **arrays: np.ndarray) -> Path:
     return write_bytes(path, buf.getvalue())
 
 
+_NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
 def read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Load an .npz with pickles refused."""
+    """An .npz record: plain numeric arrays only (no pickles), at most `MAX_NPZ_BYTES` on disk and
+    decoded, the decoded size taken from each array's declared shape before anything is unpacked."""
     path = Path(path)
+    data = read_bytes(path, MAX_NPZ_BYTES)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            decoded = 0
+            for info in z.infolist():
+                with z.open(info) as f:
+                    header = _NPY_HEADERS.get(np.lib.format.read_magic(f))
+                    if header is None:
+                        raise RecordError(f"{path}: {info.filename} is not an array in a format vsr_mj writes")
+                    shape, _, dtype = header(f)
+                if dtype.hasobject:
+                    raise RecordError(f"{path}: {info.filename} holds objects (pickles); records hold numbers")
+                decoded += math.prod(shape) * dtype.itemsize
+                if decoded > MAX_NPZ_BYTES:
+                    raise RecordError(f"{path}: its arrays declare more than {MAX_NPZ_BYTES:,} bytes, more than a record may hold")
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such file") from None
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as e:
+    except RecordError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as e:
         raise RecordError(f"{path}: not a readable .npz ({e})") from None
 
 
@@ -248,7 +383,9 @@ class Best:
 
     @classmethod
     def read(cls, path: Path) -> Best:
-        return _read_record(cls, path, "a best-individual record")
+        best = _read_record(cls, path, "a best-individual record")
+        refuse_interpolations(path, best.config, "config")  # it rebuilds the world: values only
+        return best
 
 
 @dataclasses.dataclass
@@ -303,8 +440,21 @@ def _read_record(cls, path: Path, what: str):
 LOCK = ".vsr_mj.lock"  # in a run (or sweep) folder while a process writes it
 
 
-class FolderBusy(RecordError):
+class FolderRefused(RecordError):
+    """A folder vsr_mj will not write: another live process holds its lock, or it holds a link."""
+
+
+class FolderBusy(FolderRefused):
     """Another live process holds the folder's lock."""
+
+
+def links_in(folder: Path) -> list[Path]:
+    """The symbolic links directly in `folder` and in its `.hydra/`: where a write would follow one."""
+    out = []
+    for d in (folder, folder / ".hydra"):
+        if d.is_dir() and not d.is_symlink():
+            out += sorted(p for p in d.iterdir() if p.is_symlink())
+    return out
 
 
 class FolderLock:
@@ -314,6 +464,11 @@ class FolderLock:
     start time and command line (for the error another process gets). A lock file left by a
     killed process is not trusted: no live process holds its `flock`, so the next run takes it
     over (`stale` then describes the dead holder). Use as a context manager.
+
+    A folder with a link in it (or in its `.hydra/`) is refused (`FolderRefused`, naming the
+    link): nothing vsr_mj writes goes through a link it did not make, so a planted `main.log`,
+    `.vsr_mj.lock` or `.hydra` cannot make it overwrite or append to a file elsewhere. The folder
+    itself may be a link (an `outputs/` on another disk).
     """
 
     def __init__(self, folder: Path):
@@ -330,7 +485,11 @@ class FolderLock:
 
         self.folder.mkdir(parents=True, exist_ok=True)
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666 & ~_umask())
+            except OSError as e:
+                why = "is a link; remove it" if self.path.is_symlink() else f"cannot be opened ({e.strerror})"
+                raise FolderRefused(f"{self.folder}: its lock file {self.path.name} {why}") from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -349,6 +508,14 @@ class FolderLock:
             except FileNotFoundError:
                 pass
             os.close(fd)
+        self._fd = fd
+        links = links_in(self.folder)
+        if links:
+            self.release()
+            raise FolderRefused(
+                f"{self.folder}: holds {', '.join(f'{p.relative_to(self.folder)} (a link to {os.readlink(p)})' for p in links[:3])}"
+                f"{' and more' if len(links) > 3 else ''}; vsr_mj writes nothing through a link: remove it, or choose another folder"
+            )
         previous = _holder(fd)
         self.stale = previous if previous != "unknown" else None
         me = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.strftime("%Y-%m-%d %H:%M:%S"), "argv": sys.argv}

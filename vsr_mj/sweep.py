@@ -91,7 +91,7 @@ class SweepCallback(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         try:
             _lock = records.FolderLock(sweep_dir).acquire()
-        except records.FolderBusy as e:
+        except records.FolderRefused as e:
             print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)

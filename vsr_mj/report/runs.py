@@ -36,8 +36,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 
 from vsr_mj import records
 from vsr_mj.config import check_name  # names from records go into tables: no odd characters
@@ -107,37 +105,29 @@ def load(folder: Path) -> Sweep:
             continue
         try:
             result = records.Result.read(d / records.RESULT)
-            cfg = OmegaConf.load(d / records.CONFIG)
+            cfg = records.read_yaml(d / records.CONFIG)  # data: no interpolation is resolved
             fitness = result.fitness_mm
-            env = check_name("env.name", cfg.env.name)
+            env = check_name("env.name", cfg["env"]["name"])
             run = Run(
                 path=d,
-                morph=check_name("morph.name", cfg.morph.name),
-                controller=check_name("controller.name", cfg.controller.name),
+                morph=check_name("morph.name", cfg["morph"]["name"]),
+                controller=check_name("controller.name", cfg["controller"]["name"]),
                 env=env,
-                seed=int(cfg.seed),
+                seed=int(cfg["seed"]),
                 status=result.status,
-                evolution=str(cfg.env.get("evolution", "flat" if env == "even" else env)),  # as in conf/env/
+                evolution=str(cfg["env"].get("evolution", "flat" if env == "even" else env)),  # as in conf/env/
                 fitness=math.nan if fitness is None else float(fitness),
                 validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.validation.items()},
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
-                config=flatten(records.fingerprint(_container(cfg), drop=("seed",))),
+                config=flatten(records.fingerprint(cfg, drop=("seed",))),
                 theta=records.Best.read(d / records.BEST).theta if (d / records.BEST).exists() else None,
             )
-        except (records.RecordError, KeyError, TypeError, ValueError, OSError, OmegaConfBaseException) as e:
+        except (records.RecordError, KeyError, TypeError, ValueError, OSError) as e:
             problems.append((d, f"failed to read: {e}"))
             continue
         runs.append(run)
     return Sweep(runs, problems)
-
-
-def _container(cfg) -> dict:
-    """`cfg` as a plain dict, interpolations resolved where they resolve."""
-    try:
-        return OmegaConf.to_container(cfg, resolve=True)
-    except OmegaConfBaseException:
-        return OmegaConf.to_container(cfg, resolve=False)
 
 
 def flatten(d: dict, prefix: str = "") -> dict:
