@@ -32,5 +32,7 @@ hydra:
         class: vsr_mj.cli.RunLog  # a FileHandler that never writes through a link
         delay: true       # main.log opens at its first line: a refused run leaves none
   callbacks:
+    vsr_mj_run:           # makes a run's folder, one clear line if it cannot (vsr_mj/cli.py)
+      _target_: vsr_mj.cli.RunCallback
     vsr_mj_sweep:         # locks the sweep folder; a failing job fails alone (vsr_mj/sweep.py)
       _target_: vsr_mj.sweep.SweepCallback

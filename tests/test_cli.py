@@ -1,17 +1,22 @@
 """Command-line plumbing: the exit statuses, a mistake as one line, and the progress line."""
 
+import errno
 import io
 import math
+import os
+import subprocess
 
 import pytest
+from conftest import SMALL, snapshot
+from conftest import cli as run_module
 
-from vsr_mj import cli
+from vsr_mj import cli, records
 from vsr_mj.config import ConfigError
 from vsr_mj.records import RecordError
 
 
 def test_the_exit_statuses_are_the_readmes():
-    assert (cli.EXIT_FAILED, cli.EXIT_CONFIG, cli.EXIT_DIVERGED) == (1, 2, 3)
+    assert (cli.EXIT_FAILED, cli.EXIT_CONFIG, cli.EXIT_DIVERGED, cli.EXIT_INTERRUPTED) == (1, 2, 3, 130)
 
 
 @pytest.mark.parametrize("error", [ConfigError("seed: must be >= 0, got -1"), RecordError("/x/best.json: no such file")])
@@ -45,3 +50,96 @@ def test_progress_off_a_terminal_prints_every_twentieth_generation_and_the_last(
     quiet = cli.Progress(40, quiet=True, label="x")
     quiet.update(40, 1.0, 1.0, 1.0)
     assert err.getvalue() == ""
+
+
+# ---------------------------------------------------------------------------- operating-system errors
+@pytest.mark.parametrize(
+    "error, hint",
+    [
+        (OSError(errno.ENOSPC, "No space left on device", "/r/checkpoint.json"), "the disk is full"),
+        (PermissionError(errno.EACCES, "Permission denied", "/r"), "vsr_mj cannot write there"),
+        (OSError(errno.ENAMETOOLONG, "File name too long", "/r/xxx"), "a name too long"),
+    ],
+)
+def test_an_os_error_is_one_line_naming_the_path_and_what_to_do(error, hint, capsys):
+    with pytest.raises(SystemExit) as e, cli.user_errors("vsr_mj.main"):
+        raise error
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and err.startswith(f"vsr_mj.main: error: {error.filename}: ") and hint in err
+
+
+def test_ctrl_c_is_one_line_and_exit_130(capsys):
+    with pytest.raises(SystemExit) as e, cli.user_errors("vsr_mj.main", "interrupted; resume=true continues"):
+        raise KeyboardInterrupt
+    assert e.value.code == 130 and capsys.readouterr().err == "vsr_mj.main: interrupted; resume=true continues\n"
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize("where", ["a file", "a long name"])
+def test_a_run_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, where):
+    run = tmp_path / "file" if where == "a file" else tmp_path / ("x" * 300)
+    if where == "a file":
+        run.write_text("mine\n")
+    res = run_module("vsr_mj.main", *SMALL, f"hydra.run.dir={run}")
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert ("a file is in the way" if where == "a file" else "a name too long") in res.stderr
+    assert where != "a file" or run.read_text() == "mine\n"
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MiB tmpfs at tmp_path/disk, nearly full (skipped, saying why, where this machine cannot mount one)."""
+    d = tmp_path / "disk"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(d)], capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip(f"cannot mount a small tmpfs here ({r.stderr.strip() or 'mount failed'})")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+def _fill(disk, leave_bytes):
+    free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+    (disk / "filler").write_bytes(b"\0" * max(0, free - leave_bytes))
+
+
+def _history(run):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in records.read_history(run / records.HISTORY)]
+
+
+@pytest.mark.robustness
+def test_a_full_disk_ends_a_run_with_one_line_and_resume_finishes_it_as_if_nothing_happened(small_disk, tmp_path):
+    over = [*SMALL, "ea.n_gen=6", "record_trajectories=true"]
+    whole = tmp_path / "whole"
+    assert run_module("vsr_mj.main", *over, f"hydra.run.dir={whole}").returncode == 0
+    run = small_disk / "run"
+    _fill(small_disk, 48 * 1024)  # room for the first records, not for them all
+    res = run_module("vsr_mj.main", *over, f"hydra.run.dir={run}")
+    assert res.returncode == 2, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "the disk is full" in res.stderr and "resume=true" in res.stderr
+    assert not list(run.glob(".*.tmp")) and not (run / records.RESULT).exists()  # nothing half-written
+    for p in run.glob("*.json"):
+        records.read_json(p)  # every record there is whole
+    (small_disk / "filler").unlink()
+    assert run_module("vsr_mj.main", *over, "resume=true", f"hydra.run.dir={run}").returncode == 0
+    assert _history(run) == _history(whole)
+    assert records.read_json(run / records.BEST) == records.read_json(whole / records.BEST)
+
+
+@pytest.mark.robustness
+def test_a_report_on_a_full_disk_leaves_its_folder_as_it_was(small_disk, tmp_path, finished_run):
+    sweep = tmp_path / "sweep"
+    (sweep / "a").mkdir(parents=True)
+    for p in finished_run.iterdir():
+        if p.is_file():
+            (sweep / "a" / p.name).write_bytes(p.read_bytes())
+    out = small_disk / "rep"
+    out.mkdir()
+    (out / "report.md").write_text("the last report\n")
+    before = snapshot(out)
+    _fill(small_disk, 16 * 1024)
+    res = run_module("vsr_mj.report", str(sweep), "--out", str(out))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "the disk is full" in res.stderr, res.stderr
+    assert snapshot(out) == before and sorted(p.name for p in small_disk.iterdir()) == ["filler", "rep"]

@@ -131,7 +131,7 @@ def test_every_bad_value_is_refused_before_anything_is_written(tmp_path, overrid
 def test_nonsensing_amplitude_and_the_cli_exit(tmp_path):
     res = main(*SMALL, "controller=nonsensing", "controller.params.amplitude_m=inf", f"hydra.run.dir={tmp_path / 'run'}")
     assert res.returncode == 2 and "controller.params.amplitude_m: must be a finite number, got inf" in res.stderr
-    assert list((tmp_path / "run").iterdir()) == []  # not even main.log
+    assert not (tmp_path / "run").exists()  # not even main.log, nor the folder Hydra would have left empty
 
 
 @pytest.mark.robustness

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import os
 import sys
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+from hydra.experimental.callback import Callback
 
 from vsr_mj.config import ConfigError
 from vsr_mj.records import RecordError
@@ -16,6 +20,30 @@ from vsr_mj.records import RecordError
 EXIT_FAILED = 1  # a sweep with a failed job, or a bug (with its traceback); Hydra's composition errors exit 1 too
 EXIT_CONFIG = 2  # a config or input mistake
 EXIT_DIVERGED = 3  # every evaluation of the run diverged: its records are complete but hold no result
+EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT): the last complete generation is in checkpoint.json
+
+_FULL = "the disk is full (or the quota is used up): free some space, then run the same command with resume=true"
+_DENIED = "vsr_mj cannot write there: choose another folder (hydra.run.dir, hydra.sweep.dir, --out) or change its permissions"
+OS_HINTS = {  # what to do about an operating-system error, by errno
+    errno.ENOSPC: _FULL,
+    errno.EDQUOT: _FULL,
+    errno.EACCES: _DENIED,
+    errno.EPERM: _DENIED + " (an immutable file or folder refuses even its owner)",
+    errno.EROFS: "the file system is read-only: choose another folder",
+    errno.ENAMETOOLONG: "a name too long for the file system: choose a shorter folder name",
+    errno.ENOTDIR: "a part of the path is a file, not a folder: choose another folder",
+    errno.EEXIST: "a file is in the way of a folder: choose another folder",
+    errno.EISDIR: "a folder is in the way of a file: remove it or choose another folder",
+}
+
+
+def os_error(e: OSError) -> str:
+    """An operating-system error as one line: the path, what went wrong and what to do."""
+    where = f"{e.filename}: " if e.filename else ""
+    if e.filename2:
+        where = f"{e.filename} -> {e.filename2}: "
+    hint = OS_HINTS.get(e.errno)
+    return f"{where}{e.strerror or e}" + (f"; {hint}" if hint else "")
 
 
 class RunLog(logging.FileHandler):
@@ -40,8 +68,9 @@ class RunDiverged(RuntimeError):
 
 
 @contextlib.contextmanager
-def user_errors(prog: str):
-    """Report a ConfigError or RecordError as `prog: error: ...` on stderr and exit with status 2.
+def user_errors(prog: str, interrupted: str = "interrupted (Ctrl-C)"):
+    """Report a ConfigError, RecordError or operating-system error (`os_error`) as one line,
+    `prog: error: ...`, on stderr and exit with status 2; Ctrl-C as one line, status 130.
 
     Anything else propagates with its traceback: it is a bug, not a mistake in the input.
     """
@@ -50,6 +79,12 @@ def user_errors(prog: str):
     except (ConfigError, RecordError) as e:
         print(f"{prog}: error: {e}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
+    except OSError as e:
+        print(f"{prog}: error: {os_error(e)}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_CONFIG) from None
+    except KeyboardInterrupt:
+        print(f"{prog}: {interrupted}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_INTERRUPTED) from None
 
 
 class Progress:
@@ -80,3 +115,33 @@ def duration(s: float) -> str:
     h, rem = divmod(s, 3600)
     m, sec = divmod(rem, 60)
     return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
+
+
+class RunCallback(Callback):
+    """Makes a single run's folder before Hydra does (conf/config.yaml, `hydra.callbacks`).
+
+    So that a folder that cannot be made (a file in the way, a name too long, no permission, a
+    full disk) is one line and exit 2 instead of Hydra's traceback, and so that a run refused
+    before its first write can remove the folder it made (`made_run_dir`).
+    """
+
+    def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        global made_run_dir
+        run_dir = Path(str(config.hydra.run.dir))
+        try:
+            existed = run_dir.exists() or run_dir.is_symlink()
+            run_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            print(f"vsr_mj.main: error: {os_error(e)}", file=sys.stderr, flush=True)
+            raise SystemExit(EXIT_CONFIG) from None
+        made_run_dir = None if existed else run_dir.resolve()
+
+
+made_run_dir: Path | None = None  # the run folder `RunCallback` made in this process, if it did
+
+
+def remove_if_made_and_empty(folder: Path) -> None:
+    """Remove `folder` if `RunCallback` made it and nothing was written in it (a refused run)."""
+    folder = Path(folder)
+    if made_run_dir is not None and folder.resolve() == made_run_dir and folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()

@@ -22,7 +22,17 @@ from omegaconf import DictConfig, OmegaConf
 
 from vsr_mj import checkpoint, config, gl, records, render, sweep
 from vsr_mj.build import build
-from vsr_mj.cli import EXIT_CONFIG, EXIT_DIVERGED, EXIT_FAILED, Progress, RunDiverged, duration, user_errors
+from vsr_mj.cli import (
+    EXIT_CONFIG,
+    EXIT_DIVERGED,
+    EXIT_FAILED,
+    Progress,
+    RunDiverged,
+    duration,
+    os_error,
+    remove_if_made_and_empty,
+    user_errors,
+)
 from vsr_mj.config import ConfigError
 from vsr_mj.cores import job_threads
 from vsr_mj.evolution import AFPO
@@ -244,18 +254,23 @@ def main(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
     if hc.mode != RunMode.MULTIRUN:
-        with user_errors("vsr_mj.main"):
+        with user_errors("vsr_mj.main", "interrupted (Ctrl-C); the same command with resume=true continues from the last generation"):
             try:
                 run(cfg, out, _hydra_files(cfg, hc))
             except RunDiverged as e:
                 print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
                 raise SystemExit(EXIT_DIVERGED) from None
+            except (ConfigError, records.RecordError, OSError):
+                remove_if_made_and_empty(out)  # refused before its first write: no empty folder left
+                raise
         return
     # A sweep job: any failure fails this job alone; the sweep reports it at its end.
     try:
         run(cfg, out, _hydra_files(cfg, hc))
     except (ConfigError, records.RecordError) as e:
         sweep.job_failed(hc, EXIT_CONFIG, str(e))
+    except OSError as e:  # a full disk, a folder it may not write: one line, as for a single run
+        sweep.job_failed(hc, EXIT_CONFIG, os_error(e))
     except RunDiverged as e:
         sweep.job_failed(hc, EXIT_DIVERGED, str(e))
     except Exception as e:  # a bug: its traceback goes to the job's log

@@ -518,6 +518,9 @@ class FolderLock:
             )
         previous = _holder(fd)
         self.stale = previous if previous != "unknown" else None
+        for d in self.folder.glob(".*.tmp"):  # `atomic_path`'s folders left by a killed writer: ours, and no one writes now
+            if d.is_dir() and not d.is_symlink():
+                shutil.rmtree(d, ignore_errors=True)
         me = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.strftime("%Y-%m-%d %H:%M:%S"), "argv": sys.argv}
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(me).encode(), 0)

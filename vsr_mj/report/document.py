@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
+import shutil
 import sys
+import tempfile
 from collections import Counter
 from pathlib import Path
 
 from vsr_mj import records
-from vsr_mj.cli import EXIT_CONFIG
+from vsr_mj.cli import EXIT_CONFIG, os_error
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, figure2
@@ -93,6 +96,25 @@ def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], S
     sweep = load(sweep_dir)
     if not sweep.runs and not sweep.problems:
         raise records.RecordError(f"{sweep_dir}: no run folders under it")
+    # Every file is written into a staging folder beside `out`, then renamed into `out`,
+    # report.md last: a full disk or any failure leaves `out` as it was, never tables without
+    # their report.md (renames need no space).
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        staged = _write_files(sweep_dir, sweep, staging)
+        out.mkdir(exist_ok=True)
+        files = {}
+        for name, path in sorted(staged.items(), key=lambda kv: kv[0] == "report.md"):
+            os.replace(path, out / path.name)
+            files[name] = out / path.name
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return files, sweep
+
+
+def _write_files(sweep_dir: Path, sweep: Sweep, out: Path) -> dict[str, Path]:
+    """Every file of the report of `sweep` into `out`; {file name: path}, report.md last."""
     files, tables = {}, []
     grouped = groups(sweep.runs)
     for g in grouped:
@@ -107,7 +129,7 @@ def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], S
         files["groups.csv"] = records.write_csv(out / "groups.csv", ["group", *keys, "runs", "duplicates"], rows)
     files["runs.csv"] = write_rows_csv(out / "runs.csv", runs_table(sweep.runs, sweep_dir))
     files["report.md"] = records.write_text(out / "report.md", _markdown(sweep_dir, sweep, grouped, tables, files))
-    return files, sweep
+    return files
 
 
 def _write_group(runs: list, out: Path, suffix: str, files: dict) -> GroupTables:
@@ -277,6 +299,9 @@ def main(argv=None) -> int:
         files, sweep = _write_report(a.sweep, a.out)
     except records.RecordError as e:
         print(f"vsr_mj.report: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as e:
+        print(f"vsr_mj.report: error: {os_error(e)}; the report folder was left as it was", file=sys.stderr)
         return EXIT_CONFIG
     for p in sweep.problems:
         print(f"skipped {p[0]}: {p[1]}", file=sys.stderr)
