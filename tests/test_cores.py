@@ -10,6 +10,7 @@ from vsr_mj import cores
 def eight_cores(monkeypatch):
     monkeypatch.setattr(cores.os, "sched_getaffinity", lambda pid: set(range(8)), raising=False)
     monkeypatch.delenv("SLURM_CPUS_PER_TASK", raising=False)
+    monkeypatch.delenv("VSR_MJ_JOB_CORES", raising=False)
 
 
 def _under(monkeypatch, launcher: dict):
@@ -35,6 +36,11 @@ def test_nthread_defaults_to_the_jobs_cores(eight_cores, monkeypatch):
     assert cores.job_threads(UNSET) == 2
     monkeypatch.setenv("SLURM_CPUS_PER_TASK", "64")
     assert cores.job_threads(UNSET) == 8  # never more than this machine lets it use
+    monkeypatch.delenv("SLURM_CPUS_PER_TASK")
+    monkeypatch.setenv("VSR_MJ_JOB_CORES", "4")  # a job of hydra/launcher=processes
+    assert cores.job_threads(UNSET) == 4
+    monkeypatch.setenv("VSR_MJ_JOB_CORES", "16")
+    assert cores.job_threads(UNSET) == 8
 
 
 @pytest.mark.parametrize(

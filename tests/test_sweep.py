@@ -1,7 +1,12 @@
 """Sweeps (`-m`): a complete record per job under every launcher, a bad job failing alone, composing up front."""
 
+import os
+import signal
+import time
+from pathlib import Path
+
 import pytest
-from conftest import SMALL, cli
+from conftest import SMALL, cli, start_main, wait_for_generation
 
 from vsr_mj import records, sweep
 
@@ -13,7 +18,7 @@ def main(*overrides, cwd=None):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local", "processes"])
 def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
     sweep_dir = tmp_path / "sweep"
     res = main(
@@ -35,7 +40,7 @@ def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
 
 @pytest.mark.slow
 @pytest.mark.robustness
-@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "processes"])
 def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
     sweep_dir = tmp_path / "sweep"
     res = main("-m", *SMALL, "seed=0,-1,1", f"hydra.sweep.dir={sweep_dir}", f"hydra/launcher={launcher}")
@@ -72,3 +77,74 @@ def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp
     assert res.returncode == 0, res.stderr
     assert len(list((tmp_path / "s").rglob(records.RESULT))) == 6
     assert sorted(c[-1] for c in calls) == ["controller=nonsensing", "controller=sensing"]  # seeds: one each
+
+
+# ---------------------------------------------------------------------------- hydra/launcher=processes under signals
+LONG = ["experiment=smoke", "ea.n_gen=60", "sim.n_sim=400", "hydra/launcher=processes", "hydra.launcher.n_jobs=2"]
+
+
+def _pids_writing(folder) -> list[int]:
+    """The processes whose command line names `folder` (Linux /proc)."""
+    out = []
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                if str(folder) in (p / "cmdline").read_bytes().decode(errors="replace"):
+                    out.append(int(p.name))
+            except OSError:
+                pass
+    return out
+
+
+def _history(run):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in records.read_history(run / records.HISTORY)]
+
+
+@pytest.mark.slow
+@pytest.mark.robustness
+def test_a_job_killed_by_sigkill_fails_alone_and_resume_finishes_it(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    proc = start_main("-m", *LONG, "seed=0,1,2", f"hydra.sweep.dir={sweep_dir}")
+    seed0 = sweep_dir / "worm-even-sensing" / "seed0"
+    wait_for_generation(seed0, proc, 2)
+    (victim,) = [p for p in _pids_writing(f"hydra.run.dir={seed0}") if p != proc.pid]
+    os.kill(victim, signal.SIGKILL)  # what the OOM killer does
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, err
+    assert "job 0 (" in err and "exit -9: killed by SIGKILL" in err
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1", "seed2"]  # the others ran on
+    assert [(f["job"], f["exit"]) for f in records.read_json(sweep_dir / sweep.FAILED_JOBS)] == [(0, -9)]
+    res = main("-m", *LONG, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 0, res.stderr[-2000:]
+    alone = tmp_path / "alone"
+    assert main(*LONG[:3], "seed=0", f"hydra.run.dir={alone}").returncode == 0
+    assert _history(seed0) == _history(alone) and not (sweep_dir / sweep.FAILED_JOBS).exists()
+
+
+@pytest.mark.slow
+@pytest.mark.robustness
+def test_sigterm_to_a_sweep_stops_its_jobs_and_resume_finishes_the_rest(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    proc = start_main("-m", *LONG, "seed=0,1,2,3", f"hydra.sweep.dir={sweep_dir}")
+    for s in (0, 1):
+        wait_for_generation(sweep_dir / "worm-even-sensing" / f"seed{s}", proc, 2)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)  # what scancel and a time limit send
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM and time.monotonic() - t0 < 60, err
+    assert "stopped by SIGTERM: 0 job(s) ended, 2 stopped, 2 not started" in err
+    assert _pids_writing(sweep_dir) == []  # no job left behind
+    failed = records.read_json(sweep_dir / sweep.FAILED_JOBS)
+    assert [(f["job"], f["exit"]) for f in failed] == [(0, 143), (1, 143), (2, 143), (3, 143)]
+    assert not list(sweep_dir.rglob(records.RESULT))
+    res = main("-m", *LONG, "seed=0,1,2,3", "resume=true", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert len(list(sweep_dir.rglob(records.RESULT))) == 4
+
+
+@pytest.mark.robustness
+def test_jobs_that_would_write_one_folder_are_refused_before_any_starts(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    res = main("-m", *SMALL, "seed=0,1", "hydra/launcher=processes", "hydra.sweep.subdir=same", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 2 and "would both write" in res.stderr and "no job was run" in res.stderr
+    assert not (sweep_dir / "same").exists()

@@ -331,6 +331,15 @@ def register() -> None:
     # Only whole-app schemas: a schema stored inside a group would show up in `group=glob(*)`.
     cs.store(name="export_schema", node=ExportConfig)
     cs.store(name="main_schema", node=MainConfig)
+    # vsr_mj's local launcher, `hydra/launcher=processes`: registered here, not found by Hydra's
+    # plugin scan, which does not see an editable install's packages.
+    from hydra.core.plugins import Plugins
+    from hydra_plugins.vsr_mj_launcher import ProcessLauncher
+
+    from vsr_mj.launcher import ProcessesConf
+
+    cs.store(group="hydra/launcher", name="processes", node=ProcessesConf, provider="vsr_mj")
+    Plugins.instance().register(ProcessLauncher)
 
 
 def to_object(node: Any, schema: type):

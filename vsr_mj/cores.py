@@ -20,8 +20,9 @@ def job_threads(cfg) -> int:
 
     The cores given to a job: its Slurm allocation (SLURM_CPUS_PER_TASK, which
     `hydra/launcher=submitit_slurm` sets from `hydra.launcher.cpus_per_task`); under
-    `hydra/launcher=joblib`, this machine's usable cores divided by `n_jobs` (all cores by
-    default, so one thread per job); under `submitit_local`, which starts every job at once,
+    `hydra/launcher=processes`, its share of this machine's usable cores (VSR_MJ_JOB_CORES, which
+    the launcher sets); under `hydra/launcher=joblib`, this machine's usable cores divided by
+    `n_jobs` (all cores by default, so one thread per job); under `submitit_local`, which starts every job at once,
     `hydra.launcher.cpus_per_task` or 1; otherwise all usable cores.
 
     Args:
@@ -36,6 +37,9 @@ def job_threads(cfg) -> int:
     slurm = os.environ.get("SLURM_CPUS_PER_TASK")
     if slurm and slurm.isdigit():
         return max(1, min(int(slurm), cores))
+    share = os.environ.get("VSR_MJ_JOB_CORES")  # a job of `hydra/launcher=processes` (vsr_mj.launcher)
+    if share and share.isdigit() and int(share) >= 1:
+        return min(int(share), cores)
     try:
         launcher = HydraConfig.get().launcher
         target = str(launcher.get("_target_", ""))

@@ -33,8 +33,38 @@ def job_failed(hc: Any, code: int, message: str) -> None:
     """Record that this sweep job failed (`hc`: its HydraConfig) and say so on stderr."""
     overrides = list(hc.overrides.task)
     print(f"vsr_mj.main: error: job {hc.job.num} ({' '.join(overrides)}): {message}", file=sys.stderr, flush=True)
-    entry = {"job": int(hc.job.num), "overrides": overrides, "dir": str(hc.runtime.output_dir), "exit": int(code), "error": message}
-    records.write_json(Path(hc.sweep.dir) / FAILURES / f"{int(hc.job.num):06d}.json", entry)
+    record_failure(Path(hc.sweep.dir), int(hc.job.num), overrides, Path(hc.runtime.output_dir), code, message)
+
+
+def record_failure(sweep_dir: Path, job: int, overrides: list[str], folder: Path, code: int, message: str) -> None:
+    """One failed job's record in the sweep folder, for `failed_jobs.json` at the end."""
+    entry = {"job": int(job), "overrides": list(overrides), "dir": str(folder), "exit": int(code), "error": message}
+    records.write_json(Path(sweep_dir) / FAILURES / f"{int(job):06d}.json", entry)
+
+
+def write_failures(sweep_dir: Path) -> list[dict]:
+    """At a sweep's end: `failed_jobs.json` from the jobs' failure records (or none, if none
+    failed), the failures said on stderr, the records and the sweep's lock removed; the failures."""
+    global _lock
+    sweep_dir = Path(sweep_dir)
+    failed = failures(sweep_dir)
+    try:
+        if not failed:
+            (sweep_dir / FAILED_JOBS).unlink(missing_ok=True)
+            return failed
+        records.write_json(sweep_dir / FAILED_JOBS, failed)
+        lines = [f"  job {f['job']} ({' '.join(f['overrides'])}), exit {f['exit']}: {f['error']}" for f in failed]
+        print(
+            f"vsr_mj.main: {len(failed)} job(s) of the sweep failed (listed in {sweep_dir / FAILED_JOBS}):\n" + "\n".join(lines),
+            file=sys.stderr,
+            flush=True,
+        )
+        return failed
+    finally:
+        shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
+        if _lock is not None:
+            _lock.release()
+            _lock = None
 
 
 def _first_that_does_not_compose(config: Any, config_name: str) -> str | None:
@@ -103,23 +133,5 @@ class SweepCallback(Callback):
             raise SystemExit(EXIT_FAILED)
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
-        global _lock
-        sweep_dir = Path(config.hydra.sweep.dir)
-        failed = failures(sweep_dir)
-        try:
-            if not failed:
-                (sweep_dir / FAILED_JOBS).unlink(missing_ok=True)
-                return
-            records.write_json(sweep_dir / FAILED_JOBS, failed)
-            lines = [f"  job {f['job']} ({' '.join(f['overrides'])}), exit {f['exit']}: {f['error']}" for f in failed]
-            print(
-                f"vsr_mj.main: {len(failed)} job(s) of the sweep failed (listed in {sweep_dir / FAILED_JOBS}):\n" + "\n".join(lines),
-                file=sys.stderr,
-                flush=True,
-            )
+        if write_failures(Path(config.hydra.sweep.dir)):
             raise SystemExit(EXIT_FAILED)
-        finally:
-            shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
-            if _lock is not None:
-                _lock.release()
-                _lock = None

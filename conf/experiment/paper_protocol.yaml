@@ -8,7 +8,7 @@
 #   python -m vsr_mj.report multirun/paper_protocol
 defaults:
   - override /env: even
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
 
 quiet: true
 

@@ -7,7 +7,7 @@
 # Then:
 #   python -m vsr_mj.report multirun/repro_small/<date>
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
 
 ea:
   n_pop: 30

@@ -1,0 +1,211 @@
+"""`hydra/launcher=processes`: a local sweep, each job a `python -m vsr_mj.main` process of its own.
+
+Up to `n_jobs` jobs run at a time (default: one per usable core), each given its share of the
+cores (`VSR_MJ_JOB_CORES`, read by `vsr_mj.cores.job_threads`). Because a job is a process of
+its own and the launcher only watches them:
+
+- a job that is killed (`kill -9`, the OOM killer) or fails fails alone: the others run on, the
+  queued ones start, and the sweep ends with `failed_jobs.json` and exit 1 (`vsr_mj.sweep`);
+- SIGTERM or SIGINT to the sweep (Slurm's `scancel` and time limit, Ctrl-C) stops it: every
+  running job is sent SIGTERM (and SIGKILL after `grace_s`), no queued job starts, the stopped
+  and unstarted jobs are listed in `failed_jobs.json`, and the sweep exits 128 + the signal;
+  the same command with `resume=true` finishes the rest;
+- two jobs that would write one folder are refused before any starts (exit 2).
+
+A job's stderr goes to the sweep's stderr line by line; its last error line is its failure's
+message. Jobs run in single-run mode (`hydra.mode=RUN`, `hydra.run.dir` = the job's sweep folder),
+so a job's records are those of the same run started alone.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, setup_globals
+from hydra.plugins.launcher import Launcher
+from omegaconf import OmegaConf, open_dict
+
+from vsr_mj import records, sweep
+from vsr_mj.cli import EXIT_CONFIG
+from vsr_mj.cores import usable_cores
+
+log = logging.getLogger(__name__)
+
+CORES_ENV = "VSR_MJ_JOB_CORES"  # the cores one job of a `processes` sweep is given
+_CONFIG_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn")
+
+
+@dataclasses.dataclass
+class ProcessesConf:
+    """`hydra/launcher=processes` (registered by `vsr_mj.config.register`)."""
+
+    _target_: str = "hydra_plugins.vsr_mj_launcher.ProcessLauncher"
+    n_jobs: int = -1  # jobs at a time; <= 0: one per usable core
+    grace_s: float = 60.0  # after SIGTERM, how long a job may take to stop before SIGKILL
+
+
+@dataclasses.dataclass
+class Job:
+    num: int
+    overrides: list[str]
+    folder: Path
+    process: subprocess.Popen | None = None
+    tail: collections.deque = dataclasses.field(default_factory=lambda: collections.deque(maxlen=20))
+    reader: threading.Thread | None = None
+
+
+def _config_args(argv: Sequence[str]) -> list[str]:
+    """The config-location flags of this process's command line, for its jobs' command lines."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in _CONFIG_FLAGS and i + 1 < len(argv):
+            out += [a, argv[i + 1]]
+            i += 2
+            continue
+        if a.split("=", 1)[0] in _CONFIG_FLAGS:
+            out.append(a)
+        i += 1
+    return out
+
+
+def _forward(job: Job) -> None:
+    """Copy a job's stderr to ours, line by line, keeping its last lines."""
+    assert job.process is not None and job.process.stderr is not None
+    for line in job.process.stderr:
+        job.tail.append(line.rstrip("\n"))
+        sys.stderr.write(line)
+        sys.stderr.flush()
+
+
+def _why(job: Job, code: int) -> str:
+    """A failed job's message: its last error line, or the signal that killed it."""
+    if code < 0:
+        name = signal.Signals(-code).name
+        return f"killed by {name}" + (" (out of memory? the OOM killer sends SIGKILL)" if name == "SIGKILL" else "")
+    errors = [x.split("error: ", 1)[1] for x in job.tail if "error: " in x]
+    return (errors or list(job.tail) or [f"exit {code}"])[-1]
+
+
+class Processes(Launcher):
+    """The launcher (Hydra takes it as `hydra_plugins.vsr_mj_launcher.ProcessLauncher`)."""
+
+    def __init__(self, n_jobs: int = -1, grace_s: float = 60.0) -> None:
+        self.n_jobs, self.grace_s = int(n_jobs), float(grace_s)
+        self.config: Any = None
+        self.hydra_context: Any = None
+
+    def setup(self, *, hydra_context: Any, task_function: Any, config: Any) -> None:
+        self.config, self.hydra_context = config, hydra_context
+
+    def jobs(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> list[Job]:
+        """Each job's number, overrides and folder (the sweep folder / its `hydra.sweep.subdir`)."""
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        out = []
+        for i, overrides in enumerate(job_overrides):
+            num = initial_job_idx + i
+            cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
+            with open_dict(cfg):
+                cfg.hydra.job.id = num
+                cfg.hydra.job.num = num
+            HydraConfig.instance().set_config(cfg)
+            out.append(Job(num, list(overrides), sweep_dir / str(cfg.hydra.sweep.subdir)))
+        HydraConfig.instance().set_config(self.config)
+        return out
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+        setup_globals()
+        configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        jobs = self.jobs(job_overrides, initial_job_idx)
+        seen: dict[Path, Job] = {}
+        for j in jobs:
+            other = seen.setdefault(j.folder.resolve(), j)
+            if other is not j:
+                print(
+                    f"vsr_mj.main: error: jobs {other.num} ({' '.join(other.overrides)}) and {j.num} ({' '.join(j.overrides)}) "
+                    f"would both write {j.folder}; make hydra.sweep.subdir tell them apart (the default names morph, env, "
+                    "controller and seed); no job was run",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                raise SystemExit(EXIT_CONFIG)
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        records.write_text(sweep_dir / "multirun.yaml", OmegaConf.to_yaml(self.config))
+        cores = usable_cores()
+        n = max(1, min(cores if self.n_jobs <= 0 else self.n_jobs, len(jobs)))
+        env = dict(os.environ, **{CORES_ENV: str(max(1, cores // n))})
+        prefix = [sys.executable, "-m", "vsr_mj.main", *_config_args(sys.argv[1:])]
+        log.info("Launching %d jobs, %d at a time, each a process of its own", len(jobs), n)
+        for j in jobs:
+            log.info("\t#%d : %s", j.num, " ".join(filter_overrides(j.overrides)))
+        stop: list[int] = []
+        handlers = {s: signal.signal(s, lambda signum, frame: stop.append(signum)) for s in (signal.SIGTERM, signal.SIGINT)}
+        pending, running, codes = collections.deque(jobs), [], {}
+        try:
+            while (pending or running) and not stop:
+                while pending and len(running) < n and not stop:
+                    j = pending.popleft()
+                    cmd = [*prefix, *j.overrides, "hydra.mode=RUN", f"hydra.run.dir={j.folder}"]
+                    j.process = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+                    j.reader = threading.Thread(target=_forward, args=(j,), daemon=True)
+                    j.reader.start()
+                    running.append(j)
+                for j in list(running):
+                    if j.process.poll() is not None:
+                        j.reader.join()
+                        codes[j.num] = j.process.returncode
+                        running.remove(j)
+                        if j.process.returncode:
+                            sweep.record_failure(
+                                sweep_dir, j.num, j.overrides, j.folder, j.process.returncode, _why(j, j.process.returncode)
+                            )
+                time.sleep(0.05)
+            if stop:
+                self._stop(sweep_dir, running, pending, codes, signal.Signals(stop[0]))
+        finally:
+            for s, h in handlers.items():
+                signal.signal(s, h)
+        return [
+            JobReturn(
+                overrides=j.overrides, working_dir=str(j.folder), task_name="main", status=JobStatus.COMPLETED, _return_value=codes[j.num]
+            )
+            for j in jobs
+        ]
+
+    def _stop(self, sweep_dir: Path, running: list[Job], pending: collections.deque, codes: dict, sig: signal.Signals) -> None:
+        """SIGTERM to every running job (SIGKILL after `grace_s`); list what did not finish; exit 128 + sig."""
+        for j in running:
+            j.process.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + self.grace_s
+        for j in running:
+            try:
+                j.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                j.process.kill()
+                j.process.wait()
+            j.reader.join()
+            sweep.record_failure(sweep_dir, j.num, j.overrides, j.folder, 128 + sig, f"stopped by {sig.name}")
+        for j in pending:
+            sweep.record_failure(sweep_dir, j.num, j.overrides, j.folder, 128 + sig, f"not started: the sweep was stopped by {sig.name}")
+        done = len(codes)
+        print(
+            f"vsr_mj.main: the sweep was stopped by {sig.name}: {done} job(s) ended, {len(running)} stopped, {len(pending)} not started; "
+            "the same command with resume=true finishes them",
+            file=sys.stderr,
+            flush=True,
+        )
+        sweep.write_failures(sweep_dir)
+        raise SystemExit(128 + sig)
