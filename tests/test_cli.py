@@ -143,3 +143,15 @@ def test_a_report_on_a_full_disk_leaves_its_folder_as_it_was(small_disk, tmp_pat
     res = run_module("vsr_mj.report", str(sweep), "--out", str(out))
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "the disk is full" in res.stderr, res.stderr
     assert snapshot(out) == before and sorted(p.name for p in small_disk.iterdir()) == ["filler", "rep"]
+
+
+@pytest.mark.parametrize("form", ["--config-dir", "--config-dir="])
+def test_a_users_config_file_with_a_yaml_error_is_one_line_naming_it(tmp_path, form):
+    (tmp_path / "morph").mkdir()
+    bad = tmp_path / "morph" / "ell.yaml"
+    bad.write_text('name: ell\nlayers:\n  - ["#..",\n     "###"\n')
+    where = [f"--config-dir={tmp_path}"] if form.endswith("=") else ["--config-dir", str(tmp_path)]
+    res = run_module("vsr_mj.main", *where, "morph=ell", *SMALL, f"hydra.run.dir={tmp_path / 'run'}")
+    assert res.returncode == 1 and res.stderr.strip().splitlines() == [res.stderr.strip()], res.stderr
+    assert res.stderr.startswith(f"vsr_mj.main: error: {bad}: not valid YAML (line 5, column 1)")
+    assert not (tmp_path / "run").exists()

@@ -140,6 +140,11 @@ def test_non_finite_or_misshapen_actions_are_refused():
         env.step(np.array([0.0, np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="expected 4 numbers"):
         env.step(np.zeros(3))
+    venv = vg.VoxelRobotVectorEnv(2, SHORT)
+    venv.reset()
+    for bad in (np.zeros(8), np.zeros((4, 2)), np.zeros((2, 3))):  # flat, transposed, short: never reshaped
+        with pytest.raises(ValueError, match=r"actions: expected shape \(2, 4\)"):
+            venv.step(bad)
 
 
 def test_a_mujoco_warning_ends_that_copys_episode_as_diverged():

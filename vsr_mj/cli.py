@@ -145,3 +145,40 @@ def remove_if_made_and_empty(folder: Path) -> None:
     folder = Path(folder)
     if made_run_dir is not None and folder.resolve() == made_run_dir and folder.is_dir() and not any(folder.iterdir()):
         folder.rmdir()
+
+
+CONFIG_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn")
+
+
+def config_flags(argv: list[str]) -> list[tuple[str, str]]:
+    """The (flag, value) pairs of Hydra's config-location flags on a command line."""
+    out, i = [], 0
+    while i < len(argv):
+        flag, eq, value = argv[i].partition("=")
+        if flag in CONFIG_FLAGS:
+            if eq:
+                out.append((flag, value))
+            elif i + 1 < len(argv):
+                out.append((flag, argv[i + 1]))
+                i += 1
+        i += 1
+    return out
+
+
+def broken_yaml(argv: list[str]) -> str | None:
+    """The first YAML file of a `--config-dir` on `argv` that does not parse, as one line naming it
+    and where; None if all do. Hydra would stop on it with a long traceback naming the file last."""
+    import yaml
+
+    for flag, value in config_flags(argv):
+        if flag not in ("--config-dir", "-cd"):
+            continue
+        for path in sorted(Path(value).expanduser().rglob("*.yaml"))[:10_000]:
+            try:
+                yaml.safe_load(path.read_text(encoding="utf-8"))
+            except (yaml.YAMLError, UnicodeDecodeError, OSError) as e:
+                mark = getattr(e, "problem_mark", None)
+                where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+                what = getattr(e, "problem", None) or str(e).splitlines()[0]
+                return f"{path}: not valid YAML{where}: {what}; fix the file or leave its folder out of --config-dir"
+    return None

@@ -248,7 +248,10 @@ class VoxelRobotVectorEnv(VectorEnv):
             running = np.flatnonzero(~self._done)
         else:
             restart, running = np.empty(0, dtype=np.int64), slice(None)
-        reward, diverged = w.step(np.asarray(actions, dtype=np.float64).reshape(P, -1), running)
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (P, w.robot.n):  # never reshaped: a flat or transposed batch is a mistake
+            raise ValueError(f"actions: expected shape ({P}, {w.robot.n}) (num_envs, voxels), got {a.shape}")
+        reward, diverged = w.step(a, running)
         truncated = (w.k >= w.n_sim) & ~diverged
         truncated[restart] = False
         terminated = diverged.copy()

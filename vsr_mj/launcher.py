@@ -38,13 +38,12 @@ from hydra.plugins.launcher import Launcher
 from omegaconf import OmegaConf, open_dict
 
 from vsr_mj import records, sweep
-from vsr_mj.cli import EXIT_CONFIG
+from vsr_mj.cli import EXIT_CONFIG, config_flags
 from vsr_mj.cores import usable_cores
 
 log = logging.getLogger(__name__)
 
 CORES_ENV = "VSR_MJ_JOB_CORES"  # the cores one job of a `processes` sweep is given
-_CONFIG_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn")
 
 
 @dataclasses.dataclass
@@ -68,17 +67,7 @@ class Job:
 
 def _config_args(argv: Sequence[str]) -> list[str]:
     """The config-location flags of this process's command line, for its jobs' command lines."""
-    out, i = [], 0
-    while i < len(argv):
-        a = argv[i]
-        if a in _CONFIG_FLAGS and i + 1 < len(argv):
-            out += [a, argv[i + 1]]
-            i += 2
-            continue
-        if a.split("=", 1)[0] in _CONFIG_FLAGS:
-            out.append(a)
-        i += 1
-    return out
+    return [f"{flag}={value}" for flag, value in config_flags(list(argv))]
 
 
 def _forward(job: Job) -> None:

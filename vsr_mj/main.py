@@ -28,6 +28,7 @@ from vsr_mj.cli import (
     EXIT_FAILED,
     Progress,
     RunDiverged,
+    broken_yaml,
     duration,
     os_error,
     remove_if_made_and_empty,
@@ -248,9 +249,18 @@ def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
     }
 
 
+def main() -> None:
+    """The CLI: a `--config-dir` file that is not YAML is one line (Hydra would print a traceback
+    naming it last), then Hydra's app (`app`)."""
+    if problem := broken_yaml(sys.argv[1:]):
+        print(f"vsr_mj.main: error: {problem}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_FAILED)
+    app()
+
+
 @hydra.main(version_base="1.3", config_path="pkg://vsr_mj.conf", config_name="config")
-def main(cfg: DictConfig) -> None:
-    """The CLI: one run into Hydra's run folder, or one job of a sweep (a failure fails this job alone)."""
+def app(cfg: DictConfig) -> None:
+    """One run into Hydra's run folder, or one job of a sweep (a failure fails this job alone)."""
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
     if hc.mode != RunMode.MULTIRUN:
