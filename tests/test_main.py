@@ -114,13 +114,23 @@ BAD_VALUES = [
     ("sim.nthread=0", "sim.nthread: must be >= 1, got 0"),
     ("morph.name=../x", "morph.name: '../x' is not a valid name"),
     ("scenarios.flat=[{type: constant, value: inf}]", "scenarios.flat[0].value: must be a finite number, got inf"),
+    # values the schema took that crashed or exploded (issue 23): ranges that work, costs checked before allocating
+    ("env.gravity_norm=1e300", "env.gravity_norm: must be <= 1000, got 1e+300"),
+    ("physics.side_m=1e-9", "physics.side_m = 1e-09 and physics.density_kg_m3 = 1000000.0 make a voxel of 1e-21 kg"),
+    ("physics.density_kg_m3=1e300", "make a voxel of 1e+294 kg"),
+    ("sim.n_sim=100000000", "sim.n_sim: must be <= 1e+07, got 100000000"),
+    ("ea.n_pop=100000000", "100,000,001 simulations (ea.n_pop + 1, or num_envs) of this 4-voxel robot"),
+    (
+        ("env=hilly", "env.terrain.length=10000", "+env.terrain.resolution=16"),
+        "env.terrain: a height field of 641 x 160257 = 102,724,737 points",
+    ),
 ]
 
 
 @pytest.mark.robustness
-@pytest.mark.parametrize("override, message", BAD_VALUES, ids=[b[0] for b in BAD_VALUES])
+@pytest.mark.parametrize("override, message", BAD_VALUES, ids=[b[0] if isinstance(b[0], str) else " ".join(b[0]) for b in BAD_VALUES])
 def test_every_bad_value_is_refused_before_anything_is_written(tmp_path, override, message):
-    cfg = compose_main([*SMALL, override])
+    cfg = compose_main([*SMALL, *([override] if isinstance(override, str) else override)])
     with pytest.raises(ConfigError) as e:
         run(cfg, tmp_path / "run")
     assert message in str(e.value)

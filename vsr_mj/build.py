@@ -7,7 +7,7 @@ from collections.abc import Collection
 
 import numpy as np
 
-from vsr_mj import controllers, environment, morphology, stability, terrain
+from vsr_mj import controllers, cores, environment, morphology, stability, terrain
 from vsr_mj.config import Checked, check_main
 from vsr_mj.evaluator import Evaluator
 from vsr_mj.robot import Robot
@@ -70,10 +70,10 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
     morph = morphology.from_config(cfg.morph)
     s0, length = checked.physics.side_m, morph.extent[0]
 
-    def ground_of(spec):
-        return None if spec is None else terrain.generate(spec, s0, length)
+    def ground_of(spec, key):
+        return None if spec is None else terrain.generate(spec, s0, length, key)
 
-    ground = ground_of(checked.terrain)
+    ground = ground_of(checked.terrain, "env.terrain")
     robot = Robot(morph, checked.physics, checked.sim, gravity=(0.0, 0.0, -float(env.gravity_norm)), terrain=ground)
     stability.warn_if_unstable(robot)
     ctrl = controllers.load(cfg.controller, morph.n, robot.control_period_s, allowed_controllers)
@@ -83,10 +83,15 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
     gravity = {}
     for name in names:
         if name in checked.terrains and name != env.evolution:  # a validation terrain, in the evolution's gravity
-            grounds[name] = ground_of(checked.terrains[name])
+            grounds[name] = ground_of(checked.terrains[name], f"env.terrains.{name}")
             gravity[name] = gravity[env.evolution]  # names[0] is the evolution's, computed first
         else:
             gravity[name] = environment.scenario(checked.scenarios, name, n_sim, env.gravity_norm, checked.terrains, checked=True)
+    if capacity is not None:  # before the Batch is allocated: its rows, the evaluator's arrays, the population's parameters
+        m = robot.model
+        need = capacity * (8 * 16 * (m.nq + m.nv + m.nbody) + 4 * 8 * ctrl.n_params)
+        what = f"{capacity:,} simulations (ea.n_pop + 1, or num_envs) of this {morph.n}-voxel robot and {ctrl.n_params} parameters each"
+        cores.check_memory(need, what, "lower ea.n_pop (or num_envs)")
     evaluator = Evaluator(robot, ctrl, capacity, nthread) if capacity is not None else None
     return Parts(robot, ctrl, evaluator, env.evolution, list(env.validation), gravity, grounds)
 

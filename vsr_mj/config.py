@@ -39,6 +39,10 @@ BOND_DAMPERS = ("strain_rate", "length_rate")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
 COMMAND_ACTS = ("next_step", "same_step")
+# A voxel's least mass and inertia: MuJoCo refuses bodies below mjMINVAL (1e-15); these keep 1000x clear of it.
+MIN_VOXEL_MASS_KG = 1e-9
+MIN_VOXEL_INERTIA = 1e-12
+MAX_VOXEL_MASS_KG = 1e12  # and no more than this (a 10 m voxel of this density is 1e9 kg)
 COLLISION_SHAPES = ("box", "sphere")
 INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
 SOLVERS = ("newton", "cg", "pgs")
@@ -224,6 +228,14 @@ class PhysicsConfig:
 
     def __post_init__(self):
         validate(self, PhysicsConfig, "physics.")
+        mass = self.density_kg_m3 * self.side_m**3
+        inertia = mass * self.side_m**2 / 6.0
+        if not (MIN_VOXEL_MASS_KG <= mass <= MAX_VOXEL_MASS_KG and inertia >= MIN_VOXEL_INERTIA):
+            raise ConfigError(
+                f"physics.side_m = {self.side_m!r} and physics.density_kg_m3 = {self.density_kg_m3!r} make a voxel of "
+                f"{mass:.3g} kg (inertia {inertia:.3g} kg m^2); MuJoCo needs {MIN_VOXEL_MASS_KG:g} to {MAX_VOXEL_MASS_KG:g} kg "
+                f"and at least {MIN_VOXEL_INERTIA:g} kg m^2: change the side or the density"
+            )
 
 
 @dataclasses.dataclass
@@ -234,7 +246,7 @@ class SimConfig:
     """
 
     timestep_s: float = num(1.4e-4, gt=0)  # MuJoCo timestep (the paper's dt)
-    n_sim: int = num(10_000, ge=1, le=10**8)  # control steps per evaluation
+    n_sim: int = num(10_000, ge=1, le=10**7)  # control steps per evaluation (1e7: 23 min of simulated time at dt)
     substeps: int = num(1, ge=1)  # MuJoCo steps per control step
     integrator: str = choice("euler", INTEGRATORS)
     solver: str = choice("newton", SOLVERS)
@@ -267,7 +279,7 @@ class EnvConfig:
     name: str = MISSING
     evolution: str = MISSING  # a key of `scenarios`
     validation: List[str] = dataclasses.field(default_factory=list)  # keys of `scenarios` or of `terrains`
-    gravity_norm: float = num(9.8, gt=0)  # m/s^2
+    gravity_norm: float = num(9.8, gt=0, le=1000.0)  # m/s^2 (up to 100 g; 1e4 still steps, 1e300 overflows)
     # The ground of evolution (vsr_mj/terrain.py): a mapping with a `type` (flat, hilly, steppy,
     # slope) and its parameters in voxel sides; `flat` (or null) is the paper's floor.
     terrain: Optional[Dict[str, Any]] = dataclasses.field(default_factory=lambda: {"type": "flat"})

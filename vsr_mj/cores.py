@@ -1,4 +1,5 @@
-"""Cores: how many this process may use, and how many one job of a sweep is given."""
+"""The machine: how many cores this process may use, how many one job of a sweep is given, and
+whether what a config sizes (a population, a vector env) fits in its memory."""
 
 from __future__ import annotations
 
@@ -52,3 +53,33 @@ def job_threads(cfg) -> int:
     if "submitit" in target and "Local" in target:
         return max(1, min(int(launcher.get("cpus_per_task") or 1), cores))
     return cores
+
+
+def available_memory() -> int | None:
+    """The memory this machine has available now (MemAvailable of /proc/meminfo, bytes); None where unknown."""
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _size(n: float) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.0f} MiB"
+
+
+def check_memory(need: int, what: str, change: str) -> None:
+    """ConfigError, before anything is allocated, if `need` bytes (`what`) exceed 80 % of the available memory.
+
+    Args:
+        need: the estimated bytes.
+        what: what needs them, e.g. "ea.n_pop = 1000000: 1,000,001 simulations of this 4-voxel robot".
+        change: what to change, e.g. "lower ea.n_pop".
+    """
+    from vsr_mj.config import ConfigError
+
+    avail = available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ConfigError(f"{what} need about {_size(need)}, more than 80 % of the {_size(avail)} this machine has available: {change}")

@@ -15,7 +15,7 @@ import logging
 
 import numpy as np
 
-from vsr_mj import kernels
+from vsr_mj import cores, kernels
 from vsr_mj.controllers import Controller
 from vsr_mj.cores import usable_cores  # noqa: F401  (moved to vsr_mj.cores; importable here for one release)
 from vsr_mj.robot import Robot
@@ -118,6 +118,11 @@ class Evaluator:
         active = np.ones(P, dtype=bool)
         messages: dict[int, str] = {}
         com0 = r.com(qpos)
+        if record_com or record_voxels:  # what the recordings cost, before they are allocated
+            n, nq = r.n, r.model.nq
+            per_step = 3 * record_com + record_voxels * (nq + 7 * n + 3 * n * self.controller.uses_sensing)
+            what = f"recording {self.n_sim + 1:,} steps of {P} simulation(s) of this {n}-voxel robot"
+            cores.check_memory(8 * P * (self.n_sim + 1) * per_step, what, "lower sim.n_sim")
         com = np.full((P, self.n_sim + 1, 3), np.nan) if record_com else None
         if com is not None:
             com[:, 0] = com0

@@ -38,10 +38,11 @@ from typing import Any
 import numpy as np
 
 from vsr_mj import kernels
-from vsr_mj.config import TERRAIN, check_terrain
+from vsr_mj.config import TERRAIN, ConfigError, check_terrain
 
 BEHIND_SIDES = 10  # the grid starts this far behind the robot's back face
 HALF_WIDTH_SIDES = 20  # and spans this far to either side of its axis
+MAX_POINTS = 4_000_000  # a height field's points: 32 MB a copy (the defaults: 161 x 641)
 N_WAVES = 16  # plane waves summed into hills
 
 KINDS = tuple(TERRAIN.kinds)  # the keys of each: `config.TERRAIN`
@@ -96,12 +97,11 @@ def build(spec: Any, s0: float, extent_x: int, key: str = "env.terrain") -> Terr
         ConfigError: naming `key.<field>` of a bad value (`config.TERRAIN`).
     """
     spec = check_terrain(spec, key)
-    return None if spec is None else generate(spec, s0, extent_x)
+    return None if spec is None else generate(spec, s0, extent_x, key)
 
 
-def generate(spec: dict, s0: float, extent_x: int) -> Terrain:
-    """The terrain of a checked mapping (`config.check_terrain`, not None), drawn from its seed."""
-    kind = spec["type"]
+def _grid(spec: dict, s0: float, extent_x: int) -> tuple[int, int, float, float, float, float]:
+    """(nrow, ncol, dx, x_min, x_start, x_end) of a checked terrain's height field."""
     dx = s0 / spec["resolution"]
     front = 0.5 * extent_x * s0
     x_start = front + spec["start"] * s0
@@ -109,6 +109,24 @@ def generate(spec: dict, s0: float, extent_x: int) -> Terrain:
     x_min = min(-front - BEHIND_SIDES * s0, x_start)
     ncol = int(math.ceil((x_end - x_min) / dx)) + 1
     nrow = 2 * HALF_WIDTH_SIDES * spec["resolution"] + 1
+    return nrow, ncol, dx, x_min, x_start, x_end
+
+
+def generate(spec: dict, s0: float, extent_x: int, key: str = "env.terrain") -> Terrain:
+    """The terrain of a checked mapping (`config.check_terrain`, not None), drawn from its seed.
+
+    Raises:
+        ConfigError: naming `key`, for a height field of more than `MAX_POINTS` points (before
+            anything is allocated: its arrays, then MuJoCo's height field).
+    """
+    kind = spec["type"]
+    nrow, ncol, dx, x_min, x_start, x_end = _grid(spec, s0, extent_x)
+    if nrow * ncol > MAX_POINTS:
+        raise ConfigError(
+            f"{key}: a height field of {nrow} x {ncol} = {nrow * ncol:,} points ({key}.length {spec['length']:g} voxel sides at "
+            f"{key}.resolution {spec['resolution']} points per side), more than {MAX_POINTS:,}: shorten {key}.length or lower "
+            f"{key}.resolution"
+        )
     x = x_min + dx * np.arange(ncol)
     y = -HALF_WIDTH_SIDES * s0 + dx * np.arange(nrow)
     if kind == "slope":
