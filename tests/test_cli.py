@@ -155,3 +155,20 @@ def test_a_users_config_file_with_a_yaml_error_is_one_line_naming_it(tmp_path, f
     assert res.returncode == 1 and res.stderr.strip().splitlines() == [res.stderr.strip()], res.stderr
     assert res.stderr.startswith(f"vsr_mj.main: error: {bad}: not valid YAML (line 5, column 1)")
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.robustness
+def test_a_read_only_file_system_is_one_line_for_a_run_and_a_report(tmp_path, finished_run):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(ro)], capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip(f"cannot mount a read-only tmpfs here ({r.stderr.strip() or 'mount failed'})")
+    try:
+        res = run_module("vsr_mj.main", *SMALL, f"hydra.run.dir={ro / 'run'}")
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
+        res = run_module("vsr_mj.report", str(finished_run.parent), "--out", str(ro / "rep"))
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
+        assert list(ro.iterdir()) == []
+    finally:
+        subprocess.run(["umount", "-l", str(ro)], capture_output=True)

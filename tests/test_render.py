@@ -118,7 +118,7 @@ def test_names_from_a_record_never_reach_a_path(finished_run, tmp_path):
         ({"theta": [0.01] * 5}, "field theta: NonSensing: expected parameters of shape (P, 8), got (1, 5)"),
         ({"theta": "abc"}, "field theta: 'abc' is not a list"),
         ({"evolution_scenario": None}, "field evolution_scenario: None is not a str"),
-        ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+08"),
+        ({"config.sim.n_sim": 10**12}, "sim.n_sim: must be <= 1e+07"),
         ({"config.physics.side_m": -0.01}, "physics.side_m: must be > 0"),
         ({"config": [1, 2]}, "field config: [1, 2] is not a dict"),
         ({"config.sim": "fast"}, "not a best-individual record"),

@@ -33,7 +33,7 @@ import numpy as np
 
 import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
-from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
+from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED, os_error
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
 from vsr_mj.cores import usable_cores
 from vsr_mj.plots import trajectory_figure, write_trajectory_plot  # noqa: F401  (trajectory_figure moved there; importable from here for one release)
@@ -282,6 +282,8 @@ def _render_one(args: tuple) -> tuple[str, str]:
         return str(run_dir), "ok"
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         return str(run_dir), f"failed: {e}"
+    except OSError as e:
+        return str(run_dir), f"failed: {os_error(e)}"
     except Exception as e:  # one bad run folder must not stop the others
         return str(run_dir), f"failed: {type(e).__name__}: {e}"
 
@@ -360,6 +362,9 @@ def main(argv=None) -> int:
         return 0
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         print(f"vsr_mj.render: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as e:  # a full disk, a folder it may not write
+        print(f"vsr_mj.render: error: {os_error(e)}", file=sys.stderr)
         return EXIT_CONFIG
 
 
