@@ -172,3 +172,20 @@ def test_a_read_only_file_system_is_one_line_for_a_run_and_a_report(tmp_path, fi
         assert list(ro.iterdir()) == []
     finally:
         subprocess.run(["umount", "-l", str(ro)], capture_output=True)
+
+
+@pytest.mark.robustness
+def test_ctrl_c_stops_a_run_with_one_line_and_resume_finishes_it(tmp_path):
+    import signal
+
+    from conftest import start_main, wait_for_generation
+
+    run = tmp_path / "run"
+    over = ["experiment=smoke", "ea.n_gen=80", "sim.n_sim=400"]
+    proc = start_main(*over, f"hydra.run.dir={run}")
+    wait_for_generation(run, proc, 2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip().splitlines()[-1].startswith("vsr_mj.main: interrupted (Ctrl-C)"), err
+    assert "Traceback" not in err and not (run / records.RESULT).exists()
+    assert run_module("vsr_mj.main", *over, "resume=true", f"hydra.run.dir={run}").returncode == 0
