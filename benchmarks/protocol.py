@@ -1,6 +1,7 @@
 """The paper's protocol in vsr_mj against the same protocol run inside the paper's engine.
 
     python -m benchmarks.protocol [docs/data/paper_protocol.csv] [--plot FILE.png] [--out FILE.csv]
+    python -m benchmarks.protocol --cost RUNS_DIR [--n-gen 120]
 
 Reads a runs table (the report's `runs.csv`; the committed one is docs/data/paper_protocol.csv,
 one row per run with its best's θ) and prints, per env × physics × sim × morph × controller, the
@@ -11,6 +12,11 @@ two-sided Mann-Whitney U p-value of vsr_mj's runs against the engine's 5 public 
 (benchmarks/data/evolved_public.csv, the only per-seed values the reference gives). Then RQ1 per
 row of the paper's Table 2 (is sensing better?): the mean of each controller, the U-test between
 them, and the engine's answer. With validation scenarios (uneven surface), their distances too.
+
+`--cost RUNS_DIR` measures what a budget costs instead: from every run folder under RUNS_DIR,
+the wall time its history.csv records at generation `--n-gen` (a run with n_gen = G is the first
+G generations of a longer one with the same seed), per morph × env × controller, and what a
+sweep of those cells takes two jobs at a time.
 """
 
 from __future__ import annotations
@@ -156,12 +162,41 @@ def plot(rows: list[dict], path: Path) -> Path:
     return save_figure(fig, path, dpi=110)[0]
 
 
+def cost(folder: Path, n_gen: int) -> list[dict]:
+    """Per morph × env × controller: the runs under `folder` that reached generation `n_gen`, and
+    their mean and total wall time to it (s), from their history.csv and config.yaml."""
+    from vsr_mj import records
+
+    by: dict[tuple, list[float]] = {}
+    for hist in sorted(Path(folder).rglob(records.HISTORY)):
+        rows = records.read_history(hist)
+        if len(rows) <= n_gen:
+            continue
+        cfg = records.read_yaml(hist.parent / records.CONFIG)
+        key = (cfg["morph"]["name"], cfg["env"]["name"], cfg["controller"]["name"])
+        by.setdefault(key, []).append(rows[n_gen]["wall_s"])
+    keys = sorted(by, key=lambda k: (ORDER.get(k[0], 9), k[1], ORDER.get(k[2], 9)))
+    return [dict(morph=m, env=e, controller=c, n=len(by[m, e, c]), mean_s=float(np.mean(by[m, e, c])), total_s=float(np.sum(by[m, e, c]))) for m, e, c in keys]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("table", nargs="?", type=Path, default=DEFAULT, help="a runs table (the report's runs.csv)")
+    ap.add_argument("--cost", type=Path, default=None, metavar="RUNS_DIR", help="measure the wall time of a budget from these runs' histories")
+    ap.add_argument("--n-gen", type=int, default=200, help="the budget's generations (--cost)")
     ap.add_argument("--plot", type=Path, default=None, help="write the even-surface figure here (its suffix names the format)")
     ap.add_argument("--out", type=Path, default=None, help="write the cells as CSV here")
     args = ap.parse_args(argv)
+    if args.cost is not None:
+        cells = cost(args.cost, args.n_gen)
+        print(f"wall time to generation {args.n_gen} {time.strftime('%Y-%m-%d')}: {args.cost}\n")
+        print("| morph | env | controller | runs | mean min per run |")
+        print("|---|---|---|---|---|")
+        for c in cells:
+            print(f"| {c['morph']} | {c['env']} | {c['controller']} | {c['n']} | {c['mean_s'] / 60:.1f} |")
+        per_seed = sum(c["mean_s"] for c in cells)
+        print(f"\none seed of every cell: {per_seed / 60:.1f} core-minutes, {per_seed / 120:.1f} minutes two jobs at a time")
+        return 0 if cells else 1
     rows = read(args.table)
     print(f"paper protocol {time.strftime('%Y-%m-%d')}: {args.table} ({len(rows)} runs)\n")
     cells, rq1 = compare(rows)
