@@ -176,13 +176,18 @@ def cost(folder: Path, n_gen: int) -> list[dict]:
         key = (cfg["morph"]["name"], cfg["env"]["name"], cfg["controller"]["name"])
         by.setdefault(key, []).append(rows[n_gen]["wall_s"])
     keys = sorted(by, key=lambda k: (ORDER.get(k[0], 9), k[1], ORDER.get(k[2], 9)))
-    return [dict(morph=m, env=e, controller=c, n=len(by[m, e, c]), mean_s=float(np.mean(by[m, e, c])), total_s=float(np.sum(by[m, e, c]))) for m, e, c in keys]
+    return [
+        dict(morph=m, env=e, controller=c, n=len(by[m, e, c]), mean_s=float(np.mean(by[m, e, c])), total_s=float(np.sum(by[m, e, c])))
+        for m, e, c in keys
+    ]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("table", nargs="?", type=Path, default=DEFAULT, help="a runs table (the report's runs.csv)")
-    ap.add_argument("--cost", type=Path, default=None, metavar="RUNS_DIR", help="measure the wall time of a budget from these runs' histories")
+    ap.add_argument(
+        "--cost", type=Path, default=None, metavar="RUNS_DIR", help="measure the wall time of a budget from these runs' histories"
+    )
     ap.add_argument("--n-gen", type=int, default=200, help="the budget's generations (--cost)")
     ap.add_argument("--plot", type=Path, default=None, help="write the even-surface figure here (its suffix names the format)")
     ap.add_argument("--out", type=Path, default=None, help="write the cells as CSV here")

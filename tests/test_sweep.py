@@ -96,6 +96,14 @@ def _pids_writing(folder) -> list[int]:
     return out
 
 
+def _alive(pid: int) -> bool:
+    """`pid` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def _history(run):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in records.read_history(run / records.HISTORY)]
 
@@ -148,3 +156,22 @@ def test_jobs_that_would_write_one_folder_are_refused_before_any_starts(tmp_path
     res = main("-m", *SMALL, "seed=0,1", "hydra/launcher=processes", "hydra.sweep.subdir=same", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 2 and "would both write" in res.stderr and "no job was run" in res.stderr
     assert not (sweep_dir / "same").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.robustness
+def test_sigterm_to_a_joblib_sweep_leaves_no_worker_behind_and_resume_finishes_it(tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    over = [*LONG[:3], "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+    proc = start_main("-m", *over, "seed=0,1,2", f"hydra.sweep.dir={sweep_dir}")
+    wait_for_generation(sweep_dir / "worm-even-sensing" / "seed0", proc, 2)
+    workers = sweep.descendants(proc.pid)
+    assert workers
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM and "the sweep was stopped by SIGTERM" in err, err[-2000:]
+    time.sleep(1.0)
+    assert not [p for p in workers if _alive(p)]
+    res = main("-m", *over, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert len(list(sweep_dir.rglob(records.RESULT))) == 3

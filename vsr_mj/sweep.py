@@ -13,7 +13,9 @@ launcher whose jobs share it (basic, joblib, submitit on a shared file system).
 
 from __future__ import annotations
 
+import contextlib
 import shutil
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -109,6 +111,53 @@ def _shape(override: str) -> str:
     return override
 
 
+def descendants(pid: int) -> list[int]:
+    """The processes below `pid` (Linux /proc; [] elsewhere), children before grandchildren."""
+    parent = {}
+    try:
+        for p in Path("/proc").iterdir():
+            if p.name.isdigit():
+                try:
+                    parent[int(p.name)] = int((p / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, ValueError, IndexError):
+                    pass
+    except OSError:
+        return []
+    out, frontier = [], [pid]
+    while frontier:
+        frontier = [c for c, pp in parent.items() if pp in frontier]
+        out += frontier
+    return out
+
+
+def _stop_workers(signum: int, frame: Any) -> None:
+    """SIGTERM to a sweep under Hydra's other local launchers (joblib, basic): stop every process
+    it started (SIGTERM, SIGKILL after 10 s), say so in one line and exit 143, so that no worker
+    is left behind and `resume=true` finishes the runs from their last generation."""
+    import os
+    import time
+
+    workers = descendants(os.getpid())
+    for pid in workers:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(Path(f"/proc/{p}").exists() for p in workers):
+        time.sleep(0.1)
+    for pid in workers:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+    print(
+        f"vsr_mj.main: the sweep was stopped by SIGTERM ({len(workers)} worker process(es) stopped); the same command with "
+        "resume=true finishes its runs",
+        file=sys.stderr,
+        flush=True,
+    )
+    if _lock is not None:
+        _lock.release()
+    os._exit(128 + signal.SIGTERM)
+
+
 def failures(sweep_dir: Path) -> list[dict]:
     """The failure records of a sweep's jobs so far, by job number."""
     folder = Path(sweep_dir) / FAILURES
@@ -131,6 +180,8 @@ class SweepCallback(Callback):
             _lock.release()
             _lock = None
             raise SystemExit(EXIT_FAILED)
+        if "vsr_mj" not in str(config.hydra.launcher.get("_target_", "")):  # `processes` handles its own
+            signal.signal(signal.SIGTERM, _stop_workers)
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         if write_failures(Path(config.hydra.sweep.dir)):
