@@ -1,5 +1,6 @@
 """Command-line plumbing: the exit statuses, a mistake as one line, and the progress line."""
 
+import contextlib
 import errno
 import io
 import math
@@ -86,18 +87,24 @@ def test_a_run_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, where
     assert where != "a file" or run.read_text() == "mine\n"
 
 
+@contextlib.contextmanager
+def tmpfs(folder, options: str):
+    """A 1 MiB tmpfs mounted at `folder` with `options` (the test skipped, saying why, where this machine cannot mount one)."""
+    folder.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size=1m{options}", "tmpfs", str(folder)], capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip() or 'mount failed'})")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], capture_output=True)
+
+
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 1 MiB tmpfs at tmp_path/disk, nearly full (skipped, saying why, where this machine cannot mount one)."""
-    d = tmp_path / "disk"
-    d.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(d)], capture_output=True, text=True)
-    if r.returncode:
-        pytest.skip(f"cannot mount a small tmpfs here ({r.stderr.strip() or 'mount failed'})")
-    try:
+    """A 1 MiB tmpfs at tmp_path/disk."""
+    with tmpfs(tmp_path / "disk", "") as d:
         yield d
-    finally:
-        subprocess.run(["umount", "-l", str(d)], capture_output=True)
 
 
 def _fill(disk, leave_bytes):
@@ -159,19 +166,12 @@ def test_a_users_config_file_with_a_yaml_error_is_one_line_naming_it(tmp_path, f
 
 @pytest.mark.robustness
 def test_a_read_only_file_system_is_one_line_for_a_run_and_a_report(tmp_path, finished_run):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(ro)], capture_output=True, text=True)
-    if r.returncode:
-        pytest.skip(f"cannot mount a read-only tmpfs here ({r.stderr.strip() or 'mount failed'})")
-    try:
+    with tmpfs(tmp_path / "ro", ",ro") as ro:
         res = run_module("vsr_mj.main", *SMALL, f"hydra.run.dir={ro / 'run'}")
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
         res = run_module("vsr_mj.report", str(finished_run.parent), "--out", str(ro / "rep"))
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
         assert list(ro.iterdir()) == []
-    finally:
-        subprocess.run(["umount", "-l", str(ro)], capture_output=True)
 
 
 @pytest.mark.robustness
