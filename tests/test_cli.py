@@ -189,3 +189,12 @@ def test_ctrl_c_stops_a_run_with_one_line_and_resume_finishes_it(tmp_path):
     assert proc.returncode == 130 and err.strip().splitlines()[-1].startswith("vsr_mj.main: interrupted (Ctrl-C)"), err
     assert "Traceback" not in err and not (run / records.RESULT).exists()
     assert run_module("vsr_mj.main", *over, "resume=true", f"hydra.run.dir={run}").returncode == 0
+
+
+def test_ctrl_c_wrapped_by_a_compiled_call_is_still_one_line(capsys):
+    with pytest.raises(SystemExit) as e, cli.user_errors("vsr_mj.main"):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as k:
+            raise SystemError("CPUDispatcher(<function floor_after>) returned a result with an exception set") from k
+    assert e.value.code == 130 and capsys.readouterr().err == "vsr_mj.main: interrupted (Ctrl-C)\n"

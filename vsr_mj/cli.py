@@ -85,6 +85,21 @@ def user_errors(prog: str, interrupted: str = "interrupted (Ctrl-C)"):
     except KeyboardInterrupt:
         print(f"{prog}: {interrupted}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_INTERRUPTED) from None
+    except Exception as e:  # Ctrl-C inside a compiled call comes back wrapped (numba: SystemError)
+        if not _caused_by_interrupt(e):
+            raise
+        print(f"{prog}: {interrupted}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_INTERRUPTED) from None
+
+
+def _caused_by_interrupt(e: BaseException) -> bool:
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 class Progress:
