@@ -33,6 +33,21 @@ def test_the_fingerprint_leaves_out_the_volatile_keys_and_its_digest_is_stable()
     assert len(records.digest(fp)) == 16 and records.digest({"a": 1, "b": 2}) == records.digest({"b": 2, "a": 1})
 
 
+def test_a_run_recorded_before_the_update_order_resumes_with_the_order_it_had(tmp_path):
+    """A checkpoint without `physics.command_acts` (recorded before it existed) is the `same_step` order's."""
+    run = tmp_path / "run"
+    assert main(*SMALL, "ea.n_gen=3", f"hydra.run.dir={run}").returncode == 0
+    (run / records.RESULT).unlink()  # as if killed before the end
+    ck = records.read_json(run / records.CHECKPOINT)
+    del ck["fingerprint"]["physics"]["command_acts"]  # what a checkpoint of before 2026-12-17 holds
+    records.write_json(run / records.CHECKPOINT, ck)
+    res = main(*SMALL, "ea.n_gen=3", "resume=true", f"hydra.run.dir={run}")
+    assert res.returncode == 2 and "physics.command_acts" in res.stderr  # the new order is another physics
+    res = main(*SMALL, "ea.n_gen=3", "resume=true", "physics.command_acts=same_step", f"hydra.run.dir={run}")
+    assert res.returncode == 0, res.stderr
+    assert "command_acts" not in records.fingerprint(compose_main([*SMALL, "physics.command_acts=same_step"]))["physics"]
+
+
 # ---------------------------------------------------------------------------- one writer per folder
 @pytest.mark.slow
 @pytest.mark.robustness

@@ -57,10 +57,14 @@ HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_s
 # Config keys that do not change a run's results: a checkpoint may be resumed with other values,
 # and runs that differ only in them (and in `seed`) belong to one group of a report.
 VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
+# Keys added after runs were made, with the value that means what the code did before them: at
+# that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
+# grouped) with it. `physics.command_acts` came on 2026-12-17; `same_step` is the earlier order.
+LEGACY = {"physics.command_acts": "same_step"}
 
 
 def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:
-    """A config without the `VOLATILE` keys and the dotted keys in `drop`, as a plain dict.
+    """A config without the `VOLATILE` keys, the `LEGACY` keys at their earlier value and the dotted keys in `drop`, as a plain dict.
 
     Args:
         config: a resolved config (plain dict), or a DictConfig (resolved here).
@@ -69,7 +73,15 @@ def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:
     if isinstance(config, DictConfig):
         config = OmegaConf.to_container(config, resolve=True)
     d = json.loads(json.dumps(config))  # a deep copy
-    for key in (*VOLATILE, *drop):
+    legacy = []
+    for key, value in LEGACY.items():
+        node = d
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node.get(p, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict) and node.get(leaf) == value:
+            legacy.append(key)
+    for key in (*VOLATILE, *drop, *legacy):
         node = d
         *parents, leaf = key.split(".")
         for p in parents:
