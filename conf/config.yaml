@@ -7,9 +7,10 @@ defaults:
   - controller: sensing   # sensing (eq. 2-3) or nonsensing (eq. 1)
   - env: even             # ground and gravity: even, uneven (the paper's two), hilly, steppy, slope
   - scenarios: paper      # the gravity schedules eq. 4-7 that env names
-  - ea: afpo              # Algorithm 1's parameters
+  - ea: afpo              # the optimiser: afpo (Algorithm 1) or cmaes (CMA-ES, same budget)
   - _self_
   - experiment: null      # a preset: smoke, paper_even, paper_uneven, ...
+  - override hydra/help: vsr_mj  # --help: what it does, commands, exit statuses (conf/hydra/help/)
 
 # Top-level keys, with their defaults in one place (`MainConfig` in vsr_mj/config.py): seed (0,
 # seeds the EA's only random generator), resume (false: continue from the checkpoint in
@@ -19,10 +20,10 @@ defaults:
 
 hydra:
   run:
-    dir: outputs/${morph.name}-${env.name}-${controller.name}/seed${seed}
+    dir: outputs/${morph.name}-${env.name}-${controller.name}${vsr_mj.ea_suffix:${ea.name}}/seed${seed}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${morph.name}-${env.name}-${controller.name}/seed${seed}
+    subdir: ${morph.name}-${env.name}-${controller.name}${vsr_mj.ea_suffix:${ea.name}}/seed${seed}  # -cmaes for ea=cmaes
   job:
     chdir: false
   output_subdir: null     # vsr_mj writes .hydra/ itself, once it holds the run folder's lock

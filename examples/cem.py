@@ -2,9 +2,10 @@
 
     python examples/cem.py [--morph worm] [--iterations 20] [--pop 32] [--out outputs/cem]
 
-The policy is linear in the normalised observation, a = tanh(W x + b): x holds each voxel's
-sensed side (as (s - s0) / delta_s), speed (/ 0.05 m/s) and acceleration (/ 50 m/s^2), and the
-drive sin(2 pi f t). Each iteration evaluates `--pop` policies at once, one per copy of
+The policy is linear in the normalised observation, a = tanh(W x + b): x (`normalize_obs=True`,
+`vsr_mj.gym.Observations`) holds each voxel's sensed side as (s - s0) / delta_s, its speed in
+units of 0.1 m/s and its acceleration in units of 0.1 m/s per control step, and the drive
+sin(2 pi f t). Each iteration evaluates `--pop` policies at once, one per copy of
 `VoxelRobotVectorEnv` (one Batch), keeps the best quarter and refits a diagonal Gaussian to it.
 Writes `curve.csv` (per iteration: mean, best and elite-mean return, mm) and `curve.png`.
 """
@@ -22,14 +23,13 @@ from vsr_mj import plots, records
 from vsr_mj.gym import VoxelRobotVectorEnv
 
 
-def episode_returns(envs: VoxelRobotVectorEnv, W: np.ndarray, b: np.ndarray, scale: np.ndarray, centre: np.ndarray) -> np.ndarray:
+def episode_returns(envs: VoxelRobotVectorEnv, W: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The return (mm, = distance walked) of policy i in copy i, for (P, n, m) W and (P, n) b."""
     obs, _ = envs.reset()
     total = np.zeros(envs.num_envs)
     done = np.zeros(envs.num_envs, dtype=bool)
     while not done.all():
-        x = (obs - centre) * scale
-        actions = np.tanh(np.einsum("pnm,pm->pn", W, x) + b)
+        actions = np.tanh(np.einsum("pnm,pm->pn", W, obs) + b)
         obs, reward, terminated, truncated, _ = envs.step(actions)
         total += np.where(done, 0.0, reward)
         done |= terminated | truncated
@@ -50,21 +50,19 @@ def main(argv=None) -> list[dict]:
     args = ap.parse_args(argv)
 
     overrides = [f"morph={args.morph}", f"sim={args.sim}"] + ([f"sim.n_sim={args.n_sim}"] if args.n_sim else [])
-    envs = VoxelRobotVectorEnv(args.pop, overrides, action_repeat=args.action_repeat)
-    w = envs._world
-    n, m = w.robot.n, w.n_obs
-    centre = np.concatenate([np.tile([w.s0, 0.0, 0.0], n), [0.0]])
-    scale = np.concatenate([np.tile([1.0 / w.delta_s, 1.0 / 0.05, 1.0 / 50.0], n), [1.0]])
+    envs = VoxelRobotVectorEnv(args.pop, overrides, action_repeat=args.action_repeat, normalize_obs=True, observation_dtype=np.float64)
+    n, m = envs.robot.n, len(envs.observations.names)
     rng = np.random.default_rng(args.seed)
     dim = n * m + n
     mean, std = np.zeros(dim), np.ones(dim)
     n_elite = max(2, int(round(args.elite * args.pop)))
     curve = []
-    print(f"CEM on {args.morph} ({n} voxels), {dim} parameters, population {args.pop}, {envs._world.steps} steps per episode")
+    steps = int(envs.robot.sim.n_sim) // args.action_repeat
+    print(f"CEM on {args.morph} ({n} voxels), {dim} parameters, population {args.pop}, {steps} steps per episode")
     for it in range(args.iterations):
         t = time.perf_counter()
         pop = mean + std * rng.standard_normal((args.pop, dim))
-        returns = episode_returns(envs, pop[:, : n * m].reshape(args.pop, n, m), pop[:, n * m :], scale, centre)
+        returns = episode_returns(envs, pop[:, : n * m].reshape(args.pop, n, m), pop[:, n * m :])
         order = np.argsort(-returns, kind="stable")
         elite = pop[order[:n_elite]]
         mean, std = elite.mean(axis=0), elite.std(axis=0) + 0.02

@@ -60,7 +60,8 @@ def test_the_record_is_written_in_its_declared_order_and_restores_what_was_saved
     fp = records.fingerprint(cfg)
     path = tmp_path / records.CHECKPOINT
     checkpoint.Checkpoint.now(fp, 0, rng, pop, history, ea).write(path)
-    assert list(json.loads(path.read_text())) == list(checkpoint.FIELDS)  # key order: the dataclass's
+    written = [f for f in checkpoint.FIELDS if f not in checkpoint.OPTIONAL]  # AFPO has no `optimiser` state
+    assert list(json.loads(path.read_text())) == written  # key order: the dataclass's
     assert checkpoint.FIELDS == tuple(f.name for f in dataclasses.fields(checkpoint.Checkpoint))
     ck = checkpoint.read(path, fp)
     assert (ck.version, ck.generation, ck.evaluations) == (checkpoint.CHECKPOINT_VERSION, 0, ea.evaluations)

@@ -17,14 +17,36 @@ from vsr_mj.config import ConfigError  # noqa: E402
 SHORT = ["morph=worm", "sim=fast", "sim.n_sim=200"]
 
 
-def test_the_single_env_passes_gymnasiums_checker():
-    env = gymnasium.make(vg.ENV_ID, overrides=SHORT)
+@pytest.mark.parametrize("normalize_obs", [False, True])
+def test_the_single_env_passes_gymnasiums_checker_without_a_warning(normalize_obs):
+    env = gymnasium.make(vg.ENV_ID, overrides=SHORT, normalize_obs=normalize_obs)
     with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*(infinity|too high|too low).*")  # speeds have no upper bound
+        warnings.simplefilter("error")  # float32 spaces, finite bounds: nothing to warn about
         check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
+    space = env.observation_space
     assert obs.shape == (3 * 4 + 1,) and env.action_space.shape == (4,)
-    assert obs[-1] == 0.0 and np.allclose(obs[0:-1:3], 0.01)  # drive sin(0); every side s0 at rest
+    assert obs.dtype == space.dtype == env.action_space.dtype == np.float32
+    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+    sides = obs[0:-1:3]
+    assert obs[-1] == 0.0 and np.allclose(sides, 0.0 if normalize_obs else 0.01)  # drive sin(0); every side s0 at rest
+
+
+def test_normalised_observations_are_the_raw_ones_centred_and_scaled_and_stay_in_bounds():
+    raw, norm = (vg.VoxelRobotEnv(SHORT, normalize_obs=flag, observation_dtype=np.float64) for flag in (False, True))
+    layout = norm.observations
+    assert layout.names[:3] == ("side_0", "speed_0", "acceleration_0") and layout.names[-1] == "drive"
+    raw.reset(), norm.reset()
+    rng = np.random.default_rng(0)
+    seen = []
+    for _ in range(60):
+        a = rng.uniform(-1, 1, 4)
+        o_raw, o_norm = raw.step(a)[0], norm.step(a)[0]
+        assert np.allclose(layout.centre + layout.scale * o_norm, o_raw, rtol=1e-12, atol=1e-15)
+        assert norm.observation_space.contains(o_norm) and raw.observation_space.contains(o_raw)
+        seen.append(o_norm)
+    seen = np.abs(np.array(seen))
+    assert 0.5 < seen[:, 1:-1:3].max() < 50 and 0.5 < seen[:, 2:-1:3].max() < 50  # speeds and accelerations of order 1
 
 
 def test_it_renders_rgb_arrays(needs_gl):
@@ -45,7 +67,7 @@ def test_an_episode_is_the_evaluators_simulation_of_the_same_controller():
     theta = b.controller.random(np.random.default_rng(3), 1)
     ev = b.evaluator.evaluate(theta, record_com=True, record_voxels=True)
     w1, b1, w2, b2 = (np.ascontiguousarray(a) for a in b.controller.unpack(theta))
-    env = vg.VoxelRobotEnv(cfg=cfg)
+    env = vg.VoxelRobotEnv(cfg=cfg, observation_dtype=np.float64)  # the simulation's values exactly
     obs, _ = env.reset()
     total, n = 0.0, b.robot.n
     for k in range(400):

@@ -60,7 +60,8 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
         allowed_controllers: None for a config of the user's own; for one read from a record,
             the custom controller classes the user allowed (`controllers.resolve`).
 
-    Warns (`vsr_mj.stability`) if the timestep is above the robot's linear stability limit.
+    Warns (`vsr_mj.stability`) if the timestep is above the robot's linear stability limit, and
+    (`vsr_mj.terrain`, with an evaluator) if the simulated time is too short to reach the terrain.
 
     Raises:
         ConfigError: naming the key of any impossible value.
@@ -87,6 +88,9 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
             gravity[name] = gravity[env.evolution]  # names[0] is the evolution's, computed first
         else:
             gravity[name] = environment.scenario(checked.scenarios, name, n_sim, env.gravity_norm, checked.terrains, checked=True)
+    if capacity is not None:  # an evaluator simulates n_sim steps: can the robot reach its terrain in them?
+        used = {f"env.terrains.{n}": grounds[n] for n in names if n in checked.terrains and n != env.evolution}
+        terrain.warn_if_out_of_reach({"env.terrain": ground, **used}, s0, n_sim, robot.control_period_s)
     if capacity is not None:  # before the Batch is allocated: its rows, the evaluator's arrays, the population's parameters
         m = robot.model
         need = capacity * (8 * 16 * (m.nq + m.nv + m.nbody) + 4 * 8 * ctrl.n_params)

@@ -11,7 +11,7 @@ import numpy as np
 from vsr_mj import records
 from vsr_mj.config import ConfigError, is_finite_number, is_integer
 from vsr_mj.controllers import Controller
-from vsr_mj.evolution import AFPO, Population
+from vsr_mj.evolution import Population
 
 CHECKPOINT_VERSION = 1
 
@@ -30,6 +30,8 @@ class Checkpoint:
         age: (n_pop,) ages (generations).
         evaluations, simulations: the EA's counts so far.
         history: one row per generation 0..generation, history.csv's columns.
+        optimiser: what else the optimiser needs to go on (`ea=cmaes`: `vsr_mj.cmaes.CMAES.state`);
+            absent for AFPO, whose state is the population and the generator.
     """
 
     version: int
@@ -42,9 +44,10 @@ class Checkpoint:
     evaluations: int
     simulations: int
     history: list
+    optimiser: dict | None = None
 
     @classmethod
-    def now(cls, fingerprint: dict, generation: int, rng: np.random.Generator, pop: Population, history: list, ea: AFPO) -> Checkpoint:
+    def now(cls, fingerprint: dict, generation: int, rng: np.random.Generator, pop: Population, history: list, ea) -> Checkpoint:
         """The state of a run after `generation`."""
         return cls(
             CHECKPOINT_VERSION,
@@ -57,11 +60,15 @@ class Checkpoint:
             ea.evaluations,
             ea.simulations,
             history,
+            getattr(ea, "state", None) or None,
         )
 
     def write(self, path: Path) -> Path:
         """Write the record to `path` atomically (`records.write_json`)."""
-        return records.write_json(path, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if fields["optimiser"] is None:
+            del fields["optimiser"]  # AFPO's checkpoints as before
+        return records.write_json(path, fields)
 
     def restore(self, path: Path, cfg, controller: Controller) -> tuple[np.random.Generator, Population, list[dict]]:
         """(rng, population, history) from this checkpoint, every field checked against the config.
@@ -141,6 +148,7 @@ class Checkpoint:
 
 
 FIELDS = tuple(f.name for f in dataclasses.fields(Checkpoint))
+OPTIONAL = ("optimiser",)
 
 
 def read(path: Path, fingerprint: dict) -> Checkpoint:
@@ -161,7 +169,7 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
         ck = records.read_json(path)
     except records.RecordError as e:
         raise ConfigError(f"corrupt checkpoint: {e}; delete it to start over") from None
-    needed = set(FIELDS)
+    needed = set(FIELDS) - set(OPTIONAL)
     if not isinstance(ck, dict) or not needed <= set(ck):
         missing = sorted(needed - set(ck)) if isinstance(ck, dict) else ["everything: it is not a JSON object"]
         raise ConfigError(f"corrupt checkpoint: {path} lacks {missing}; delete it to start over")
@@ -173,7 +181,7 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
             f"{path} was written by another config; it differs in: {'; '.join(diffs[:5])}"
             f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir"
         )
-    return Checkpoint(**{k: ck[k] for k in FIELDS})
+    return Checkpoint(**{k: ck[k] for k in FIELDS if k in ck})
 
 
 def _differences(a, b, prefix="") -> list[str]:

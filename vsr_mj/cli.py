@@ -197,3 +197,51 @@ def broken_yaml(argv: list[str]) -> str | None:
                 what = getattr(e, "problem", None) or str(e).splitlines()[0]
                 return f"{path}: not valid YAML{where}: {what}; fix the file or leave its folder out of --config-dir"
     return None
+
+
+def shown_config_problem(argv: list[str]) -> str | None:
+    """What `config.check_main` says of the config that `--cfg` (`-c`) on `argv` would print, as one
+    line; None without `--cfg`, or if the config passes (or does not compose: Hydra reports that).
+
+    So that `--cfg job seed=-1` is the same mistake, exit 2, as the run `seed=-1` (Hydra would
+    print the config and exit 0). Composes as the CLI does: `--config-dir` and `--config-name`
+    are honoured; with `--config-path` nothing is checked.
+    """
+    from hydra._internal.utils import get_args_parser
+
+    from vsr_mj import config
+
+    try:
+        args = get_args_parser().parse_args(argv)
+    except SystemExit:  # not Hydra's command line: Hydra says what is wrong with it
+        return None
+    if args.cfg is None or args.help or args.hydra_help or args.multirun or args.config_path is not None:
+        return None
+    if args.config_dir is not None and not os.path.isdir(args.config_dir):
+        return None  # Hydra's one line says so
+    overrides = list(args.overrides)
+    try:
+        if args.config_dir is not None:  # where Hydra puts it: after the shipped configs, before `hydra.searchpath`
+            overrides = _with_searchpath(overrides, f"file://{os.path.abspath(args.config_dir)}")
+        cfg = config.compose(overrides, args.config_name or "config")
+    except Exception:  # a composition error: Hydra reports it, as for a run (exit 1)
+        return None
+    try:
+        config.check_main(cfg)
+    except ConfigError as e:
+        return str(e)
+    return None
+
+
+def _with_searchpath(overrides: list[str], path: str) -> list[str]:
+    """`overrides` with `path` first in `hydra.searchpath` (added, or put first in the one given)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    quoted = lambda p: "'" + p.replace("\\", "\\\\").replace("'", "\\'") + "'"
+    parser = OverridesParser.create()
+    for i, o in enumerate(overrides):
+        parsed = parser.parse_override(o)
+        if parsed.get_key_element() == "hydra.searchpath" and isinstance(parsed.value(), list):
+            rest = [str(p) for p in parsed.value()]
+            return [*overrides[:i], f"hydra.searchpath=[{','.join(map(quoted, [path, *rest]))}]", *overrides[i + 1 :]]
+    return [*overrides, f"hydra.searchpath=[{quoted(path)}]"]

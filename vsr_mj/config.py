@@ -38,6 +38,7 @@ BOND_LAYOUTS = ("x8", "beam", "beam13", "kernel")
 BOND_DAMPERS = ("strain_rate", "length_rate")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
+EA_NAMES = ("afpo", "cmaes")  # ea.name: conf/ea/<name>.yaml
 COMMAND_ACTS = ("next_step", "same_step")
 # A voxel's least mass and inertia: MuJoCo refuses bodies below mjMINVAL (1e-15); these keep 1000x clear of it.
 MIN_VOXEL_MASS_KG = 1e-9
@@ -290,12 +291,16 @@ class EnvConfig:
 
 @dataclasses.dataclass
 class EAConfig:
-    """Algorithm 1 (age-fitness Pareto, mutation only); defaults are the paper's Table 1."""
+    """The optimiser: Algorithm 1 (`afpo`, age-fitness Pareto, mutation only; defaults are the
+    paper's Table 1) or CMA-ES (`cmaes`, vsr_mj/cmaes.py) on the same budget: n_pop + n_gen
+    (n_pop + 1) evaluations either way."""
 
+    name: str = choice("afpo", EA_NAMES)
     n_pop: int = num(30, ge=1)
     n_gen: int = num(200, ge=0)
-    p_mut: Optional[float] = num(None, ge=0, le=1)  # per-parameter mutation probability; null: 1 / |theta|
-    sigma_mut: float = num(1.0, ge=0)  # standard deviation of the Gaussian perturbation
+    p_mut: Optional[float] = num(None, ge=0, le=1)  # afpo: per-parameter mutation probability; null: 1 / |theta|
+    sigma_mut: float = num(1.0, ge=0)  # afpo: standard deviation of the Gaussian perturbation
+    sigma0: Optional[float] = num(None, gt=0, le=1e6)  # cmaes: initial step size, in units of each parameter's scale
 
 
 @dataclasses.dataclass
@@ -335,6 +340,16 @@ class ExportConfig:
     physics: PhysicsConfig = MISSING
     sim: SimConfig = MISSING
     out: Optional[str] = None  # XML path; default outputs/export/<morph.name>.xml
+
+
+def ea_suffix(name: str) -> str:
+    """`${vsr_mj.ea_suffix:${ea.name}}` in conf/config.yaml's run folders: "" for AFPO (the
+    folders of earlier releases), "-<name>" for another optimiser, so that `-m ea=afpo,cmaes`
+    gives each its own folder."""
+    return "" if name == "afpo" else f"-{name}"
+
+
+OmegaConf.register_new_resolver("vsr_mj.ea_suffix", ea_suffix, replace=True)
 
 
 def register() -> None:

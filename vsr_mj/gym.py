@@ -10,9 +10,16 @@ The world is the one `python -m vsr_mj.main` composes from the same Hydra overri
 physics, sim, env: its evolution scenario's gravity and its terrain), stepped by the evaluator's
 `vsr_mj.simulation.Simulation`, so a policy meets the same physics as an evolved controller.
 
-- Observation (3n + 1,): the sensing controller's inputs (eq. 3): each voxel's sensed side (m),
-  speed (m/s) and acceleration (m/s^2), voxel by voxel, then the drive sin(2 pi f k dt) of the
-  next control step (f: `controller.frequency_hz`).
+- Observation (3n + 1,), float32 by default (`observation_dtype`): the sensing controller's
+  inputs (eq. 3), voxel by voxel (side m, speed m/s, acceleration m/s^2 of voxel 0, then voxel
+  1, ...), then the drive sin(2 pi f k dt) of the next control step (f:
+  `controller.frequency_hz`). `Observations` (`env.observations`) holds the layout's names, its
+  finite bounds and the scale it is normalised by: sides in [0, 2 s0] (a voxel past twice its
+  rest side has torn), speeds in [0, 10 m/s] (15x the fastest voxel of evolved and random
+  controllers, 0.67 m/s) and accelerations in [0, 2 x 10 m/s / dt] (a speed change of at most
+  twice the bound per control step dt); values outside are clipped. `normalize_obs=True` gives
+  (side - s0) / delta_s, speed / 0.1 m/s and acceleration dt / 0.1 m/s instead: values of
+  order 1 (the raw ones span 1e-14 to 5,000) at every timestep.
 - Action (n,) in [-1, 1]: the target sides s0 + delta_s a (eq. 2, `controller.delta_s_m`). As
   every command, it acts from the control step after the one it is given for
   (`physics.command_acts: next_step`, the paper's engine's order), so the first of an env step's
@@ -32,6 +39,7 @@ is bit for bit the single env given the same actions, at any number of Batch thr
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import gymnasium
@@ -143,13 +151,69 @@ class _World:
         return reward, diverged
 
 
-def _spaces(world: _World) -> tuple[spaces.Box, spaces.Box]:
-    n = world.robot.n
-    low = np.concatenate([np.zeros(3 * n), [-1.0]])  # sides, speeds and accelerations are >= 0
-    high = np.concatenate([np.full(3 * n, np.inf), [1.0]])
-    obs = spaces.Box(low, high, (world.n_obs,), np.float64)
-    act = spaces.Box(-1.0, 1.0, (world.robot.n,), np.float64)
-    return obs, act
+SPEED_BOUND_M_S = 10.0  # the observation bound on a voxel's speed (module docstring)
+SPEED_SCALE_M_S = 0.1  # normalize_obs: speeds in units of this, accelerations in units of it per control step
+
+
+@dataclasses.dataclass(frozen=True)
+class Observations:
+    """The observation vector's layout, bounds and normalisation (the module docstring says why).
+
+    Attributes:
+        names: (3n + 1,) "side_0", "speed_0", "acceleration_0", ..., "drive".
+        low, high: (3n + 1,) finite bounds of the raw values (SI units); observations are clipped to them.
+        centre, scale: raw = centre + scale * normalised, for `normalize_obs=True`.
+        normalized: whether the env returns normalised values (then its space's bounds are
+            (low - centre) / scale and (high - centre) / scale).
+    """
+
+    names: tuple[str, ...]
+    low: np.ndarray
+    high: np.ndarray
+    centre: np.ndarray
+    scale: np.ndarray
+    normalized: bool
+
+    @classmethod
+    def of(cls, world: _World, normalized: bool) -> Observations:
+        n, s0, dt = world.robot.n, world.s0, world.robot.control_period_s
+        names = tuple(f"{q}_{i}" for i in range(n) for q in ("side", "speed", "acceleration")) + ("drive",)
+        low = np.concatenate([np.zeros(3 * n), [-1.0]])
+        high = np.concatenate([np.tile([2.0 * s0, SPEED_BOUND_M_S, 2.0 * SPEED_BOUND_M_S / dt], n), [1.0]])
+        centre = np.concatenate([np.tile([s0, 0.0, 0.0], n), [0.0]])
+        scale = np.concatenate([np.tile([world.delta_s, SPEED_SCALE_M_S, SPEED_SCALE_M_S / dt], n), [1.0]])
+        return cls(names, low, high, centre, scale, bool(normalized))
+
+    def __call__(self, raw: np.ndarray, dtype) -> np.ndarray:
+        """Raw observations (..., 3n + 1) as the env returns them: clipped, normalised if asked, cast."""
+        out = np.clip(raw, self.low, self.high)
+        if self.normalized:
+            out = (out - self.centre) / self.scale
+        return out.astype(dtype, copy=False)
+
+    def space(self, dtype) -> spaces.Box:
+        low, high = (
+            (self.low, self.high)
+            if not self.normalized
+            else ((self.low - self.centre) / self.scale, (self.high - self.centre) / self.scale)
+        )
+        return spaces.Box(low.astype(dtype), high.astype(dtype), (len(self.names),), dtype)
+
+
+def _observe(world: _World, layout: Observations, dtype) -> np.ndarray:
+    """The env's observations of every copy: a diverged copy's is zero."""
+    out = layout(world.observe(), dtype)
+    out[~world.alive] = 0
+    return out
+
+
+def _spaces(world: _World, normalized: bool, dtype) -> tuple[Observations, spaces.Box, spaces.Box]:
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"observation_dtype: must be float32 or float64, got {dtype}")
+    layout = Observations.of(world, normalized)
+    act = spaces.Box(-1.0, 1.0, (world.robot.n,), np.float32)
+    return layout, layout.space(dtype), act
 
 
 class VoxelRobotEnv(gymnasium.Env):
@@ -159,23 +223,40 @@ class VoxelRobotEnv(gymnasium.Env):
         overrides: Hydra overrides of vsr_mj's config (`["morph=biped", "env=hilly"]`).
         cfg: a composed config instead of `overrides`.
         action_repeat: control steps per env step (divides sim.n_sim).
+        normalize_obs: observations of order 1 (`Observations`) instead of SI values.
+        observation_dtype: float32 (what RL libraries expect) or float64 (the simulation's
+            values exactly, e.g. to compare with the evaluator).
         render_mode: None or "rgb_array"; width, height: its frame size.
+
+    Attributes:
+        observations: the observation vector's names, bounds and scale (`Observations`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, overrides: Sequence[str] = (), *, cfg=None, action_repeat: int = 1, render_mode=None, width=320, height=240):
+    def __init__(
+        self,
+        overrides: Sequence[str] = (),
+        *,
+        cfg=None,
+        action_repeat: int = 1,
+        normalize_obs: bool = False,
+        observation_dtype=np.float32,
+        render_mode=None,
+        width=320,
+        height=240,
+    ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self._world = _World(overrides, cfg, 1, action_repeat, 1)
-        self.observation_space, self.action_space = _spaces(self._world)
+        self.observations, self.observation_space, self.action_space = _spaces(self._world, normalize_obs, observation_dtype)
         self.render_mode, self._size, self._renderer = render_mode, (width, height), None
         self.robot = self._world.robot
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         self._world.restart(np.arange(1))
-        return self._world.observe()[0], {"step": 0}
+        return self._observe()[0], {"step": 0}
 
     def step(self, action):
         w = self._world
@@ -184,7 +265,10 @@ class VoxelRobotEnv(gymnasium.Env):
         reward, diverged = w.step(np.asarray(action, dtype=np.float64)[None], np.arange(1))
         info = {"step": int(w.k[0]) // w.repeat, "diverged": bool(diverged[0])}
         truncated = bool(w.k[0] >= w.n_sim) and not diverged[0]
-        return w.observe()[0], float(reward[0]), bool(diverged[0]), truncated, info
+        return self._observe()[0], float(reward[0]), bool(diverged[0]), truncated, info
+
+    def _observe(self) -> np.ndarray:
+        return _observe(self._world, self.observations, self.observation_space.dtype)
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -204,7 +288,7 @@ class VoxelRobotVectorEnv(VectorEnv):
     """`num_envs` copies of one voxel robot on one Batch, next-step autoreset.
 
     Args: as `VoxelRobotEnv`, and num_envs; nthread: Batch threads (default: `sim.nthread`,
-        else the usable cores, at most num_envs).
+        else the usable cores, at most num_envs). Rewards are float64 (the mm the evaluator counts).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -217,6 +301,8 @@ class VoxelRobotVectorEnv(VectorEnv):
         cfg=None,
         action_repeat: int = 1,
         nthread: int | None = None,
+        normalize_obs: bool = False,
+        observation_dtype=np.float32,
         render_mode=None,
         width=320,
         height=240,
@@ -227,7 +313,7 @@ class VoxelRobotVectorEnv(VectorEnv):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self.num_envs = int(num_envs)
         self._world = _World(overrides, cfg, self.num_envs, action_repeat, nthread)
-        self.single_observation_space, self.single_action_space = _spaces(self._world)
+        self.observations, self.single_observation_space, self.single_action_space = _spaces(self._world, normalize_obs, observation_dtype)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.render_mode, self._size, self._renderer = render_mode, (width, height), None
@@ -238,7 +324,7 @@ class VoxelRobotVectorEnv(VectorEnv):
         super().reset(seed=seed)
         self._world.restart(np.arange(self.num_envs))
         self._done[:] = False
-        return self._world.observe(), {}
+        return _observe(self._world, self.observations, self.single_observation_space.dtype), {}
 
     def step(self, actions):
         w, P = self._world, self.num_envs
@@ -256,7 +342,7 @@ class VoxelRobotVectorEnv(VectorEnv):
         truncated[restart] = False
         terminated = diverged.copy()
         self._done = terminated | truncated
-        return w.observe(), reward, terminated, truncated, {"diverged": diverged}
+        return _observe(w, self.observations, self.single_observation_space.dtype), reward, terminated, truncated, {"diverged": diverged}
 
     def render(self):
         if self.render_mode != "rgb_array":

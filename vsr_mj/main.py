@@ -32,11 +32,12 @@ from vsr_mj.cli import (
     duration,
     os_error,
     remove_if_made_and_empty,
+    shown_config_problem,
     user_errors,
 )
 from vsr_mj.config import ConfigError
 from vsr_mj.cores import job_threads
-from vsr_mj.evolution import AFPO
+from vsr_mj.evolution import optimiser
 from vsr_mj.records import fingerprint
 from vsr_mj.simulation import MUJOCO_WARNINGS
 
@@ -105,11 +106,23 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         ev = evaluator.evaluate(theta, g_evo)
         return ev.fitness_mm, ev.diverged
 
-    ea = AFPO(ctrl.n_params, cfg.ea.n_pop, cfg.ea.p_mut, cfg.ea.sigma_mut, ctrl.bounds(), ctrl.random, evaluate)
+    ea = optimiser(cfg.ea, ctrl, evaluate)
+    if ck is not None and hasattr(ea, "restore"):  # CMA-ES: its state, replayed from the checkpoint
+        ea.restore(ck.optimiser, ck.generation, ck_path)
     records.write_text(out / records.CONFIG, OmegaConf.to_yaml(recorded_config(cfg)))
     rng = np.random.default_rng(cfg.seed)
     if ck is None:
-        log.info("%s: %s, |theta| = %d, %d Batch threads, into %s", label, ctrl.describe(), ctrl.n_params, evaluator.nthread, out)
+        if cfg.resume:
+            log.warning("%s: resume=true, but %s holds no checkpoint to resume: starting a new run there", label, out)
+        log.info(
+            "%s: %s, %s, |theta| = %d, %d Batch threads, into %s",
+            label,
+            cfg.ea.name,
+            ctrl.describe(),
+            ctrl.n_params,
+            evaluator.nthread,
+            out,
+        )
         t0 = time.perf_counter()
         pop, stats = ea.initialise(rng)
         history = [dict(vars(stats), wall_s=time.perf_counter() - t0)]
@@ -251,10 +264,14 @@ def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
 
 def main() -> None:
     """The CLI: a `--config-dir` file that is not YAML is one line (Hydra would print a traceback
-    naming it last), then Hydra's app (`app`)."""
+    naming it last); `--cfg` of a config a run would refuse is the run's one line and exit 2
+    (Hydra would print it and exit 0); then Hydra's app (`app`)."""
     if problem := broken_yaml(sys.argv[1:]):
         print(f"vsr_mj.main: error: {problem}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_FAILED)
+    if problem := shown_config_problem(sys.argv[1:]):
+        print(f"vsr_mj.main: error: {problem}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_CONFIG)
     app()
 
 

@@ -59,8 +59,9 @@ HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_s
 VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
 # Keys added after runs were made, with the value that means what the code did before them: at
 # that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
-# grouped) with it. `physics.command_acts` came on 2026-12-17; `same_step` is the earlier order.
-LEGACY = {"physics.command_acts": "same_step"}
+# grouped) with it. `physics.command_acts` came on 2026-12-17 (`same_step` is the earlier order),
+# `ea.name` and `ea.sigma0` with `ea=cmaes` the same day (AFPO, no sigma0).
+LEGACY = {"physics.command_acts": "same_step", "ea.name": "afpo", "ea.sigma0": None}
 
 
 def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:

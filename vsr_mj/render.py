@@ -182,6 +182,19 @@ def write_video(rep: Replay, path: Path, width: int = 640, height: int = 480, fp
 
     check_arguments(width=width, height=height, fps=fps, duration=duration)
     steps = frame_steps(rep, fps, duration)
+    if len(steps) < 2:  # frame_steps rounds the shown time to frames: under 1.5 / fps it is one
+        total_s = len(rep.sides) * rep.dt
+        if duration is not None and duration < total_s:
+            shown = f"--duration {duration:g} s"
+        else:
+            shown = f"{total_s * 1e3:.3g} ms of simulated time (sim.n_sim = {len(rep.sides)} steps of {rep.dt * 1e3:.3g} ms)"
+        log.warning(
+            "%s is a single frame: %s at %g frames/s (render.fps, --fps); a video needs %.3g ms or more at that rate, or a higher rate.",
+            Path(path).name,
+            shown,
+            fps,
+            1.5 / fps * 1e3,
+        )
     fr = FrameRenderer(rep, width, height)
     try:
         with records.atomic_path(path) as tmp:

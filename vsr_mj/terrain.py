@@ -32,6 +32,7 @@ robot, and nothing stops a config from asking for terrain no robot can climb.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from typing import Any
 
@@ -44,6 +45,11 @@ BEHIND_SIDES = 10  # the grid starts this far behind the robot's back face
 HALF_WIDTH_SIDES = 20  # and spans this far to either side of its axis
 MAX_POINTS = 4_000_000  # a height field's points: 32 MB a copy (the defaults: 161 x 641)
 N_WAVES = 16  # plane waves summed into hills
+# Faster than any gait vsr_mj has evolved (the best of experiment=paper_protocol: 234 mm in 1.4 s,
+# 0.17 m/s): a terrain farther ahead than this speed times the simulated time is out of reach.
+FASTEST_GAIT_M_S = 0.2
+
+log = logging.getLogger(__name__)
 
 KINDS = tuple(TERRAIN.kinds)  # the keys of each: `config.TERRAIN`
 
@@ -85,6 +91,33 @@ class Terrain:
 
 
 check = check_terrain  # the name of earlier releases
+
+
+def warn_if_out_of_reach(grounds: dict[str, Terrain | None], s0: float, n_sim: int, control_period_s: float) -> bool:
+    """Warn, in one line, if the nearest terrain of `grounds` (config key -> terrain, None: flat)
+    lies beyond what any robot walks in the simulated time, n_sim x control_period_s: every
+    ground would then read as flat (`experiment=smoke`'s 28 ms on `env=hilly`). Return whether it warned.
+    """
+    terrains = {key: t for key, t in grounds.items() if t is not None}
+    if not terrains or any(t.spec["start"] <= 0 for t in terrains.values()):  # none, or the robot starts on one
+        return False
+    key = min(terrains, key=lambda k: terrains[k].spec["start"])
+    ahead_m, duration_s = terrains[key].spec["start"] * s0, n_sim * control_period_s
+    if ahead_m <= FASTEST_GAIT_M_S * duration_s:
+        return False
+    log.warning(
+        "%s (%s) starts %.0f mm ahead of the robot: out of reach in %.3g ms of simulated time (sim.n_sim = %d steps of "
+        "%.3g ms), as no gait goes faster than about %g m/s, so every ground reads as flat. Raise sim.n_sim well above %d.",
+        key,
+        terrains[key].kind,
+        ahead_m * 1e3,
+        duration_s * 1e3,
+        n_sim,
+        control_period_s * 1e3,
+        FASTEST_GAIT_M_S,
+        math.ceil(ahead_m / FASTEST_GAIT_M_S / control_period_s),
+    )
+    return True
 
 
 def build(spec: Any, s0: float, extent_x: int, key: str = "env.terrain") -> Terrain | None:

@@ -7,6 +7,7 @@ population: parameter arrays are (P, n_params), senses (P, n, 3), sides (P, n).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Collection
 from typing import Any, ClassVar
@@ -18,6 +19,29 @@ from vsr_mj.config import ConfigError
 
 class InvalidParameters(ValueError):
     """A parameter vector is NaN, infinite or of the wrong shape."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchSpace:
+    """A finite box for outside optimisers, and a scale per parameter.
+
+    Attributes:
+        lower, upper: (n_params,) finite bounds, within the controller's `bounds()`.
+        scale: (n_params,) > 0, a typical step of each parameter: an optimiser that works in
+            theta / scale (CMA-ES's sigma, a mutation's spread) treats all parameters alike.
+        periodic: (n_params,) bool, parameters whose effect repeats with the box's width
+            (the sinusoid's phases): a value outside the box is the same as one inside it.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    scale: np.ndarray
+    periodic: np.ndarray
+
+    def contains(self, theta: np.ndarray) -> np.ndarray:
+        """(P,) bool: which rows of (P, n_params) `theta` lie in the box."""
+        theta = np.atleast_2d(theta)
+        return ((theta >= self.lower) & (theta <= self.upper)).all(axis=1)
 
 
 class Policy:
@@ -69,6 +93,21 @@ class Controller:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-parameter (lower, upper), each (n_params,); +-inf where unbounded."""
         return np.full(self.n_params, -np.inf), np.full(self.n_params, np.inf)
+
+    def search_space(self) -> SearchSpace:
+        """A finite box and a scale per parameter, for optimisers that need them (`SearchSpace`).
+
+        This default keeps the finite `bounds()` and, where a bound is infinite, takes the range
+        of 256 draws of `random` (seeded, so always the same) widened three times about its
+        centre; the scale is a quarter of the box. Built-in controllers state their own.
+        """
+        lo, hi = (b.astype(np.float64) for b in self.bounds())
+        draws = self.random(np.random.default_rng(0), 256)
+        centre, half = (draws.max(axis=0) + draws.min(axis=0)) / 2, 1.5 * (draws.max(axis=0) - draws.min(axis=0))
+        half = np.where(half > 0, half, 1.0)
+        lo = np.where(np.isfinite(lo), lo, centre - half)
+        hi = np.where(np.isfinite(hi), hi, centre + half)
+        return SearchSpace(lo, hi, (hi - lo) / 4, np.zeros(self.n_params, dtype=bool))
 
     def clip(self, theta: np.ndarray) -> np.ndarray:
         """Parameters clipped to `bounds`, (P, n_params) -> (P, n_params)."""

@@ -6,7 +6,7 @@ import numpy as np
 
 from vsr_mj import kernels
 from vsr_mj.config import ConfigError
-from vsr_mj.controllers import Controller, Policy
+from vsr_mj.controllers import Controller, Policy, SearchSpace
 
 
 class NonSensing(Controller):
@@ -33,6 +33,16 @@ class NonSensing(Controller):
         lo, hi = np.full(self.n_params, -np.inf), np.full(self.n_params, np.inf)
         lo[0::2], hi[0::2] = self.s0 - self.delta_s, self.s0 + self.delta_s
         return lo, hi
+
+    def search_space(self):
+        """Rest sides on their range (scale delta_s), phases on [0, 2 pi] (scale pi, periodic)."""
+        lo, hi = self.bounds()
+        lo[1::2], hi[1::2] = 0.0, 2.0 * np.pi
+        scale = np.empty(self.n_params)
+        scale[0::2], scale[1::2] = self.delta_s, np.pi
+        periodic = np.zeros(self.n_params, dtype=bool)
+        periodic[1::2] = True
+        return SearchSpace(lo, hi, scale, periodic)
 
     def random(self, rng, size):
         theta = np.empty((size, self.n_params))

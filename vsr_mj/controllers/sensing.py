@@ -8,7 +8,7 @@ import numpy as np
 
 from vsr_mj import kernels
 from vsr_mj.config import ConfigError
-from vsr_mj.controllers import Controller, Policy
+from vsr_mj.controllers import Controller, Policy, SearchSpace
 
 
 def hidden_units(n_voxels: int, ratio: float = 0.65) -> int:
@@ -31,6 +31,7 @@ class Sensing(Controller):
     """
 
     uses_sensing = True
+    WEIGHT_BOX = 10.0  # search_space: weights and biases on [-10, 10] x init_range (the engine's evolved ones reach 5.1)
 
     def __init__(self, n_voxels: int, *, hidden_ratio: float = 0.65, init_range: float = 1.0, **common):
         super().__init__(n_voxels, **common)
@@ -46,6 +47,11 @@ class Sensing(Controller):
     def n_params(self) -> int:
         h, n = self.h, self.n
         return h * self.n_inputs + h + n * h + n
+
+    def search_space(self):
+        """Weights and biases on [-WEIGHT_BOX, WEIGHT_BOX] x init_range, scale init_range."""
+        box, n = self.WEIGHT_BOX * self.init_range, self.n_params
+        return SearchSpace(np.full(n, -box), np.full(n, box), np.full(n, self.init_range), np.zeros(n, dtype=bool))
 
     def random(self, rng, size):
         return rng.uniform(-self.init_range, self.init_range, (size, self.n_params))

@@ -64,6 +64,8 @@ class Run:
     trajectories: dict
     config: dict = dataclasses.field(default_factory=dict)  # dotted key -> value: the fingerprint without seed
     theta: list | None = None  # best.json's parameters; None where it has none
+    evaluations: int | None = None  # result.json's: the budget the run spent (the paper's count)
+    simulations: int | None = None  # of those, how many were simulated (AFPO's unchanged children are not)
 
 
 @dataclasses.dataclass
@@ -122,6 +124,8 @@ def load(folder: Path) -> Sweep:
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
                 config=flatten(records.fingerprint(cfg, drop=("seed",))),
                 theta=records.Best.read(d / records.BEST).theta if (d / records.BEST).exists() else None,
+                evaluations=result.evaluations,
+                simulations=result.simulations,
             )
         except (records.RecordError, KeyError, TypeError, ValueError, OSError) as e:
             problems.append((d, f"failed to read: {e}"))

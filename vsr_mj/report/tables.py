@@ -199,7 +199,22 @@ def write_table_csv(path: Path, rows: list[Row]) -> Path:
 
 
 # ---------------------------------------------------------------------------- runs.csv
-RUN_COLUMNS = ["run", "morph", "controller", "env", "physics", "sim", "n_pop", "n_gen", "seed", "status", "fitness_mm"]
+RUN_COLUMNS = [
+    "run",
+    "morph",
+    "controller",
+    "env",
+    "physics",
+    "sim",
+    "ea",
+    "n_pop",
+    "n_gen",
+    "seed",
+    "status",
+    "fitness_mm",
+    "evaluations",
+    "simulations",
+]
 
 
 @functools.cache
@@ -224,7 +239,7 @@ def preset_of(config: dict, group: str) -> str:
 def runs_table(runs: list, root: Path) -> list[dict]:
     """One row per run: its cell, presets, budget, seed, fitness (mm, as result.json has it), the
     validation distances (`<scenario>_mm`) and its best's θ as a JSON list, so that a best can be
-    re-evaluated from the row alone. Sorted by env, morph, controller, physics, sim, seed."""
+    re-evaluated from the row alone. Sorted by env, morph, controller, physics, sim, ea, seed."""
     scenarios = order({s for r in runs for s in r.validation}, SCENARIOS)
     rank = {name: i for i, name in enumerate((*MORPHS, *CONTROLLERS))}
     out = []
@@ -236,11 +251,14 @@ def runs_table(runs: list, root: Path) -> list[dict]:
             env=r.env,
             physics=preset_of(r.config, "physics"),
             sim=preset_of(r.config, "sim"),
+            ea=r.config.get("ea.name", "afpo"),
             n_pop=r.config.get("ea.n_pop"),
             n_gen=r.config.get("ea.n_gen"),
             seed=r.seed,
             status=r.status,
             fitness_mm=r.fitness,
+            evaluations=r.evaluations,
+            simulations=r.simulations,
         )
         row |= {f"{s}_mm": r.validation.get(s, math.nan) for s in scenarios}
         row["theta"] = "" if r.theta is None else json.dumps(r.theta)
@@ -253,6 +271,7 @@ def runs_table(runs: list, root: Path) -> list[dict]:
         x["controller"],
         x["physics"],
         x["sim"],
+        x["ea"],
         x["seed"],
     )
     return sorted(out, key=key)
