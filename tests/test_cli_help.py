@@ -169,3 +169,11 @@ def test_a_terrain_out_of_reach_is_the_simulated_time_against_the_nearest(ground
         assert terrain.warn_if_out_of_reach(grounds, 0.01, n_sim, 1.4e-4) is (warned is not None)
     messages = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.terrain"]
     assert len(messages) == (warned is not None) and all(m.startswith(f"{warned} (hilly) starts") for m in messages)
+
+
+def test_resume_on_a_folder_with_nothing_to_resume_says_so_and_starts_a_new_run(tmp_path):
+    out = tmp_path / "fresh"
+    res = cli("vsr_mj.main", "experiment=smoke", "render.plot=false", "resume=true", f"hydra.run.dir={out}")
+    said = res.stdout + res.stderr
+    assert res.returncode == 0 and "holds no checkpoint to resume: starting a new run there" in said
+    assert (out / "result.json").exists() and "holds no checkpoint" in (out / "main.log").read_text()

@@ -137,3 +137,12 @@ def test_without_the_cma_package_the_error_says_how_to_install_it(tmp_path, monk
     with pytest.raises(ConfigError, match=r"pip install 'vsr_mj\[cmaes\]'"):
         main.run(compose_main([*TINY, "controller=nonsensing"]), tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_one_sweep_runs_both_optimisers_into_folders_of_their_own(tmp_path):
+    res = cli("vsr_mj.main", "-m", *TINY[:-1], "ea=afpo,cmaes", "ea.n_gen=2", f"hydra.sweep.dir={tmp_path}")
+    assert res.returncode == 0, res.stderr
+    done = sorted(p.parent.parent.name for p in tmp_path.rglob(records.RESULT))
+    assert done == ["worm-even-sensing", "worm-even-sensing-cmaes"]
+    names = {records.read_yaml(tmp_path / d / "seed0" / records.CONFIG)["ea"]["name"] for d in done}
+    assert names == {"afpo", "cmaes"}

@@ -1,4 +1,4 @@
-"""The results committed as data re-evaluate: a best's θ from docs/data/paper_protocol.csv gives its distances back, bit for bit."""
+"""The results committed as data re-evaluate: a best's θ from docs/data/*.csv gives its distances back, bit for bit."""
 
 import csv
 import json
@@ -10,20 +10,34 @@ from conftest import compose_main
 
 from vsr_mj.build import build
 
-TABLE = Path(__file__).resolve().parent.parent / "docs" / "data" / "paper_protocol.csv"
+DATA = Path(__file__).resolve().parent.parent / "docs" / "data"
+TABLE = DATA / "paper_protocol.csv"
+OPTIMISERS = DATA / "optimisers.csv"  # benchmarks/optimisers.py: CMA-ES against AFPO
 
 
-def rows() -> list[dict]:
-    with open(TABLE, newline="") as f:
+def rows(table: Path = TABLE) -> list[dict]:
+    with open(table, newline="") as f:
         return list(csv.DictReader(f))
 
 
 def first_of_each_cell() -> list[dict]:
-    """The first run of every morph x controller x env x physics x sim (one evaluation each)."""
+    """The first run of every morph x controller x env x physics x sim (x ea) of each table (one evaluation each)."""
     seen = {}
-    for r in rows():
-        seen.setdefault((r["morph"], r["controller"], r["env"], r["physics"], r["sim"]), r)
+    for table in (TABLE, OPTIMISERS):
+        for r in rows(table):
+            seen.setdefault((table.name, r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")), r)
     return list(seen.values())
+
+
+def test_the_optimisers_table_compares_them_at_the_same_number_of_evaluations():
+    cells = {}
+    for r in rows(OPTIMISERS):
+        assert r["status"] == "complete" and r["sim"] != "custom"
+        cells.setdefault((r["morph"], r["controller"], r["n_pop"], r["n_gen"]), {}).setdefault(r["ea"], []).append(r)
+    assert {(m, c) for m, c, *_ in cells} == {(m, c) for m in ("worm", "biped") for c in ("nonsensing", "sensing")}
+    for by_ea in cells.values():
+        assert set(by_ea) == {"afpo", "cmaes"} and len(by_ea["afpo"]) == len(by_ea["cmaes"]) >= 3
+        assert len({r["evaluations"] for r in by_ea["afpo"] + by_ea["cmaes"]}) == 1  # the same budget
 
 
 def test_the_table_holds_the_papers_protocol():
@@ -37,9 +51,12 @@ def test_the_table_holds_the_papers_protocol():
             assert len(cells[morph, ctrl, "even", "voxelyze", "paper", "30", "200"]) >= 10
 
 
-@pytest.mark.parametrize("row", first_of_each_cell(), ids=lambda r: "-".join((r["morph"], r["controller"], r["env"], r["physics"])))
+@pytest.mark.parametrize(
+    "row", first_of_each_cell(), ids=lambda r: "-".join((r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")))
+)
 def test_a_best_re_evaluates_from_its_row(row):
     over = [f"morph={row['morph']}", f"controller={row['controller']}", f"env={row['env']}", f"physics={row['physics']}"]
+    over += [f"ea={row.get('ea', 'afpo')}"]
     over += [f"sim={row['sim']}", f"seed={row['seed']}", f"ea.n_pop={row['n_pop']}", f"ea.n_gen={row['n_gen']}"]
     parts = build(compose_main(over), 1)
     theta = np.array([json.loads(row["theta"])])

@@ -12,6 +12,7 @@ from scipy import stats
 from vsr_mj import records, report
 from vsr_mj.build import build
 from vsr_mj.config import compose
+from vsr_mj.report import tables
 
 
 def make_run(
@@ -540,6 +541,16 @@ def test_morph_and_env_keys_must_agree_within_a_row(tmp_path):
         "5.0": [("even", "worm", "nonsensing"), ("uneven", "worm", "sensing")],
         "(absent)": [("even", "biped", "sensing")],
     }  # a key a run lacks is a value of its own
+
+
+def test_optimisers_split_a_sweep_and_a_run_recorded_before_ea_name_counts_as_afpo(tmp_path):
+    make_run(tmp_path, "worm", "sensing", "even", 0, 10.0, config={"ea.n_pop": 30})  # recorded before ea.name: AFPO
+    make_run(tmp_path, "worm", "sensing", "even", 1, 12.0, config={"ea.n_pop": 30, "ea.name": "afpo"})
+    make_run(tmp_path, "worm", "sensing", "even", 0, 20.0, config={"ea.n_pop": 30, "ea.name": "cmaes", "ea.sigma0": 0.5}, sub="c")
+    runs = report.load(tmp_path).runs
+    gs = {g.keys["ea.name"]: sorted(r.seed for r in g.runs) for g in report.groups(runs)}
+    assert gs == {"afpo": [0, 1], "cmaes": [0]}  # not "(absent)": the legacy value
+    assert {r["ea"] for r in tables.runs_table(runs, tmp_path)} == {"afpo", "cmaes"}
 
 
 # ---------------------------------------------------------------------------- run folders from someone else

@@ -29,7 +29,7 @@ import numpy as np
 from vsr_mj.api import PENALTY_MM
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import SearchSpace
-from vsr_mj.evolution import GenerationStats, Population
+from vsr_mj.evolution import GenerationStats, Population, stats
 
 
 def _cma():
@@ -167,14 +167,5 @@ class CMAES:
         self._es, self.state = es, {**state, "losses": L.tolist(), "y0": y0.tolist()}
 
     def _stats(self, generation: int, pop: Population, sample_fitness: np.ndarray, diverged: int) -> GenerationStats:
-        b = self.best(pop, None)
-        return GenerationStats(
-            generation=generation,
-            evaluations=self.evaluations,
-            simulations=self.simulations,
-            best_fitness_mm=float(pop.fitness[b]),
-            best_age=int(pop.age[b]),
-            median_fitness_mm=float(np.median(sample_fitness)),  # of this generation's sample
-            front_size=0,  # AFPO's Pareto front: none here
-            diverged=diverged,
-        )
+        # the median: of this generation's sample; front_size 0: AFPO's Pareto front, none here
+        return stats(self, generation, pop, self.best(pop, None), sample_fitness, 0, diverged)

@@ -159,18 +159,22 @@ class AFPO:
     def _stats(self, generation: int, pop: Population, diverged: int) -> GenerationStats:
         front = pareto_fronts(pop.fitness, pop.age)
         # The fittest is always non-dominated; among equal fitness the youngest.
-        order = np.lexsort((pop.age, -pop.fitness))
-        b = order[0]
-        return GenerationStats(
-            generation=generation,
-            evaluations=self.evaluations,
-            simulations=self.simulations,
-            best_fitness_mm=float(pop.fitness[b]),
-            best_age=int(pop.age[b]),
-            median_fitness_mm=float(np.median(pop.fitness)),
-            front_size=int((front == 0).sum()),
-            diverged=diverged,
-        )
+        b = int(np.lexsort((pop.age, -pop.fitness))[0])
+        return stats(self, generation, pop, b, pop.fitness, int((front == 0).sum()), diverged)
+
+
+def stats(ea, generation: int, pop: Population, best: int, median_of: np.ndarray, front_size: int, diverged: int) -> GenerationStats:
+    """A generation's `GenerationStats`: `ea`'s counts, the best `pop[best]`, the median of `median_of`."""
+    return GenerationStats(
+        generation=generation,
+        evaluations=ea.evaluations,
+        simulations=ea.simulations,
+        best_fitness_mm=float(pop.fitness[best]),
+        best_age=int(pop.age[best]),
+        median_fitness_mm=float(np.median(median_of)),
+        front_size=front_size,
+        diverged=diverged,
+    )
 
 
 def optimiser(ea, controller, evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):

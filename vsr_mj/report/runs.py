@@ -62,7 +62,7 @@ class Run:
     validation: dict  # scenario -> distance (mm)
     history: list | None
     trajectories: dict
-    config: dict = dataclasses.field(default_factory=dict)  # dotted key -> value: the fingerprint without seed
+    config: dict = dataclasses.field(default_factory=dict)  # dotted key -> value: the fingerprint without seed, `records.LEGACY` filled in
     theta: list | None = None  # best.json's parameters; None where it has none
     evaluations: int | None = None  # result.json's: the budget the run spent (the paper's count)
     simulations: int | None = None  # of those, how many were simulated (AFPO's unchanged children are not)
@@ -122,7 +122,7 @@ def load(folder: Path) -> Sweep:
                 validation={k: (math.nan if v["distance_mm"] is None else float(v["distance_mm"])) for k, v in result.validation.items()},
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
-                config=flatten(records.fingerprint(cfg, drop=("seed",))),
+                config=records.LEGACY | flatten(records.fingerprint(cfg, drop=("seed",))),  # a key left out at its legacy value has it
                 theta=records.Best.read(d / records.BEST).theta if (d / records.BEST).exists() else None,
                 evaluations=result.evaluations,
                 simulations=result.simulations,
