@@ -222,7 +222,9 @@ def test_step_cost(capsys):
     assert (by["actuators"]["ntendon"], by["actuators"]["nu"]) == (51, 51)
     assert (by["beam13"]["ntendon"], by["x8"]["ntendon"], by["kernel"]["ntendon"], by["no bonds"]["ntendon"]) == (39, 24, 0, 0)
     assert all(r["us_step"] > 0 and r["pos_kinematics"] > 0 for r in rows)
-    assert by["no bonds"]["us_bond"] == 0.0 and math.isfinite(by["kernel"]["us_bond"])  # over the no-bond floor (a time: its sign is the machine's)
+    assert by["no bonds"]["us_bond"] == 0.0 and math.isfinite(
+        by["kernel"]["us_bond"]
+    )  # over the no-bond floor (a time: its sign is the machine's)
     assert len(table(capsys.readouterr().out)) == 6
 
 

@@ -52,7 +52,9 @@ def test_the_table_holds_the_papers_protocol():
 
 
 @pytest.mark.parametrize(
-    "row", first_of_each_cell(), ids=lambda r: "-".join((r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")))
+    "row",
+    first_of_each_cell(),
+    ids=lambda r: "-".join((r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo"))),
 )
 def test_a_best_re_evaluates_from_its_row(row):
     over = [f"morph={row['morph']}", f"controller={row['controller']}", f"env={row['env']}", f"physics={row['physics']}"]
