@@ -367,3 +367,31 @@ def test_protocol_rq1_answers_from_the_means_and_the_u_test():
     assert protocol.answer(2.0, 1.0, 0.01) == "sensing better"
     assert protocol.answer(1.0, 2.0, 0.01) == "sensing worse"
     assert protocol.answer(1.0, 2.0, 0.2) == "sensing worse (not significant)"
+
+
+def test_optimisers_compares_the_two_at_their_budget_and_plots_the_runs_curves(tmp_path, capsys):
+    from benchmarks import optimisers
+
+    base = dict(env="even", physics="voxelyze", sim="fast", n_pop="4", n_gen="2", status="complete", theta="[]", morph="worm")
+    rows = [dict(base, controller="sensing", ea=ea, seed=str(i), fitness_mm=repr(f), evaluations="14", simulations=sims)
+            for ea, fs, sims in (("afpo", [10.0, 11.0, 12.0], "9"), ("cmaes", [20.0, 21.0, 23.0], "14"))
+            for i, f in enumerate(fs)]  # fmt: skip
+    path = tmp_path / "runs.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    sweep = tmp_path / "sweep"
+    for ea in ("afpo", "cmaes"):  # two run folders of a tiny sweep, for the curves
+        out = sweep / ea
+        over = ["experiment=smoke", f"ea={ea}", "render.plot=false", f"hydra.run.dir={out}"]
+        assert cli("vsr_mj.main", *over).returncode == 0
+    out = tmp_path / "cells.csv"
+    assert optimisers.main([str(path), "--out", str(out), "--curves", str(sweep), "--plot", str(tmp_path / "o.png")]) == 0
+    (cell,) = list(csv.DictReader(open(out, newline="")))
+    assert (cell["afpo_n"], cell["cmaes_n"], cell["afpo_evaluations"], cell["cmaes_evaluations"]) == ("3", "3", "14", "14")
+    assert float(cell["ratio"]) == pytest.approx(64 / 33) and float(cell["u_p"]) == pytest.approx(0.1)
+    printed = table(capsys.readouterr().out)
+    assert len(printed) == 1 and "14 (9 / 14)" in printed[0]
+    assert set(optimisers.curves(sweep)) == {("worm", "sensing", "afpo"), ("worm", "sensing", "cmaes")}
+    assert (tmp_path / "o.png").stat().st_size > 0

@@ -77,7 +77,7 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
     ground = ground_of(checked.terrain, "env.terrain")
     robot = Robot(morph, checked.physics, checked.sim, gravity=(0.0, 0.0, -float(env.gravity_norm)), terrain=ground)
     stability.warn_if_unstable(robot)
-    ctrl = controllers.load(cfg.controller, morph.n, robot.control_period_s, allowed_controllers)
+    ctrl = controllers.load(cfg.controller, morph.n, robot.control_period_s, allowed_controllers, voxels=morph.voxels)
     names = [env.evolution, *[v for v in env.validation if v != env.evolution]]
     n_sim = robot.sim.n_sim
     grounds = {name: ground for name in names}

@@ -1,6 +1,6 @@
 """Compiled (numba) per-step kernels: sensing, the controllers' maths, the bonds' drive, the floor.
 
-Sensing (`sensed_sides`, `senses`), the controllers (`mlp`, `sines`), the sides-to-controls map
+Sensing (`sensed_sides`, `senses`), the controllers (`mlp`, `sines`, `distributed_mlp`), the sides-to-controls map
 and the strain-rate term (`controls`, `rest_rate`, `drive`, `springs`), the divergence check
 (`any_warning`), and the centre floor on flat ground (`floor_before`, `floor_after`: the floor
 rule's one home) and on a terrain (`terrain_at`, `floor_before_terrain`, `floor_after_terrain`).
@@ -131,6 +131,57 @@ def mlp(w1, b1, w2, b2, senses, drive, s0, delta_s, out):
                 a += w2[p, i, j] * hidden[j]
             a += b2[p, i]
             out[p, i] = s0 + delta_s * math.tanh(a)
+    return out
+
+
+@_jit
+def distributed_mlp(w1, b1, w2, b2, senses, centre, scale, drive, neighbours, inbox, outbox, s0, delta_s, out):
+    """One MLP per individual, applied in every voxel to its own inputs (the distributed controller).
+
+    Voxel i of individual p feeds x = ((senses[p, i] - centre) / scale, drive, then for each
+    face direction d = 0..5 the ns signals inbox[p, j, d ^ 1] that its neighbour j =
+    neighbours[i, d] sent toward it, 0 where j = -1) to y = tanh(W2 relu(W1 x + b1) + b2):
+    out[p, i] = s0 + delta_s y[0], outbox[p, i, d, :] = y[1 + d ns : 1 + (d + 1) ns].
+
+    Args:
+        w1: (P, h, 4 + 6 ns); b1: (P, h); w2: (P, 1 + 6 ns, h); b2: (P, 1 + 6 ns).
+        senses: (P, n, 3). centre, scale: (3,). drive: sin(2 pi f k dt).
+        neighbours: (n, 6) voxel index across each face (+x, -x, +y, -y, +z, -z; d ^ 1 is d's
+        opposite), -1 for none. inbox: (P, n, 6, ns) the signals of the previous step, read.
+        outbox: (P, n, 6, ns) this step's signals, written (not `inbox`). out: (P, n), written.
+    """
+    P, h, m = w1.shape
+    n_out = w2.shape[1]
+    n, ns = neighbours.shape[0], inbox.shape[3]
+    x = np.empty(m)
+    hidden = np.empty(h)
+    for p in range(P):
+        for i in range(n):
+            for q in range(3):
+                x[q] = (senses[p, i, q] - centre[q]) / scale[q]
+            x[3] = drive
+            for d in range(6):
+                j = neighbours[i, d]
+                for s in range(ns):
+                    if j >= 0:
+                        x[4 + d * ns + s] = inbox[p, j, d ^ 1, s]
+                    else:
+                        x[4 + d * ns + s] = 0.0
+            for a in range(h):
+                v = 0.0
+                for c in range(m):
+                    v += w1[p, a, c] * x[c]
+                v += b1[p, a]
+                hidden[a] = v if v > 0.0 else 0.0
+            for o in range(n_out):
+                v = 0.0
+                for a in range(h):
+                    v += w2[p, o, a] * hidden[a]
+                v = math.tanh(v + b2[p, o])
+                if o == 0:
+                    out[p, i] = s0 + delta_s * v
+                else:
+                    outbox[p, i, (o - 1) // ns, (o - 1) % ns] = v
     return out
 
 

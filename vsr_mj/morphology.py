@@ -79,6 +79,10 @@ class Morphology:
                     rows.append((i, j, axis))
         return np.array(rows, dtype=np.int64).reshape(-1, 3)
 
+    def face_neighbours(self) -> np.ndarray:
+        """(n, 6) int64: each voxel's neighbour across each face, -1 where there is none (`face_neighbours`)."""
+        return face_neighbours(self.voxels)
+
     def touching_pairs(self) -> set[tuple[int, int]]:
         """Voxel pairs that share a face, an edge or a corner in the lattice (i < j).
 
@@ -101,6 +105,25 @@ class Morphology:
             rows = ["".join("#" if (x, y, z) in where else "." for x in range(ex)) for z in reversed(range(ez))]
             slices.append("\n".join(rows))
         return "\n\n".join(slices)
+
+
+def face_neighbours(voxels: Iterable[Sequence[int]]) -> np.ndarray:
+    """Each voxel's neighbour across each of its six faces.
+
+    Args:
+        voxels: (n, 3) integer lattice cells; voxel i is voxels[i] (any order, no duplicates).
+
+    Returns:
+        (n, 6) int64: entry [i, d] is the index of the voxel at voxels[i] + FACE_OFFSETS[d]
+        (directions +x, -x, +y, -y, +z, -z), or -1 where that cell is empty.
+    """
+    cells = [tuple(int(c) for c in v) for v in voxels]
+    where = {c: i for i, c in enumerate(cells)}
+    out = np.full((len(cells), len(FACE_OFFSETS)), -1, dtype=np.int64)
+    for i, c in enumerate(cells):
+        for d, off in enumerate(FACE_OFFSETS):
+            out[i, d] = where.get((c[0] + int(off[0]), c[1] + int(off[1]), c[2] + int(off[2])), -1)
+    return out
 
 
 def from_layers(layers: Sequence[Sequence[str]], *, name: str = "custom", key: str = "morph.layers") -> Morphology:

@@ -2,14 +2,16 @@
 
 A controller is a subclass of `Controller` in any importable module, named by the `cls` key of its
 `conf/controller/*.yaml`; adding one is one module and one YAML file. All methods work on a
-population: parameter arrays are (P, n_params), senses (P, n, 3), sides (P, n).
+population: parameter arrays are (P, n_params), senses (P, n, 3), sides (P, n). A controller that
+wires itself to the body (`needs_body = True`, e.g. the distributed one) also gets the voxels'
+lattice cells, in the robot's voxel order.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -44,6 +46,23 @@ class SearchSpace:
         return ((theta >= self.lower) & (theta <= self.upper)).all(axis=1)
 
 
+WEIGHT_BOX = 10.0  # the networks' search box: weights and biases on [-10, 10] x init_range (the engine's evolved ones reach 5.1)
+
+
+def network_space(n_params: int, init_range: float) -> SearchSpace:
+    """The search space of a network's weights and biases: [-WEIGHT_BOX, WEIGHT_BOX] x init_range, scale init_range."""
+    box = WEIGHT_BOX * init_range
+    return SearchSpace(np.full(n_params, -box), np.full(n_params, box), np.full(n_params, init_range), np.zeros(n_params, dtype=bool))
+
+
+def split_layers(theta: np.ndarray, h: int, m: int, o: int) -> tuple[np.ndarray, ...]:
+    """(P, n_params) of a one-hidden-layer network, row-major W1, b1, W2, b2, as W1 (P, h, m),
+    b1 (P, h), W2 (P, o, h), b2 (P, o): m inputs, h hidden units, o outputs; contiguous arrays."""
+    P = len(theta)
+    w1, b1, w2, b2 = np.split(theta, np.cumsum([h * m, h, o * h]), axis=1)
+    return tuple(np.ascontiguousarray(a) for a in (w1.reshape(P, h, m), b1, w2.reshape(P, o, h), b2))
+
+
 class Policy:
     """A controller bound to a population's parameters; `act` is called once per control step."""
 
@@ -75,6 +94,9 @@ class Controller:
     """
 
     uses_sensing: ClassVar[bool] = False
+    # True: `load` also passes `voxels=`, the body's integer (x, y, z) cells in the robot's voxel
+    # order (`Morphology.voxels`: voxel i is voxels[i]), for a controller wired to the body.
+    needs_body: ClassVar[bool] = False
 
     def __init__(self, n_voxels: int, *, s0_m: float, delta_s_m: float, frequency_hz: float, control_period_s: float):
         self.n = int(n_voxels)
@@ -149,6 +171,7 @@ class Controller:
 BUILTIN = {
     "vsr_mj.controllers.nonsensing.NonSensing": "vsr_mj.controllers.nonsensing",
     "vsr_mj.controllers.sensing.Sensing": "vsr_mj.controllers.sensing",
+    "vsr_mj.controllers.distributed.Distributed": "vsr_mj.controllers.distributed",
 }
 
 
@@ -182,16 +205,37 @@ def resolve(path: str, allowed: Collection[str] | None = None) -> type:
     return cls
 
 
-def load(cfg: Any, n_voxels: int, control_period_s: float, allowed: Collection[str] | None = None) -> Controller:
+def load(
+    cfg: Any,
+    n_voxels: int,
+    control_period_s: float,
+    allowed: Collection[str] | None = None,
+    *,
+    voxels: Sequence[Sequence[int]] | np.ndarray | None = None,
+) -> Controller:
     """Instantiate the controller a `controller` config node names (`allowed`: see `resolve`).
+
+    Args:
+        voxels: the body's (n, 3) integer lattice cells in the robot's voxel order
+            (`Morphology.voxels`); passed on, as a list of (x, y, z) tuples, only to a class with
+            `needs_body = True`, which cannot be built without it.
 
     Raises:
         ConfigError: naming `controller.cls` or `controller.params.*` when the class cannot be
             found or rejects a parameter.
+        ValueError: a class that needs the body and got no `voxels`, or not n of them.
     """
     cls = resolve(cfg.cls, allowed)
     cls_name = cls.__name__
     params = dict(cfg.params or {})
+    body = {}
+    if cls.needs_body:
+        if voxels is None:
+            raise ValueError(f"{cls_name} wires itself to the body: controllers.load needs voxels=, the body's lattice cells")
+        cells = [tuple(int(c) for c in v) for v in voxels]
+        if len(cells) != n_voxels or any(len(c) != 3 for c in cells):
+            raise ValueError(f"{cls_name}: voxels= must be {n_voxels} (x, y, z) cells, got {len(cells)}")
+        body["voxels"] = cells
     try:
         return cls(
             n_voxels,
@@ -199,6 +243,7 @@ def load(cfg: Any, n_voxels: int, control_period_s: float, allowed: Collection[s
             delta_s_m=cfg.delta_s_m,
             frequency_hz=cfg.frequency_hz,
             control_period_s=control_period_s,
+            **body,
             **params,
         )
     except TypeError as e:

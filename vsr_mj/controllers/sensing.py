@@ -8,7 +8,7 @@ import numpy as np
 
 from vsr_mj import kernels
 from vsr_mj.config import ConfigError
-from vsr_mj.controllers import Controller, Policy, SearchSpace
+from vsr_mj.controllers import Controller, Policy, network_space, split_layers
 
 
 def hidden_units(n_voxels: int, ratio: float = 0.65) -> int:
@@ -31,7 +31,6 @@ class Sensing(Controller):
     """
 
     uses_sensing = True
-    WEIGHT_BOX = 10.0  # search_space: weights and biases on [-10, 10] x init_range (the engine's evolved ones reach 5.1)
 
     def __init__(self, n_voxels: int, *, hidden_ratio: float = 0.65, init_range: float = 1.0, **common):
         super().__init__(n_voxels, **common)
@@ -49,23 +48,18 @@ class Sensing(Controller):
         return h * self.n_inputs + h + n * h + n
 
     def search_space(self):
-        """Weights and biases on [-WEIGHT_BOX, WEIGHT_BOX] x init_range, scale init_range."""
-        box, n = self.WEIGHT_BOX * self.init_range, self.n_params
-        return SearchSpace(np.full(n, -box), np.full(n, box), np.full(n, self.init_range), np.zeros(n, dtype=bool))
+        """Weights and biases on [-10, 10] x init_range, scale init_range (`controllers.network_space`)."""
+        return network_space(self.n_params, self.init_range)
 
     def random(self, rng, size):
         return rng.uniform(-self.init_range, self.init_range, (size, self.n_params))
 
     def unpack(self, theta: np.ndarray):
         """Split (P, n_params) into W1 (P, h, 3n+1), b1 (P, h), W2 (P, n, h), b2 (P, n)."""
-        P, h, n, m = len(theta), self.h, self.n, self.n_inputs
-        cuts = np.cumsum([h * m, h, n * h])
-        w1, b1, w2, b2 = np.split(theta, cuts, axis=1)
-        return w1.reshape(P, h, m), b1, w2.reshape(P, n, h), b2
+        return split_layers(theta, self.h, self.n_inputs, self.n)
 
     def bind(self, theta):
-        theta = self.check(theta)
-        w1, b1, w2, b2 = (np.ascontiguousarray(a) for a in self.unpack(theta))
+        w1, b1, w2, b2 = self.unpack(self.check(theta))
         return _MLPPolicy(w1, b1, w2, b2, self.s0, self.delta_s, 2.0 * np.pi * self.frequency_hz * self.dt)
 
 
