@@ -395,3 +395,14 @@ def test_optimisers_compares_the_two_at_their_budget_and_plots_the_runs_curves(t
     assert len(printed) == 1 and "14 (9 / 14)" in printed[0]
     assert set(optimisers.curves(sweep)) == {("worm", "sensing", "afpo"), ("worm", "sensing", "cmaes")}
     assert (tmp_path / "o.png").stat().st_size > 0
+
+
+def test_optimisers_compares_two_controllers_the_same_way():
+    from benchmarks import optimisers
+
+    base = dict(env="even", physics="voxelyze", sim="fast", n_pop="4", n_gen="2", morph="tripod", evaluations="14", simulations="9")
+    rows = [dict(base, controller=c, seed=str(i), fitness_mm=repr(f)) for c, fs in (("sensing", [1.0, 2.0]), ("distributed", [4.0, 6.0]))
+            for i, f in enumerate(fs)]  # fmt: skip
+    (cell,) = optimisers.compare(rows, "controller", "sensing", "distributed")
+    assert cell["ea"] == "afpo" and (cell["sensing_n"], cell["distributed_n"]) == (2, 2)  # no ea column: AFPO's runs
+    assert cell["ratio"] == pytest.approx(5.0 / 1.5)
