@@ -13,6 +13,7 @@ from vsr_mj.build import build
 DATA = Path(__file__).resolve().parent.parent / "docs" / "data"
 TABLE = DATA / "paper_protocol.csv"
 OPTIMISERS = DATA / "optimisers.csv"  # benchmarks/optimisers.py: CMA-ES against AFPO
+DISTRIBUTED = DATA / "distributed.csv"  # benchmarks/optimisers.py --by controller: distributed against centralised sensing
 
 
 def rows(table: Path = TABLE) -> list[dict]:
@@ -23,10 +24,21 @@ def rows(table: Path = TABLE) -> list[dict]:
 def first_of_each_cell() -> list[dict]:
     """The first run of every morph x controller x env x physics x sim (x ea) of each table (one evaluation each)."""
     seen = {}
-    for table in (TABLE, OPTIMISERS):
+    for table in (TABLE, OPTIMISERS, DISTRIBUTED):
         for r in rows(table):
             seen.setdefault((table.name, r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")), r)
     return list(seen.values())
+
+
+def test_the_distributed_table_compares_both_sensing_controllers_on_every_body_at_one_budget():
+    cells = {}
+    for r in rows(DISTRIBUTED):
+        assert r["status"] == "complete" and r["ea"] == "afpo"
+        cells.setdefault(r["morph"], {}).setdefault(r["controller"], []).append(r)
+    assert set(cells) == {"worm", "biped", "tripod"}
+    for by_controller in cells.values():
+        assert set(by_controller) == {"sensing", "distributed"} and all(len(v) >= 3 for v in by_controller.values())
+        assert len({r["evaluations"] for v in by_controller.values() for r in v}) == 1
 
 
 def test_the_optimisers_table_compares_them_at_the_same_number_of_evaluations():
