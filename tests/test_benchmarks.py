@@ -14,6 +14,8 @@ import re
 import pytest
 from conftest import cli
 
+from vsr_mj.report.tables import write_rows_csv
+
 pytestmark = pytest.mark.slow
 
 
@@ -339,11 +341,7 @@ def test_protocol_compares_each_cell_with_the_engine_and_answers_rq1(tmp_path, c
     rows = [dict(base, morph=r["morph"], controller=r["controller"], seed=str(i), fitness_mm=repr(0.5 * float(r["voxelyze_mm"])))
             for i, r in enumerate(public)]  # fmt: skip
     rows.append(dict(base, morph="worm", controller="sensing", seed="9", fitness_mm="", sim="fast"))  # another cell, diverged
-    path = tmp_path / "runs.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    path = write_rows_csv(tmp_path / "runs.csv", rows)
     out = tmp_path / "cells.csv"
     assert protocol.main([str(path), "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
     printed = table(capsys.readouterr().out)
@@ -376,11 +374,7 @@ def test_optimisers_compares_the_two_at_their_budget_and_plots_the_runs_curves(t
     rows = [dict(base, controller="sensing", ea=ea, seed=str(i), fitness_mm=repr(f), evaluations="14", simulations=sims)
             for ea, fs, sims in (("afpo", [10.0, 11.0, 12.0], "9"), ("cmaes", [20.0, 21.0, 23.0], "14"))
             for i, f in enumerate(fs)]  # fmt: skip
-    path = tmp_path / "runs.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    path = write_rows_csv(tmp_path / "runs.csv", rows)
     sweep = tmp_path / "sweep"
     for ea in ("afpo", "cmaes"):  # two run folders of a tiny sweep, for the curves
         out = sweep / ea
