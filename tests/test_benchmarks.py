@@ -400,3 +400,12 @@ def test_optimisers_compares_two_controllers_the_same_way():
     (cell,) = optimisers.compare(rows, "controller", "sensing", "distributed")
     assert cell["ea"] == "afpo" and (cell["sensing_n"], cell["distributed_n"]) == (2, 2)  # no ea column: AFPO's runs
     assert cell["ratio"] == pytest.approx(5.0 / 1.5)
+
+
+def test_codesign_measures_a_mixed_generation_against_one_body(capsys):
+    from benchmarks import codesign
+
+    rows = codesign.main(["--pop", "4", "--grid", "3x1x2", "--n-sim", "50"])
+    assert [r["generation"] for r in rows] == ["mixed, robots built", "mixed, robots cached", "single body"]
+    assert rows[-1]["bodies"] == 1 and rows[0]["bodies"] >= 1 and all(r["us_voxel_step"] > 0 for r in rows)
+    assert len(table(capsys.readouterr().out)) == 3

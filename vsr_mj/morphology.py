@@ -253,3 +253,17 @@ def _components(arr: np.ndarray) -> list[list[int]]:
                     stack.append(j)
         comps.append(members)
     return comps
+
+
+def face_components(voxels: Iterable[Sequence[int]]) -> list[np.ndarray]:
+    """Face-connected parts of a voxel set.
+
+    Args:
+        voxels: (n, 3) integer lattice cells, any order, no duplicates.
+
+    Returns:
+        One int64 array of row indices per part, ascending; the parts ordered by their lowest row
+        index, so with sorted rows the first part holds the lowest cell.
+    """
+    arr = np.asarray(voxels, dtype=np.int64).reshape(-1, 3)
+    return [np.sort(np.asarray(c, dtype=np.int64)) for c in _components(arr)]
