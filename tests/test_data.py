@@ -14,6 +14,7 @@ DATA = Path(__file__).resolve().parent.parent / "docs" / "data"
 TABLE = DATA / "paper_protocol.csv"
 OPTIMISERS = DATA / "optimisers.csv"  # benchmarks/optimisers.py: CMA-ES against AFPO
 DISTRIBUTED = DATA / "distributed.csv"  # benchmarks/optimisers.py --by controller: distributed against centralised sensing
+DISTRIBUTED_PAPER = DATA / "distributed_paper.csv"  # the same at the paper's timestep
 
 
 def rows(table: Path = TABLE) -> list[dict]:
@@ -24,15 +25,16 @@ def rows(table: Path = TABLE) -> list[dict]:
 def first_of_each_cell() -> list[dict]:
     """The first run of every morph x controller x env x physics x sim (x ea) of each table (one evaluation each)."""
     seen = {}
-    for table in (TABLE, OPTIMISERS, DISTRIBUTED):
+    for table in (TABLE, OPTIMISERS, DISTRIBUTED, DISTRIBUTED_PAPER):
         for r in rows(table):
             seen.setdefault((table.name, r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")), r)
     return list(seen.values())
 
 
-def test_the_distributed_table_compares_both_sensing_controllers_on_every_body_at_one_budget():
+@pytest.mark.parametrize("table", [DISTRIBUTED, DISTRIBUTED_PAPER], ids=lambda t: t.stem)
+def test_the_distributed_table_compares_both_sensing_controllers_on_every_body_at_one_budget(table):
     cells = {}
-    for r in rows(DISTRIBUTED):
+    for r in rows(table):
         assert r["status"] == "complete" and r["ea"] == "afpo"
         cells.setdefault(r["morph"], {}).setdefault(r["controller"], []).append(r)
     assert set(cells) == {"worm", "biped", "tripod"}
