@@ -88,10 +88,11 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
             gravity[name] = gravity[env.evolution]  # names[0] is the evolution's, computed first
         else:
             gravity[name] = environment.scenario(checked.scenarios, name, n_sim, env.gravity_norm, checked.terrains, checked=True)
-    if capacity is not None:  # an evaluator simulates n_sim steps: can the robot reach its terrain in them?
+    if capacity is not None:
+        # An evaluator simulates n_sim steps: can the robot reach its terrain in them?
         used = {f"env.terrains.{n}": grounds[n] for n in names if n in checked.terrains and n != env.evolution}
         terrain.warn_if_out_of_reach({"env.terrain": ground, **used}, s0, n_sim, robot.control_period_s)
-    if capacity is not None:  # before the Batch is allocated: its rows, the evaluator's arrays, the population's parameters
+        # Before the Batch is allocated: its rows, the evaluator's arrays, the population's parameters.
         m = robot.model
         need = capacity * (8 * 16 * (m.nq + m.nv + m.nbody) + 4 * 8 * ctrl.n_params)
         what = f"{capacity:,} simulations (ea.n_pop + 1, or num_envs) of this {morph.n}-voxel robot and {ctrl.n_params} parameters each"

@@ -99,8 +99,7 @@ class _World:
         obs = np.empty((self.P, self.n_obs))
         obs[:, :-1] = self.senses.reshape(self.P, -1)
         obs[:, -1] = np.sin(self.omega_dt * self.k)
-        obs[~self.alive] = 0.0
-        return obs
+        return obs  # raw: `_observe` clips, normalises and zeroes the diverged copies
 
     def step(self, actions: np.ndarray, ids) -> tuple[np.ndarray, np.ndarray]:
         """Hold `actions` (P, n) for `repeat` control steps on the live copies among `ids` (indices or a slice).
