@@ -8,7 +8,8 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-out: null                # XML path; default outputs/export/<morph.name>.xml
+out: null                # XML path; default outputs/export/<morph.name>.xml (with run: <morph.name>-seed<seed>.xml)
+run: null                # a run folder: export its best body (best.json; an evolved body too) in that run's physics and sim
 
 hydra:
   output_subdir: null    # export writes only the XML

@@ -139,6 +139,13 @@ def group_options(group: str) -> list[str]:
     return sorted(p.stem for p in (ROOT / "conf" / group).glob("*.yaml"))
 
 
+def evolved_bodies() -> list[str]:
+    """The `morph` options whose body is evolved (`encoding:`), not fixed."""
+    import yaml
+
+    return [m for m in group_options("morph") if yaml.safe_load((ROOT / "conf" / "morph" / f"{m}.yaml").read_text()).get("encoding")]
+
+
 # ---------------------------------------------------------------------------- run folders, shared by the tests of records
 SMALL = ["experiment=smoke"]
 

@@ -405,7 +405,51 @@ def test_optimisers_compares_two_controllers_the_same_way():
 def test_codesign_measures_a_mixed_generation_against_one_body(capsys):
     from benchmarks import codesign
 
-    rows = codesign.main(["--pop", "4", "--grid", "3x1x2", "--n-sim", "50"])
-    assert [r["generation"] for r in rows] == ["mixed, robots built", "mixed, robots cached", "single body"]
+    rows = codesign.main(["--pop", "4", "--grid", "3x1x2", "--n-sim", "50", "--generations", "2"])
+    assert [r["generation"] for r in rows] == ["mixed, robots built", "mixed, robots cached", "AFPO generations 1..2 (mean)", "single body"]
     assert rows[-1]["bodies"] == 1 and rows[0]["bodies"] >= 1 and all(r["us_voxel_step"] > 0 for r in rows)
-    assert len(table(capsys.readouterr().out)) == 3
+    assert rows[0]["individuals"] == rows[1]["individuals"] <= 4  # the viable ones: only they are simulated
+    assert len(table(capsys.readouterr().out)) == 4
+
+
+def test_bodies_compares_evolved_bodies_with_the_best_fixed_one_at_one_budget(tmp_path, capsys):
+    from benchmarks import bodies
+
+    cols = ["run", "morph", "controller", "env", "sim", "ea", "n_pop", "n_gen", "seed", "status", "fitness_mm", "evaluations", "voxels"]
+    data = [
+        ("worm", "nonsensing", [100.0, 110.0], ""),
+        ("biped", "nonsensing", [150.0, 170.0], ""),
+        ("direct", "nonsensing", [200.0, 220.0, 240.0], "9"),
+        ("direct", "distributed", [50.0, 70.0], "5"),
+        ("worm", "distributed", [90.0, 80.0], ""),
+    ]
+    lines = [",".join(cols)]
+    for morph, ctrl, values, vox in data:
+        for seed, v in enumerate(values):
+            lines.append(f"{morph}/{ctrl}/seed{seed},{morph},{ctrl},even,fast,afpo,30,100,{seed},complete,{v},3130,{vox}")
+    lines.append("other/seed0,direct,nonsensing,even,paper,afpo,30,100,0,complete,999,3130,4")  # another setup: left out
+    path = tmp_path / "runs.csv"
+    path.write_text("\n".join(lines) + "\n")
+    cells = {(c["body"], c["controller"]): c for c in bodies.main([str(path), str(path)])}  # a table given twice counts once
+    d = cells["direct", "nonsensing"]
+    assert (d["runs"], d["mean_mm"], d["against"], d["voxels_mean"]) == (3, 220.0, "biped", 9.0)
+    assert d["p"] == pytest.approx(bodies.u_test([200.0, 220.0, 240.0], [150.0, 170.0]))
+    assert cells["direct", "distributed"]["against"] == "worm" and cells["biped", "nonsensing"]["voxels_min"] == 6
+    assert [c["body"] for c in cells.values()][:3] == ["worm", "biped", "direct"]  # fixed bodies first
+    assert len(table(capsys.readouterr().out)) == 5
+
+
+def test_padding_keeps_a_robots_addresses_and_compares_every_viable_body(capsys):
+    import numpy as np
+
+    from benchmarks import padding
+    from vsr_mj import morphology
+    from vsr_mj.robot import Robot
+
+    robot = Robot(morphology.builtin("worm"))
+    big = padding.padded(robot, 7)
+    assert big.model.nbody == robot.model.nbody + 3 and big.model.nq == robot.model.nq + 21
+    assert np.array_equal(big.model.key_qpos[big.rest_key][: robot.model.nq], robot.model.key_qpos[robot.rest_key])
+    out = padding.main(["--bodies", "6", "--pad", "8", "--n-sim", "30"])
+    # 30 steps: no voxel reaches another, so no contact and no solver: every body bit for bit
+    assert out["same"] >= 1 and out["different"] == [] and "bit for bit:" in capsys.readouterr().out

@@ -9,12 +9,14 @@ import pytest
 from conftest import compose_main
 
 from vsr_mj.build import build
+from vsr_mj.codesign import fixed_config
 
 DATA = Path(__file__).resolve().parent.parent / "docs" / "data"
 TABLE = DATA / "paper_protocol.csv"
 OPTIMISERS = DATA / "optimisers.csv"  # benchmarks/optimisers.py: CMA-ES against AFPO
 DISTRIBUTED = DATA / "distributed.csv"  # benchmarks/optimisers.py --by controller: distributed against centralised sensing
 DISTRIBUTED_PAPER = DATA / "distributed_paper.csv"  # the same at the paper's timestep
+CODESIGN = DATA / "codesign.csv"  # experiment=codesign (evolved bodies, with each best's body) and the fixed tripod it is compared with
 
 
 def rows(table: Path = TABLE) -> list[dict]:
@@ -25,7 +27,7 @@ def rows(table: Path = TABLE) -> list[dict]:
 def first_of_each_cell() -> list[dict]:
     """The first run of every morph x controller x env x physics x sim (x ea) of each table (one evaluation each)."""
     seen = {}
-    for table in (TABLE, OPTIMISERS, DISTRIBUTED, DISTRIBUTED_PAPER):
+    for table in (TABLE, OPTIMISERS, DISTRIBUTED, DISTRIBUTED_PAPER, CODESIGN):
         for r in rows(table):
             seen.setdefault((table.name, r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")), r)
     return list(seen.values())
@@ -41,6 +43,20 @@ def test_the_distributed_table_compares_both_sensing_controllers_on_every_body_a
     for by_controller in cells.values():
         assert set(by_controller) == {"sensing", "distributed"} and all(len(v) >= 3 for v in by_controller.values())
         assert len({r["evaluations"] for v in by_controller.values() for r in v}) == 1
+
+
+def test_the_codesign_table_holds_every_encoding_and_controller_at_the_fixed_bodies_budget():
+    cells = {}
+    for r in rows(CODESIGN):
+        assert r["status"] == "complete" and r["ea"] == "afpo" and r["env"] == "even" and r["sim"] == "fast"
+        assert (r["n_pop"], r["n_gen"], r["evaluations"]) == ("30", "100", "3130")  # those of optimisers.csv and distributed.csv
+        cells.setdefault((r["morph"], r["controller"]), []).append(r)
+        if r["morph"] in ("direct", "cppn"):
+            assert len(json.loads(r["body"])) == int(r["voxels"]) >= 2
+    for morph in ("direct", "cppn"):
+        for controller in ("nonsensing", "distributed"):
+            assert len({r["seed"] for r in cells[morph, controller]}) >= 3
+    assert len(cells["tripod", "nonsensing"]) >= 3  # the fixed body the other tables lack
 
 
 def test_the_optimisers_table_compares_them_at_the_same_number_of_evaluations():
@@ -74,7 +90,10 @@ def test_a_best_re_evaluates_from_its_row(row):
     over = [f"morph={row['morph']}", f"controller={row['controller']}", f"env={row['env']}", f"physics={row['physics']}"]
     over += [f"ea={row.get('ea', 'afpo')}"]
     over += [f"sim={row['sim']}", f"seed={row['seed']}", f"ea.n_pop={row['n_pop']}", f"ea.n_gen={row['n_gen']}"]
-    parts = build(compose_main(over), 1)
+    cfg = compose_main(over)
+    if row.get("body"):  # an evolved body: the fixed one its best.json holds
+        cfg = fixed_config(cfg, json.loads(row["body"]))
+    parts = build(cfg, 1)
     theta = np.array([json.loads(row["theta"])])
     assert parts.evaluator.evaluate(theta, parts.gravity[parts.evolution]).fitness_mm[0] == float(row["fitness_mm"])
     for name in parts.validation:

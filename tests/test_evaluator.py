@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import compose_main, group_options
+from conftest import compose_main, evolved_bodies, group_options
 
 from vsr_mj.build import build
 
@@ -101,7 +101,8 @@ def test_an_unstable_individual_is_flagged_and_others_are_unaffected():
     assert b.evaluator.n_diverged == 1
 
 
-COMBOS = list(itertools.product(group_options("morph"), group_options("env"), group_options("controller")))
+FIXED = [m for m in group_options("morph") if m not in evolved_bodies()]  # evolved ones: tests/test_codesign_run.py
+COMBOS = list(itertools.product(FIXED, group_options("env"), group_options("controller")))
 
 
 @pytest.mark.parametrize("morph, env, controller", COMBOS)

@@ -236,6 +236,10 @@ class Encoding(abc.ABC):
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) finite (n_genes,) arrays: the box AFPO clips mutants to and random genomes are drawn from."""
 
+    def periodic(self) -> np.ndarray:
+        """(n_genes,) bool: genes whose effect repeats with their box's width (none, unless an encoding says so)."""
+        return np.zeros(self.n_genes, dtype=bool)
+
     def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """(size, n_genes) genomes drawn uniformly from `bounds()`."""
         lo, hi = self.bounds()
@@ -310,6 +314,10 @@ class Direct(Encoding):
         lo = np.tile([-1.0, 0.0, -1.0], self.grid.n_cells)
         hi = np.tile([1.0, TWO_PI, 1.0], self.grid.n_cells)
         return lo, hi
+
+    def periodic(self):
+        """The phase genes: a phase and that phase + 2 pi are one body."""
+        return np.tile([False, True, False], self.grid.n_cells)
 
     def _express(self, genome):
         g = genome.reshape(self.grid.n_cells, self.GENES_PER_CELL)

@@ -12,10 +12,13 @@ share a body (`Body.key`) and simulates each group on one Batch of that body's r
 their evaluators are built once per distinct body and kept in a cache of the `cache` most
 recently used. Fitness is the evaluator's: the CoM's displacement along +x (mm) in the
 evolution scenario of a config of the even or uneven surface (a terrain is drawn for a body's
-length: not yet for co-design).
+length: not for co-design).
 
-Not yet: a CLI experiment, records (best.json with the body), render, report, export and the
-Gymnasium env for evolved bodies (issue 25).
+A run co-designs when its `morph` has an `encoding` (conf/morph/direct.yaml, cppn.yaml;
+`python -m vsr_mj.main morph=direct controller=nonsensing`, `experiment=codesign`): the problem
+is then the EA's search space (`n_params`, `bounds`, `random`, `search_space`), and the run's
+best is written as a fixed body (`fixed_config`) with its controller's parameters, so that
+best.json replays, renders, exports and makes a Gymnasium env like any run's.
 """
 
 from __future__ import annotations
@@ -25,12 +28,69 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
+from omegaconf import OmegaConf
 
-from vsr_mj import bodies, config, controllers, environment, morphology
+from vsr_mj import bodies, config, controllers, cores, environment, morphology
+from vsr_mj.controllers import InvalidParameters, SearchSpace
 from vsr_mj.evaluator import WORST_FITNESS, Evaluator
 from vsr_mj.robot import Robot
 
 CONTROLLERS = ("nonsensing", "distributed")  # the controllers that fit any body
+DEFAULT_GRID = (5, 1, 4)  # side-view bodies like the paper's, up to 20 voxels
+
+
+def is_codesign(cfg) -> bool:
+    """Whether a config's body is evolved (its `morph` has an `encoding`)."""
+    return cfg.morph.get("encoding") is not None
+
+
+def encoding_of(morph, *, key: str = "morph") -> bodies.Encoding:
+    """The encoding a `morph` node with `encoding` names, on its `grid` (default 5x1x4).
+
+    Raises:
+        ConfigError: naming `morph.<key>` of a bad encoding, grid, min_voxels or n_hidden.
+    """
+    name = morph.get("encoding")
+    params = {"min_voxels": morph.get("min_voxels", 2)}
+    if morph.get("n_hidden") is not None:
+        if name != "cppn":
+            raise config.ConfigError(f"{key}.n_hidden: only the cppn encoding has hidden units; remove it for {name!r}")
+        params["n_hidden"] = morph.get("n_hidden")
+    grid = morph.get("grid")
+    grid = DEFAULT_GRID if grid is None else list(grid)
+    return bodies.encoding(name, grid, key=key, **params)
+
+
+def check_config(cfg, ground, terrains) -> None:
+    """The co-design part of `config.check_main`: the body's keys, a controller that fits any body, no terrain.
+
+    Raises:
+        ConfigError: naming the key.
+    """
+    m = cfg.morph
+    for k in ("layers", "voxels"):
+        if m.get(k) is not None:
+            raise config.ConfigError(f"morph.{k}: an evolved body (morph.encoding={m.encoding}) has no fixed {k}; remove morph.{k}")
+    if cfg.controller.name not in CONTROLLERS:
+        raise config.ConfigError(
+            f"controller: {cfg.controller.name!r} is for one body; an evolved body (morph.encoding={m.encoding}) "
+            f"takes one of {', '.join(CONTROLLERS)}"
+        )
+    if ground is not None or any(t is not None for t in terrains.values()):
+        raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
+    encoding_of(m)
+
+
+def fixed_config(cfg, voxels, name: str | None = None):
+    """`cfg` with its evolved body replaced by the fixed one of `voxels` ((n, 3) cells, e.g.
+    `Body.voxels`, or a runs table's `body` column): what best.json records.
+
+    The result builds with `vsr_mj.build.build` like any morphology of one's own (the
+    morphology keeps the run's `morph.name`).
+    """
+    d = OmegaConf.to_container(cfg, resolve=True)
+    d["morph"] = {"name": name or cfg.morph.name, "voxels": np.asarray(voxels, dtype=np.int64).tolist()}
+    return OmegaConf.merge(OmegaConf.structured(config.MainConfig), d)
 
 
 @dataclasses.dataclass
@@ -54,9 +114,13 @@ class CodesignProblem:
     """Evaluate co-design genomes (module docstring).
 
     Args:
-        overrides: Hydra overrides of the world (physics, sim, env, controller; `morph` is unused).
+        overrides: Hydra overrides of the world (physics, sim, env, controller, and `morph=direct`
+            or `morph=cppn` with its keys for the body's encoding).
+        cfg: a composed (or checked) config instead of `overrides`: a run's.
         encoding: `direct` or `cppn` (`vsr_mj.bodies.ENCODINGS`); grid: its bounding grid, e.g.
-            (5, 1, 4) or "5x1x4"; encoding_params: more arguments of the encoding (min_voxels, n_hidden).
+            (5, 1, 4) or "5x1x4"; encoding_params: more arguments of the encoding (min_voxels,
+            n_hidden). Given any of them, they are the encoding (default direct on 5x1x4);
+            given none, the config's `morph` is, where it has an `encoding`.
         cache: robots (with their evaluators) kept between calls.
         capacity: the largest group of one body simulated at once.
         nthread: Batch threads.
@@ -69,26 +133,32 @@ class CodesignProblem:
         self,
         overrides: Sequence[str] = (),
         *,
-        encoding: str = "direct",
-        grid=(5, 1, 4),
+        cfg=None,
+        encoding: str | None = None,
+        grid=None,
         encoding_params: dict | None = None,
         cache: int = 64,
         capacity: int = 32,
         nthread: int | None = 1,
     ):
-        self.config = cfg = config.compose(list(overrides))
-        checked = config.check_main(cfg)
+        checked = config.check_main(cfg if cfg is not None else config.compose(list(overrides)))
+        self.config = cfg = checked.cfg
         if cfg.controller.name not in CONTROLLERS:
             raise config.ConfigError(
                 f"controller: {cfg.controller.name!r} does not fit any body; co-design takes one of {', '.join(CONTROLLERS)}"
             )
         if checked.terrain is not None or checked.terrains:
-            raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; co-design runs on the even or uneven surface for now")
+            raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
         for key, v in (("cache", cache), ("capacity", capacity)):
             if not config.is_integer(v) or v < 1:
                 raise config.ConfigError(f"{key}: must be an integer >= 1, got {v!r}")
-        self.encoding = bodies.encoding(encoding, grid, key="codesign", **(encoding_params or {}))
+        if encoding is None and grid is None and encoding_params is None and is_codesign(cfg):
+            self.encoding = encoding_of(cfg.morph)  # the run's: morph.encoding, grid, min_voxels, n_hidden
+        else:
+            grid = DEFAULT_GRID if grid is None else grid
+            self.encoding = bodies.encoding(encoding or "direct", grid, key="codesign", **(encoding_params or {}))
         self._checked, self._capacity, self._nthread, self._cache_size = checked, int(capacity), nthread, int(cache)
+        self.nthread = nthread or checked.sim.nthread or cores.usable_cores()
         self._cache: collections.OrderedDict[bytes, Evaluator] = collections.OrderedDict()
         self.n_body_genes = self.encoding.n_genes
         two = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="probe"), checked.physics, checked.sim)
@@ -96,13 +166,54 @@ class CodesignProblem:
         self._probe = self._controller(two.morph.voxels)  # the controller on any body: its genes, s0, delta_s
         self.n_controller_genes = 0 if cfg.controller.name == "nonsensing" else self._probe.n_params
         self.n_genes = self.n_body_genes + self.n_controller_genes
+        # Before any Batch is allocated: the cached robots' rows at the grid's worst body, the genomes.
+        n = self.encoding.grid.n_cells
+        need = self._cache_size * self._capacity * 8 * 16 * (7 + 6 + 1) * n + 4 * 8 * self._capacity * self.n_genes
+        what = f"{self._cache_size} cached robots of up to {n} voxels ({self.encoding.grid.nx}x{self.encoding.grid.ny}x{self.encoding.grid.nz}), {self._capacity} simulations each,"
+        cores.check_memory(need, what, "use a smaller morph.grid or ea.n_pop")
         lo, hi = self.encoding.bounds()
+        scale, periodic = (hi - lo) / 2.0, self.encoding.periodic()
         if self.n_controller_genes:
             space = self._probe.search_space()
             lo, hi = np.concatenate([lo, space.lower]), np.concatenate([hi, space.upper])
+            scale, periodic = np.concatenate([scale, space.scale]), np.concatenate([periodic, space.periodic])
         self.lower, self.upper = lo, hi
+        self._space = SearchSpace(lo, hi, scale, periodic)
         self.n_sim = checked.sim.n_sim
         self.gravity = environment.scenario(checked.scenarios, cfg.env.evolution, self.n_sim, cfg.env.gravity_norm, {}, checked=True)
+
+    # ------------------------------------------------ the EA's search space (a controller's interface)
+    @property
+    def n_params(self) -> int:
+        """|genome|: body genes, then controller genes."""
+        return self.n_genes
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The finite box AFPO clips mutants to: the encoding's, then the controller's search box."""
+        return self.lower, self.upper
+
+    def search_space(self) -> SearchSpace:
+        """The box of `bounds`, a scale per gene (half a body gene's range; the controller's scale), the phases periodic."""
+        return self._space
+
+    def describe(self) -> str:
+        """A one-line summary for logs."""
+        g = self.encoding.grid
+        return (
+            f"{self.encoding.name} bodies in a {g.nx}x{g.ny}x{g.nz} grid with a {self.config.controller.name} controller, "
+            f"|genome| = {self.n_genes} ({self.n_body_genes} body + {self.n_controller_genes} controller genes)"
+        )
+
+    def check(self, genomes: np.ndarray) -> np.ndarray:
+        """`genomes` as a float (P, n_genes) array, or InvalidParameters naming what is wrong."""
+        g = np.asarray(genomes, dtype=np.float64)
+        if g.ndim != 2 or g.shape[1] != self.n_genes:
+            raise InvalidParameters(f"co-design: expected genomes of shape (P, {self.n_genes}), got {g.shape}")
+        bad = np.argwhere(~np.isfinite(g))
+        if len(bad):
+            p, j = bad[0]
+            raise InvalidParameters(f"co-design: gene {j} of genome {p} is {g[p, j]}; a genome must be finite")
+        return g
 
     def _controller(self, voxels: np.ndarray) -> controllers.Controller:
         return controllers.load(self.config.controller, len(voxels), self.control_period_s, voxels=voxels)
@@ -136,6 +247,32 @@ class CodesignProblem:
         out = np.empty(2 * body.n)
         out[0::2], out[1::2] = s0 + body.offset * ds, body.phase
         return out
+
+    def best(self, genome: np.ndarray):
+        """A run's best genome as a fixed body: (body, its controller's theta (1, n_params), the fixed config)."""
+        body = self.encoding.decode(np.asarray(genome)[: self.n_body_genes])
+        if not body.viable:
+            raise config.ConfigError(
+                f"morph.min_voxels: no body of the run had {self.encoding.min_voxels} voxels or more (the best has {body.n}): nothing to record"
+            )
+        return body, self.theta(body, np.asarray(genome))[None], fixed_config(self.config, body.voxels)
+
+    def record(self, body: bodies.Body, genome: np.ndarray) -> dict:
+        """best.json's `body`: how the best body came from its genome."""
+        e = self.encoding
+        return {
+            "encoding": e.name,
+            "grid": list(e.grid.shape),
+            "min_voxels": e.min_voxels,
+            "n_hidden": getattr(e, "n_hidden", None),
+            "n_body_genes": self.n_body_genes,
+            "genome": np.asarray(genome, dtype=np.float64).tolist(),
+            "voxels": body.n,
+            "dropped": body.dropped,
+            "origin": list(body.origin),
+            "phase": body.phase.tolist(),
+            "offset": body.offset.tolist(),
+        }
 
     def evaluate(self, genomes: np.ndarray) -> Result:
         """Decode, group by body, simulate each group on its robot's Batch (module docstring)."""

@@ -171,11 +171,18 @@ def validate(cfg: Any, schema: type, prefix: str = "", skip: Collection[str] = (
 
 @dataclasses.dataclass
 class MorphConfig:
-    """A morphology: exactly one of `layers` (ASCII side views) or `voxels` (coordinates)."""
+    """A morphology: exactly one of `layers` (ASCII side views) or `voxels` (coordinates); or,
+    with `encoding`, a body evolved with its controller (`vsr_mj.codesign`, conf/morph/direct.yaml
+    and cppn.yaml): `encoding` direct or cppn (`vsr_mj.bodies`), inside the bounding `grid`
+    [nx, ny, nz] cells, at least `min_voxels` voxels, `n_hidden` the CPPN's hidden units (null: 8)."""
 
     name: str = MISSING
     layers: Optional[List[List[str]]] = None
     voxels: Optional[List[List[int]]] = None
+    encoding: Optional[str] = None
+    grid: Optional[List[int]] = None
+    min_voxels: int = num(2, ge=2)
+    n_hidden: Optional[int] = num(None, ge=1)
 
 
 @dataclasses.dataclass
@@ -340,6 +347,7 @@ class ExportConfig:
     physics: PhysicsConfig = MISSING
     sim: SimConfig = MISSING
     out: Optional[str] = None  # XML path; default outputs/export/<morph.name>.xml
+    run: Optional[str] = None  # a run folder: export its best body (best.json) instead of `morph`
 
 
 def ea_suffix(name: str) -> str:
@@ -554,6 +562,10 @@ def check_main(cfg: Any) -> Checked:
     for k, v in (cfg.controller.params or {}).items():
         if _is_number(v) and not is_finite_number(v):
             raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")
+    if cfg.morph.get("encoding") is not None:
+        from vsr_mj import codesign  # bodies from a genome: checked here, before anything is built
+
+        codesign.check_config(cfg, ground, terrains)
     return Checked(cfg, physics, sim, ground, terrains, scenarios)
 
 

@@ -1,5 +1,8 @@
 """`python -m vsr_mj.export morph=tripod [out=PATH]`: write a robot and its arena as MJCF XML.
 
+`python -m vsr_mj.export run=DIR [out=PATH]` writes a run's best body instead (an evolved one
+too: `morph=direct`, `morph=cppn`), in the physics and sim of that run.
+
 Any Hydra override of the `morph`, `physics` and `sim` groups applies. The file loads with
 `mujoco.MjModel.from_xml_path` and opens in MuJoCo's viewer (`python -m mujoco.viewer
 --mjcf=PATH`); its keyframe `rest` holds every voxel at the rest side s0, and its bonds are the
@@ -26,14 +29,25 @@ config.register()
 
 
 def export(cfg: DictConfig) -> Path:
-    """Build the robot of a composed export config and write its MJCF; return the path."""
+    """Build the robot of a composed export config and write its MJCF; return the path.
+
+    With `run=DIR`, the robot is that run's best body (an evolved body too, `vsr_mj.codesign`)
+    in the physics and sim it was evolved in, read from DIR/best.json.
+    """
     from vsr_mj.robot import Robot
 
     physics, sim = config.check_export(cfg)
-    out = Path(cfg.out) if cfg.out else Path("outputs") / "export" / f"{cfg.morph.name}.xml"
+    morph_cfg, name = cfg.morph, cfg.morph.name
+    if cfg.run is not None:
+        from vsr_mj.replay import best_config
+
+        _, run_cfg = best_config(Path(cfg.run))
+        physics, sim = config.to_object(run_cfg.physics, config.PhysicsConfig), config.to_object(run_cfg.sim, config.SimConfig)
+        morph_cfg, name = run_cfg.morph, f"{run_cfg.morph.name}-seed{run_cfg.seed}"
+    out = Path(cfg.out) if cfg.out else Path("outputs") / "export" / f"{name}.xml"
     if out.suffix.lower() != ".xml" or out.is_dir():
         raise config.ConfigError(f"out: {str(out)!r} must be the path of an .xml file")
-    morph = morphology.from_config(cfg.morph)
+    morph = morphology.from_config(morph_cfg)
     robot = Robot(morph, physics, sim)
     return robot.export(out)
 

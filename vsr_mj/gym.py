@@ -5,6 +5,7 @@
 
     env = gymnasium.make("vsr_mj/VoxelRobot-v0", overrides=["morph=biped", "env=hilly"])
     envs = gymnasium.make_vec("vsr_mj/VoxelRobot-v0", num_envs=32, vectorization_mode="vector_entry_point")
+    env = vsr_mj.gym.VoxelRobotEnv.from_run("outputs/direct-even-nonsensing/seed0")  # a run's best body
 
 The world is the one `python -m vsr_mj.main` composes from the same Hydra overrides (morph,
 physics, sim, env: its evolution scenario's gravity and its terrain), stepped by the evaluator's
@@ -215,6 +216,13 @@ def _spaces(world: _World, normalized: bool, dtype) -> tuple[Observations, space
     return layout, layout.space(dtype), act
 
 
+def _run_config(run_dir):
+    """The world of a run's best (`vsr_mj.replay.best_config`): its body (an evolved one as fixed voxels), physics, sim, env."""
+    from vsr_mj.replay import best_config
+
+    return best_config(run_dir)[1]
+
+
 class VoxelRobotEnv(gymnasium.Env):
     """One voxel robot (see the module docstring).
 
@@ -251,6 +259,12 @@ class VoxelRobotEnv(gymnasium.Env):
         self.observations, self.observation_space, self.action_space = _spaces(self._world, normalize_obs, observation_dtype)
         self.render_mode, self._size, self._renderer = render_mode, (width, height), None
         self.robot = self._world.robot
+
+    @classmethod
+    def from_run(cls, run_dir, **kwargs) -> VoxelRobotEnv:
+        """The env of a run's best body, in the world it was evolved in (its best.json), e.g. a
+        co-design run's evolved body; `kwargs` as the constructor's (not `overrides`, `cfg`)."""
+        return cls(cfg=_run_config(run_dir), **kwargs)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -318,6 +332,11 @@ class VoxelRobotVectorEnv(VectorEnv):
         self.render_mode, self._size, self._renderer = render_mode, (width, height), None
         self._done = np.zeros(self.num_envs, dtype=bool)
         self.robot = self._world.robot
+
+    @classmethod
+    def from_run(cls, run_dir, num_envs: int = 1, **kwargs) -> VoxelRobotVectorEnv:
+        """`num_envs` copies of a run's best body in its world (`VoxelRobotEnv.from_run`)."""
+        return cls(num_envs, cfg=_run_config(run_dir), **kwargs)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from vsr_mj import checkpoint, config, gl, records, render, sweep
+from vsr_mj import checkpoint, codesign, config, gl, records, render, sweep
 from vsr_mj.build import build
 from vsr_mj.cli import (
     EXIT_CONFIG,
@@ -95,16 +95,25 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
     ck = checkpoint.read(ck_path, fp) if has_checkpoint else None
     nthread = job_threads(cfg)
-    parts = build(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
-    ctrl, evaluator = parts.controller, parts.evaluator
+    if codesign.is_codesign(cfg):  # bodies and brains: the genome space is the problem's
+        parts = ctrl = codesign.CodesignProblem(cfg=checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
+
+        def evaluate(genomes):
+            r = ctrl.evaluate(genomes)
+            return r.fitness_mm, r.diverged
+
+    else:
+        parts = build(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
+        ctrl, evaluator = parts.controller, parts.evaluator
+        g_evo = parts.gravity[parts.evolution]
+
+        def evaluate(theta):
+            ev = evaluator.evaluate(theta, g_evo)
+            return ev.fitness_mm, ev.diverged
+
     restored = ck.restore(ck_path, cfg, ctrl) if ck is not None else None
     for name, text in extra.items():  # everything checked: the first write
         records.write_text(out / name, text)
-    g_evo = parts.gravity[parts.evolution]
-
-    def evaluate(theta):
-        ev = evaluator.evaluate(theta, g_evo)
-        return ev.fitness_mm, ev.diverged
 
     ea = optimiser(cfg.ea, ctrl, evaluate)
     if ck is not None and hasattr(ea, "restore"):  # CMA-ES: its state, replayed from the checkpoint
@@ -120,7 +129,7 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
             cfg.ea.name,
             ctrl.describe(),
             ctrl.n_params,
-            evaluator.nthread,
+            ctrl.nthread if parts is ctrl else parts.evaluator.nthread,
             out,
         )
         t0 = time.perf_counter()
@@ -165,9 +174,17 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
     Raises:
         RunDiverged: every evaluation diverged (after writing the records).
     """
+    fp = fingerprint(cfg)  # the run's (an evolved body's config is replaced by the best body's below)
     b = ea.best(pop, rng)
     theta = pop.theta[b : b + 1]
     fitness, age = float(pop.fitness[b]), int(pop.age[b])
+    body = None
+    if isinstance(parts, codesign.CodesignProblem):  # the best genome as a fixed body and its controller's theta
+        problem = parts
+        decoded, theta, fixed = problem.best(pop.theta[b])
+        body = problem.record(decoded, pop.theta[b])
+        cfg = OmegaConf.merge(fixed, {"resume": cfg.resume})
+        parts = build(cfg, capacity=1, nthread=1)
     ev = parts.evaluator
     trajectories, validation = {}, {}
     replay = ev.evaluate(theta, parts.gravity[parts.evolution], record_com=cfg.record_trajectories)
@@ -198,6 +215,7 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
         seed=cfg.seed,
         evolution_scenario=parts.evolution,
         config=resolved,
+        body=body,
     ).write(out / records.BEST)
     wall = history[-1]["wall_s"]
     diverged = sum(h["diverged"] for h in history)
@@ -212,6 +230,8 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
     status = "complete" if np.isfinite(fitness) else "diverged"
     if status == "diverged":
         summary = f"{label}: every one of the {ea.evaluations} evaluations diverged: no result (try a smaller sim.timestep_s)"
+    if body is not None:
+        summary = summary.replace(" (age", f" with {body['voxels']} voxels (age", 1)
     result = records.Result(
         status=status,
         summary=summary,
@@ -222,7 +242,7 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
         simulations=ea.simulations,
         diverged=diverged,
         wall_s=wall,
-        fingerprint=records.digest(fingerprint(cfg)),
+        fingerprint=records.digest(fp),
     )
     result.write(out / records.RESULT)
     if status == "diverged":

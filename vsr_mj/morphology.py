@@ -210,9 +210,16 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
 def from_config(cfg) -> Morphology:
     """Build a morphology from a `morph` config node (keys name, layers, voxels).
 
-    Exactly one of `layers` and `voxels` must be given.
+    Exactly one of `layers` and `voxels` must be given. A node with `encoding` (an evolved body)
+    has no voxels until its genome is decoded: `vsr_mj.codesign` builds it; this refuses it.
     """
     name = cfg.get("name") or "custom"
+    if cfg.get("encoding") is not None:
+        raise MorphologyError(
+            f"morph: {name!r} is a body evolved with its controller (morph.encoding={cfg.get('encoding')}); "
+            "it has no fixed voxels: `python -m vsr_mj.main` evolves it, and a run's best.json holds the best body "
+            "(vsr_mj.render, vsr_mj.export run=DIR and VoxelRobotEnv.from_run read it)"
+        )
     layers, voxels = cfg.get("layers"), cfg.get("voxels")
     if (layers is None) == (voxels is None):
         raise MorphologyError(

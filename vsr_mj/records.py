@@ -60,8 +60,17 @@ VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
 # Keys added after runs were made, with the value that means what the code did before them: at
 # that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
 # grouped) with it. `physics.command_acts` came on 2026-12-17 (`same_step` is the earlier order),
-# `ea.name` and `ea.sigma0` with `ea=cmaes` the same day (AFPO, no sigma0).
-LEGACY = {"physics.command_acts": "same_step", "ea.name": "afpo", "ea.sigma0": None}
+# `ea.name` and `ea.sigma0` with `ea=cmaes` the same day (AFPO, no sigma0), and `morph`'s keys of
+# an evolved body with `vsr_mj.codesign` after them (a fixed body has none).
+LEGACY = {
+    "physics.command_acts": "same_step",
+    "ea.name": "afpo",
+    "ea.sigma0": None,
+    "morph.encoding": None,
+    "morph.grid": None,
+    "morph.min_voxels": 2,
+    "morph.n_hidden": None,
+}
 
 
 def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:
@@ -390,9 +399,15 @@ class Best:
     seed: int
     evolution_scenario: str
     config: dict  # the resolved config (without `resume`): rebuilds robot, controller, scenario
+    # An evolved body's genome and decoding (`vsr_mj.codesign.CodesignProblem.record`); absent for
+    # a fixed body. `morph` and `config` then hold the decoded body as fixed voxels.
+    body: dict | None = None
 
     def write(self, path: Path) -> Path:
-        return write_json(path, dataclasses.asdict(self))
+        d = dataclasses.asdict(self)
+        if d["body"] is None:
+            del d["body"]  # a fixed body's best.json is as before
+        return write_json(path, d)
 
     @classmethod
     def read(cls, path: Path) -> Best:
@@ -430,7 +445,15 @@ class Result:
         return r
 
 
-_KINDS = {"str": str, "int": int, "float | None": (int, float, type(None)), "float": (int, float), "dict": dict, "list": list}
+_KINDS = {
+    "str": str,
+    "int": int,
+    "float | None": (int, float, type(None)),
+    "float": (int, float),
+    "dict": dict,
+    "dict | None": (dict, type(None)),
+    "list": list,
+}
 
 
 def _read_record(cls, path: Path, what: str):
@@ -440,6 +463,8 @@ def _read_record(cls, path: Path, what: str):
         raise RecordError(f"{path}: not {what} (not a JSON object)")
     values = {}
     for f in dataclasses.fields(cls):
+        if f.name not in d and f.default is not dataclasses.MISSING:
+            continue  # an optional field
         if f.name not in d:
             raise RecordError(f"{path}: not {what}: field {f.name} is missing")
         v = d[f.name]

@@ -45,6 +45,21 @@ class Replay:
     dt: float
 
 
+def best_config(run_dir: Path):
+    """(best.json's `records.Best`, its config as a `MainConfig`) of a run folder: the world its best
+    lived in, with its body as fixed voxels (an evolved body too), values only (`records.Best.read`).
+
+    Raises:
+        records.RecordError: best.json is missing, corrupt or not a best-individual record.
+    """
+    path = Path(run_dir) / records.BEST
+    best = records.Best.read(path)
+    try:
+        return best, OmegaConf.merge(OmegaConf.structured(MainConfig), best.config)
+    except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
+        raise records.RecordError(f"{path}: not a best-individual record ({str(e).splitlines()[0]})") from None
+
+
 def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Collection[str] = ()) -> Replay:
     """Re-simulate a run's best individual in `scenario` (default: its evolution scenario).
 
@@ -57,13 +72,12 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
     """
     run_dir = Path(run_dir)
     path = run_dir / records.BEST
-    best = records.Best.read(path)
+    best, cfg = best_config(run_dir)
     try:
-        cfg = OmegaConf.merge(OmegaConf.structured(MainConfig), best.config)
         theta = np.array([best.theta], dtype=np.float64)
         if theta.ndim != 2:
             raise ValueError("theta is not a list of numbers")
-    except (KeyError, TypeError, ValueError, OmegaConfBaseException) as e:
+    except (TypeError, ValueError) as e:
         raise records.RecordError(f"{path}: not a best-individual record ({str(e).splitlines()[0]})") from None
     try:
         scenario = check_name(

@@ -2,7 +2,7 @@
 
 from vsr_mj.report.behaviour import Panel, behaviour_panels, descriptor, embed, spread
 from vsr_mj.report.document import GroupTables, main, write_report
-from vsr_mj.report.figures import COLOURS, Curve, behaviour_figure, figure2, fitness_curves
+from vsr_mj.report.figures import COLOURS, Curve, behaviour_figure, best_runs, bodies_figure, draw_body, figure2, fitness_curves
 from vsr_mj.report.runs import (
     ABSENT,
     CELL,
@@ -57,9 +57,12 @@ __all__ = [
     "Sweep",
     "behaviour_figure",
     "behaviour_panels",
+    "best_runs",
+    "bodies_figure",
     "dedupe",
     "descriptor",
     "diverged_in",
+    "draw_body",
     "embed",
     "env_stem",
     "figure2",

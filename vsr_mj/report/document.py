@@ -16,7 +16,7 @@ from vsr_mj import records
 from vsr_mj.cli import EXIT_CONFIG, os_error
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
-from vsr_mj.report.figures import behaviour_figure, figure2
+from vsr_mj.report.figures import behaviour_figure, bodies_figure, figure2
 from vsr_mj.report.runs import SCENARIOS, Sweep, diverged_in, format_value, groups, label, load, order, split_keys
 from vsr_mj.report.tables import (
     env_stem,
@@ -47,9 +47,13 @@ seeds) and writes, into --out (default SWEEP_DIR/report):
   scenario): behaviour maps, the DFT magnitudes of the best's CoM x and z trajectories embedded in
   2-D by metric MDS, coloured by controller; behaviour.csv quantifies them: the mean pairwise
   descriptor distance within each controller's cloud and the distance between the clouds' centres;
+* bodies.png/.svg (where a run's body was evolved, `morph=direct` or `cppn`): the best body of
+  every cell, side view, with its distance and voxel count;
 * runs.csv: one row per finished run (all groups): morph, controller, env, the physics and sim
-  presets it matches ("custom" where none), n_pop, n_gen, seed, status, fitness_mm, the validation
-  distances (<scenario>_mm) and its best's theta as a JSON list, enough to re-evaluate the best;
+  presets it matches ("custom" where none), n_pop, n_gen, seed, status, fitness_mm, the best
+  body's voxel count, the validation distances (<scenario>_mm), an evolved best body's cells
+  (body, a JSON list; where the sweep has one) and its best's theta as a JSON list, enough to
+  re-evaluate the best;
 * report.md: all of it together, with the number of runs behind every cell, the runs that
   were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
 """
@@ -143,6 +147,8 @@ def _write_group(runs: list, out: Path, suffix: str, files: dict) -> GroupTables
     for env in ("even", *envs):
         for p in figure2(runs, env, out, suffix):
             files[p.name] = p
+    for p in bodies_figure(runs, out, suffix):
+        files[p.name] = p
     panels_of = {"even": behaviour_panels(runs, "even", lambda rs: ["fitness"])}
     for p in behaviour_figure(
         panels_of["even"], f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out
@@ -267,6 +273,7 @@ def _group_markdown(runs: list, t: GroupTables, files: dict, h: str, suffix: str
         ]
     figures = [("fig2_even", "Figure 2 (even)")] + [(f"fig2_{e}", f"Figure 2 ({e})") for e in t.table3] + [("fig5", "Figure 5")]
     figures += [(env_stem("fig6", e), "Figure 6" if e == "uneven" else f"Figure 6 ({e})") for e in t.table3]
+    figures += [("bodies", "The best body of each cell")]
     for stem, caption in figures:
         if f"{stem}{suffix}.png" in files:
             lines += [f"{h} {caption}", "", f"![{caption}]({stem}{suffix}.png)", ""]

@@ -1,4 +1,4 @@
-"""The report's figures: fitness curves (the paper's Figure 2) and behaviour maps (Figures 5 and 6), as PNG and SVG."""
+"""The report's figures: fitness curves (the paper's Figure 2), behaviour maps (Figures 5 and 6) and the best bodies, as PNG and SVG."""
 
 from __future__ import annotations
 
@@ -120,3 +120,59 @@ def behaviour_figure(panels: list[Panel], stem: str, title: str, out: Path) -> l
     )
     fig.tight_layout()
     return _save(fig, out, stem)
+
+
+def best_runs(runs: list) -> list:
+    """Per (env, morph, controller) cell, the run of the highest fitness among those kept (`kept_and_diverged`), in table order."""
+    out = []
+    for env in sorted({r.env for r in runs}):
+        sel = [r for r in runs if r.env == env and r.voxels]
+        for morph in order({r.morph for r in sel}, MORPHS):
+            for c in order({r.controller for r in sel if r.morph == morph}, CONTROLLERS):
+                kept, _ = kept_and_diverged([r for r in sel if r.morph == morph and r.controller == c])
+                if kept:
+                    out.append(max(kept, key=lambda r: (r.fitness, -r.seed)))
+    return out
+
+
+def draw_body(ax, voxels, colour: str = "tab:blue") -> None:
+    """A body's side view (x right, z up): a square per occupied (x, z) column, darker where more voxels stand behind it (y)."""
+    v = np.asarray(voxels, dtype=int).reshape(-1, 3)
+    xz, depth = np.unique(v[:, [0, 2]], axis=0, return_counts=True)
+    ny = int(v[:, 1].max()) + 1 if len(v) else 1
+    from matplotlib.patches import Rectangle
+
+    for (x, z), k in zip(xz, depth):
+        ax.add_patch(Rectangle((x, z), 1, 1, facecolor=colour, edgecolor="black", linewidth=0.8, alpha=0.35 + 0.65 * k / ny))
+    ext = v.max(axis=0) + 1 if len(v) else np.ones(3, dtype=int)
+    ax.set_xlim(-0.5, max(ext[0], ext[2]) + 0.5)
+    ax.set_ylim(-0.5, max(ext[0], ext[2]) + 0.5)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.axhline(0, color="0.4", linewidth=1.0)
+
+
+def bodies_figure(runs: list, out: Path, suffix: str = "") -> list[Path]:
+    """bodies<suffix>.png/.svg in `out`: the best body of every cell (`best_runs`), side view, with its
+    distance and voxel count; the paths ([] when no run's body was evolved: a sweep of fixed bodies
+    needs no picture of them)."""
+    if not any(r.evolved for r in runs):
+        return []
+    best = best_runs(runs)
+    if not best:
+        return []
+    plt = plots.pyplot()
+    cols = min(len(best), 6)
+    rows = -(-len(best) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.3 * cols, 2.6 * rows), squeeze=False)
+    for ax, r in zip(axes.flat, best):
+        draw_body(ax, r.voxels, COLOURS.get(r.controller, "tab:green"))
+        kind = "evolved" if r.evolved else "fixed"
+        ax.set_title(f"{r.morph} ({kind}), {r.controller}\n{r.fitness:.0f} mm, {r.n_voxels} voxels, seed {r.seed}", fontsize=7)
+    for ax in list(axes.flat)[len(best) :]:
+        ax.axis("off")
+    envs = ", ".join(sorted({r.env for r in best}))
+    fig.suptitle(f"The best body of each cell ({envs}; side view, x to the right; darker: more voxels along y)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, out, f"bodies{suffix}")

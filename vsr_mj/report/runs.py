@@ -66,6 +66,13 @@ class Run:
     theta: list | None = None  # best.json's parameters; None where it has none
     evaluations: int | None = None  # result.json's: the budget the run spent (the paper's count)
     simulations: int | None = None  # of those, how many were simulated (AFPO's unchanged children are not)
+    voxels: list | None = None  # best.json's body: its voxel cells (an evolved body's decoding)
+    evolved: bool = False  # the body was evolved with the controller (`vsr_mj.codesign`)
+
+    @property
+    def n_voxels(self) -> int | None:
+        """The best body's voxel count (None without best.json)."""
+        return None if self.voxels is None else len(self.voxels)
 
 
 @dataclasses.dataclass
@@ -107,6 +114,7 @@ def load(folder: Path) -> Sweep:
             continue
         try:
             result = records.Result.read(d / records.RESULT)
+            best = records.Best.read(d / records.BEST) if (d / records.BEST).exists() else None
             cfg = records.read_yaml(d / records.CONFIG)  # data: no interpolation is resolved
             fitness = result.fitness_mm
             env = check_name("env.name", cfg["env"]["name"])
@@ -123,9 +131,11 @@ def load(folder: Path) -> Sweep:
                 history=records.read_history(d / records.HISTORY) if (d / records.HISTORY).exists() else None,
                 trajectories=records.read_npz(d / records.TRAJECTORIES) if (d / records.TRAJECTORIES).exists() else {},
                 config=records.LEGACY | flatten(records.fingerprint(cfg, drop=("seed",))),  # a key left out at its legacy value has it
-                theta=records.Best.read(d / records.BEST).theta if (d / records.BEST).exists() else None,
+                theta=None if best is None else best.theta,
                 evaluations=result.evaluations,
                 simulations=result.simulations,
+                voxels=None if best is None else best.morph.get("voxels"),
+                evolved=best is not None and best.body is not None,
             )
         except (records.RecordError, KeyError, TypeError, ValueError, OSError) as e:
             problems.append((d, f"failed to read: {e}"))

@@ -214,6 +214,7 @@ RUN_COLUMNS = [
     "fitness_mm",
     "evaluations",
     "simulations",
+    "voxels",
 ]
 
 
@@ -259,8 +260,11 @@ def runs_table(runs: list, root: Path) -> list[dict]:
             fitness_mm=r.fitness,
             evaluations=r.evaluations,
             simulations=r.simulations,
+            voxels=r.n_voxels,
         )
         row |= {f"{s}_mm": r.validation.get(s, math.nan) for s in scenarios}
+        if any(x.evolved for x in runs):  # an evolved body: its cells, with theta enough to re-evaluate the best
+            row["body"] = json.dumps(r.voxels) if r.evolved else ""
         row["theta"] = "" if r.theta is None else json.dumps(r.theta)
         out.append(row)
     key = lambda x: (
