@@ -10,7 +10,7 @@ run's checkpoint (its encoding, grid and controller read from the run's config.y
 what the run's later generations evaluate. It is evaluated twice: the first call builds one
 robot per distinct body, the second finds them all in the cache. The single-body reference is
 the population's most common body, as many individuals of it as give the mixed generation's
-total voxel count (at least one, at most the Batch), on one Batch. Throughput is µs per
+total voxel count, on one Batch. Throughput is µs per
 voxel-step: the wall time over sum(voxels) x n_sim of the simulated individuals, on `--nthread`
 Batch threads. The ratio mixed (cached) / single is what issue 25 asks to keep within 1.5.
 
@@ -120,7 +120,7 @@ def main(argv=None) -> list[dict]:
     common = counts.most_common(1)[0][0]
     one = genomes[next(i for i in viable if bodies[i].key == common)]
     n_one = bodies[next(i for i in viable if bodies[i].key == common)].n
-    k = int(np.clip(round(vs / mixed.n_sim / n_one), 1, P))  # the same total voxel count
+    k = max(1, round(vs / mixed.n_sim / n_one))  # the same total voxel count
     single = make(k)
     s_first, s_cached, s_vs = measure(single, np.repeat(one[None], k, axis=0))
     rows = [

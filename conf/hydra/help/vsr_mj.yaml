@@ -8,10 +8,11 @@ header: |
   usage: ${hydra.help.app_name} [--config-dir DIR] [-m] [key=value ...]
 
   Evolves the controllers of voxel-based soft robots in MuJoCo: one evolutionary run (the paper's
-  Algorithm 1 and parameters by default; ea=cmaes for CMA-ES) or, with -m, a sweep of runs, one
-  per combination. A run writes its records (config.yaml, history.csv, checkpoint.json,
-  best.json, result.json, main.log) into its folder, outputs/<morph>-<env>-<controller>/seed<seed>
-  (-cmaes after <controller> for ea=cmaes), or hydra.run.dir=DIR.
+  Algorithm 1 and parameters by default; ea=cmaes for CMA-ES; morph=direct or morph=cppn evolves
+  the body too) or, with -m, a sweep of runs, one per combination. A run writes its records
+  (config.yaml, history.csv, checkpoint.json, best.json, result.json, main.log) into its folder,
+  outputs/<morph>-<env>-<controller>/seed<seed> (-cmaes after <controller> for ea=cmaes), or
+  hydra.run.dir=DIR.
 
   Common commands:
     one run (minutes): python -m vsr_mj.main morph=biped env=uneven controller=sensing
@@ -20,6 +21,7 @@ header: |
     a local sweep:     python -m vsr_mj.main -m morph=worm,biped seed=0,1,2 hydra/launcher=processes
     its config only:   python -m vsr_mj.main --cfg job morph=biped env=uneven
     its best's video:  python -m vsr_mj.render outputs/biped-uneven-sensing/seed0
+    body and brain:    python -m vsr_mj.main morph=direct controller=nonsensing sim=fast
     a sweep's report:  python -m vsr_mj.report multirun/DATE_TIME
 
   Exit status: 0 done; 1 a sweep with a failed job, Hydra's own errors (a typo'd key), a bug;
