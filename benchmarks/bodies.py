@@ -111,7 +111,7 @@ def strips(runs_dir: Path, out: Path, frames: int = 6, width: int = 200, height:
     from PIL import Image, ImageDraw
 
     from vsr_mj import records
-    from vsr_mj.render import FrameRenderer
+    from vsr_mj.render import strip_frames
     from vsr_mj.replay import replay
     from vsr_mj.report.figures import best_runs
     from vsr_mj.report.runs import load
@@ -122,12 +122,7 @@ def strips(runs_dir: Path, out: Path, frames: int = 6, width: int = 200, height:
     rows = []
     for r in best:
         rep = replay(r.path)
-        fr = FrameRenderer(rep, width, height)
-        try:
-            ks = np.linspace(0, len(rep.sides), frames).round().astype(int)
-            strip = np.concatenate([fr.frame(int(k), overlay="short") for k in ks], axis=1)
-        finally:
-            fr.close()
+        strip = strip_frames(rep, frames, width, height)
         label = Image.new("RGB", (strip.shape[1], 18), "white")
         ImageDraw.Draw(label).text(
             (4, 3), f"{r.morph} body, {r.controller} controller, seed {r.seed}: {rep.fitness_mm:.0f} mm, {r.n_voxels} voxels", fill="black"

@@ -150,6 +150,27 @@ def evolved_bodies() -> list[str]:
 SMALL = ["experiment=smoke"]
 
 
+class Interrupt(BaseException):
+    """What `interrupted_run` stops a run with (as a kill would: no handler catches it)."""
+
+
+def interrupted_run(cfg, out, monkeypatch, after: int):
+    """`vsr_mj.main.run` stopped once generation `after` is on disk, as by a kill."""
+    from vsr_mj import main
+
+    write = main._write_generation
+
+    def stop_after(folder, ck):
+        write(folder, ck)
+        if ck.generation == after:
+            raise Interrupt
+
+    monkeypatch.setattr(main, "_write_generation", stop_after)
+    with pytest.raises(Interrupt):
+        main.run(cfg, out)
+    monkeypatch.setattr(main, "_write_generation", write)
+
+
 def start_main(*overrides, **kw):
     """`python -m vsr_mj.main overrides` as a process of its own (to be killed, or run beside another)."""
     import subprocess

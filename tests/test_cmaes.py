@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import SMALL, cli, compose_main
+from conftest import SMALL, cli, compose_main, interrupted_run
 
 pytest.importorskip("cma")
 
@@ -63,25 +63,6 @@ def test_the_default_run_folder_of_cmaes_is_beside_afpos():
     assert hc.run.dir == "outputs/biped-even-sensing-cmaes/seed0"
     assert hc.sweep.subdir == "biped-even-sensing-cmaes/seed0"
     assert compose_main(["morph=biped"], return_hydra_config=True).hydra.run.dir == "outputs/biped-even-sensing/seed0"
-
-
-class Interrupt(BaseException):
-    pass
-
-
-def interrupted_run(cfg, out, monkeypatch, after: int):
-    """`main.run` stopped (as by a kill) once generation `after` is on disk."""
-    write = main._write_generation
-
-    def stop_after(folder, ck):
-        write(folder, ck)
-        if ck.generation == after:
-            raise Interrupt
-
-    monkeypatch.setattr(main, "_write_generation", stop_after)
-    with pytest.raises(Interrupt):
-        main.run(cfg, out)
-    monkeypatch.setattr(main, "_write_generation", write)
 
 
 @pytest.mark.parametrize("controller", ["nonsensing", "sensing"])

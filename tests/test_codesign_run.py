@@ -5,7 +5,7 @@ import csv
 import json
 
 import pytest
-from conftest import SMALL, cli, compose_main, evolved_bodies
+from conftest import SMALL, cli, compose_main, evolved_bodies, interrupted_run
 
 from vsr_mj import main, records
 from vsr_mj.codesign import CONTROLLERS
@@ -14,10 +14,6 @@ from vsr_mj.records import fingerprint
 
 GRID = "morph.grid=[3,1,2]"
 RUN = [*SMALL, GRID, "ea.n_gen=3", "render.plot=false"]
-
-
-class Interrupt(BaseException):
-    pass
 
 
 @pytest.fixture(scope="module", params=[("direct", "nonsensing"), ("cppn", "distributed")], ids=["direct-ns", "cppn-distributed"])
@@ -69,20 +65,6 @@ def test_a_codesign_runs_best_body_exports_and_makes_a_gym_env(codesign_run, tmp
     assert envs.reset()[0].shape == (2, 3 * n + 1)
 
 
-def interrupted_run(cfg, out, monkeypatch, after: int):
-    write = main._write_generation
-
-    def stop_after(folder, ck):
-        write(folder, ck)
-        if ck.generation == after:
-            raise Interrupt
-
-    monkeypatch.setattr(main, "_write_generation", stop_after)
-    with pytest.raises(Interrupt):
-        main.run(cfg, out)
-    monkeypatch.setattr(main, "_write_generation", write)
-
-
 def test_a_resumed_codesign_run_equals_an_uninterrupted_one(codesign_run, tmp_path, monkeypatch):
     morph, controller, whole = codesign_run
     over = [*RUN, f"morph={morph}", f"controller={controller}", "sim.nthread=2"]
@@ -92,6 +74,17 @@ def test_a_resumed_codesign_run_equals_an_uninterrupted_one(codesign_run, tmp_pa
     assert resumed.fitness_mm == records.Result.read(whole / records.RESULT).fitness_mm  # nthread 1 there (the smoke preset's)
     a, b = (records.read_json(d / records.BEST) for d in (whole, killed))
     assert a["theta"] == b["theta"] and a["body"] == b["body"] and a["morph"] == b["morph"]
+
+
+def test_cmaes_evolves_a_body_too_and_resumes_to_the_same_end(tmp_path, monkeypatch):
+    pytest.importorskip("cma")
+    over = [*RUN, "morph=direct", "controller=nonsensing", "ea=cmaes"]
+    whole = main.run(compose_main(over), tmp_path / "whole")
+    interrupted_run(compose_main(over), tmp_path / "killed", monkeypatch, after=2)
+    resumed = main.run(compose_main([*over, "resume=true"]), tmp_path / "killed")
+    assert resumed.fitness_mm == whole.fitness_mm and resumed.evaluations == whole.evaluations == 4 + 3 * 5
+    a, b = (records.read_json(tmp_path / d / records.BEST) for d in ("whole", "killed"))
+    assert a["body"] == b["body"] and a["body"]["encoding"] == "direct"
 
 
 def test_a_checkpoint_with_genomes_of_the_wrong_length_is_refused_naming_it(tmp_path, monkeypatch):

@@ -229,16 +229,21 @@ def check_arguments(
             raise ConfigError(f"--out: {out} is a folder")
 
 
-def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, height: int = 240) -> Path:
-    """`frames` frames evenly spaced over the replay, side by side: a (height, frames*width) PNG."""
-    from PIL import Image  # lazy: only strips and overlays need PIL
-
+def strip_frames(rep: Replay, frames: int = 5, width: int = 320, height: int = 240) -> np.ndarray:
+    """`frames` frames evenly spaced over the replay, side by side: a (height, frames*width, 3) uint8 image."""
     fr = FrameRenderer(rep, width, height)
     try:
         ks = np.linspace(0, len(rep.sides), frames).round().astype(int)
-        strip = np.concatenate([fr.frame(int(k), overlay="short") for k in ks], axis=1)
+        return np.concatenate([fr.frame(int(k), overlay="short") for k in ks], axis=1)
     finally:
         fr.close()
+
+
+def write_strip(rep: Replay, path: Path, frames: int = 5, width: int = 320, height: int = 240) -> Path:
+    """`strip_frames` as a (height, frames*width) PNG."""
+    from PIL import Image  # lazy: only strips and overlays need PIL
+
+    strip = strip_frames(rep, frames, width, height)
     buf = io.BytesIO()
     Image.fromarray(strip).save(buf, format="PNG")
     return records.write_bytes(Path(path), buf.getvalue())
