@@ -17,6 +17,7 @@ OPTIMISERS = DATA / "optimisers.csv"  # benchmarks/optimisers.py: CMA-ES against
 DISTRIBUTED = DATA / "distributed.csv"  # benchmarks/optimisers.py --by controller: distributed against centralised sensing
 DISTRIBUTED_PAPER = DATA / "distributed_paper.csv"  # the same at the paper's timestep
 CODESIGN = DATA / "codesign.csv"  # experiment=codesign (evolved bodies, with each best's body) and the fixed tripod it is compared with
+CODESIGN_PAPER = DATA / "codesign_paper.csv"  # its distributed cells at the paper's timestep
 
 
 def rows(table: Path = TABLE) -> list[dict]:
@@ -27,7 +28,7 @@ def rows(table: Path = TABLE) -> list[dict]:
 def first_of_each_cell() -> list[dict]:
     """The first run of every morph x controller x env x physics x sim (x ea) of each table (one evaluation each)."""
     seen = {}
-    for table in (TABLE, OPTIMISERS, DISTRIBUTED, DISTRIBUTED_PAPER, CODESIGN):
+    for table in (TABLE, OPTIMISERS, DISTRIBUTED, DISTRIBUTED_PAPER, CODESIGN, CODESIGN_PAPER):
         for r in rows(table):
             seen.setdefault((table.name, r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r.get("ea", "afpo")), r)
     return list(seen.values())
@@ -57,6 +58,14 @@ def test_the_codesign_table_holds_every_encoding_and_controller_at_the_fixed_bod
         for controller in ("nonsensing", "distributed"):
             assert len({r["seed"] for r in cells[morph, controller]}) >= 3
     assert len(cells["tripod", "nonsensing"]) >= 3  # the fixed body the other tables lack
+
+
+def test_the_codesign_check_at_the_papers_timestep_holds_both_encodings_with_the_distributed_controller():
+    cells = {}
+    for r in rows(CODESIGN_PAPER):
+        assert r["status"] == "complete" and r["sim"] == "paper" and r["controller"] == "distributed" and r["evaluations"] == "3130"
+        cells.setdefault(r["morph"], set()).add(r["seed"])
+    assert set(cells) == {"direct", "cppn"} and all(len(seeds) >= 2 for seeds in cells.values())
 
 
 def test_the_optimisers_table_compares_them_at_the_same_number_of_evaluations():
