@@ -157,8 +157,8 @@ class CodesignProblem:
         else:
             grid = DEFAULT_GRID if grid is None else grid
             self.encoding = bodies.encoding(encoding or "direct", grid, key="codesign", **(encoding_params or {}))
-        self._checked, self._capacity, self._nthread, self._cache_size = checked, int(capacity), nthread, int(cache)
-        self.nthread = nthread or checked.sim.nthread or cores.usable_cores()
+        self._checked, self._capacity, self._cache_size = checked, int(capacity), int(cache)
+        self.nthread = nthread or checked.sim.nthread or cores.usable_cores()  # as `Evaluator` resolves it
         self._cache: collections.OrderedDict[bytes, Evaluator] = collections.OrderedDict()
         self.n_body_genes = self.encoding.n_genes
         two = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="probe"), checked.physics, checked.sim)
@@ -233,7 +233,7 @@ class CodesignProblem:
             return ev
         c = self._checked
         robot = Robot(body.morphology(), c.physics, c.sim, gravity=(0.0, 0.0, -float(self.config.env.gravity_norm)))
-        ev = Evaluator(robot, self._controller(robot.morph.voxels), self._capacity, self._nthread)
+        ev = Evaluator(robot, self._controller(robot.morph.voxels), self._capacity, self.nthread)
         self._cache[body.key] = ev
         if len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)

@@ -180,9 +180,8 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
     fitness, age = float(pop.fitness[b]), int(pop.age[b])
     body = None
     if isinstance(parts, codesign.CodesignProblem):  # the best genome as a fixed body and its controller's theta
-        problem = parts
-        decoded, theta, fixed = problem.best(pop.theta[b])
-        body = problem.record(decoded, pop.theta[b])
+        decoded, theta, fixed = parts.best(pop.theta[b])
+        body = parts.record(decoded, pop.theta[b])
         cfg = OmegaConf.merge(fixed, {"resume": cfg.resume})
         parts = build(cfg, capacity=1, nthread=1)
     ev = parts.evaluator
