@@ -61,9 +61,13 @@ def main(argv=None) -> dict:
     for i, body in enumerate(own.bodies):
         if not body.viable:
             continue
-        ev = problem.evaluator_for(body)
+        robot = problem.robot_for(body)
         theta = problem.theta(body, genomes[i])[None]
-        f = Evaluator(padded(ev.robot, max(args.pad, body.n)), ev.controller, 1, 1).evaluate(theta, problem.gravity).fitness_mm[0]
+        f = (
+            Evaluator(padded(robot, max(args.pad, body.n)), problem.controller_for(robot), 1, 1)
+            .evaluate(theta, problem.gravity)
+            .fitness_mm[0]
+        )
         if f == own.fitness_mm[i]:
             same += 1
         else:

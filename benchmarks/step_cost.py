@@ -63,7 +63,8 @@ def variant(morph: str, name: str) -> mujoco.MjModel:
 def beam_step(robot: Robot):
     """For a kernel robot, what vsr_mj does before each MuJoCo step: `kernels.beam` into `xfrc_applied`."""
     n, nb = robot.n, len(robot.bonds)
-    args = (robot.qpos_adr, robot.dof_adr, robot.body_ids, np.ascontiguousarray(robot.bonds))
+    t = robot.tables
+    args = (robot.qpos_adr, robot.dof_adr, robot.body_ids, t.bonds, t.n_bonds, np.zeros(1, dtype=np.int64))
     rest, rate, zero, force = np.full((1, nb), robot.s0), np.zeros((1, nb)), np.zeros((1, n, 3)), np.zeros((1, n, 3))
 
     def before(d: mujoco.MjData) -> None:

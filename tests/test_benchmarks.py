@@ -405,11 +405,22 @@ def test_optimisers_compares_two_controllers_the_same_way():
 def test_codesign_measures_a_mixed_generation_against_one_body(capsys):
     from benchmarks import codesign
 
-    rows = codesign.main(["--pop", "4", "--grid", "3x1x2", "--n-sim", "50", "--generations", "2"])
-    assert [r["generation"] for r in rows] == ["mixed, robots built", "mixed, robots cached", "AFPO generations 1..2 (mean)", "single body"]
-    assert rows[-1]["bodies"] == 1 and rows[0]["bodies"] >= 1 and all(r["us_voxel_step"] > 0 for r in rows)
+    rows = codesign.main(["--pop", "4", "--grid", "3x1x2", "--n-sim", "50", "--generations", "2", "--repeat", "1"])
+    assert [r["generation"] for r in rows[:5]] == [
+        "mixed, robots built",
+        "mixed, robots cached",
+        "mixed, robots cached, one Batch per body",
+        "AFPO generations 1..2 (mean)",
+        "AFPO generations 1..2 (mean), one Batch per body",
+    ]
+    assert rows[-2]["generation"].startswith("single body of the mean size") and rows[-1]["generation"].startswith(
+        "single body, the most common"
+    )
+    assert rows[-2]["bodies"] == rows[-1]["bodies"] == 1 and rows[0]["bodies"] >= 1 and all(r["us_voxel_step"] > 0 for r in rows)
     assert rows[0]["individuals"] == rows[1]["individuals"] <= 4  # the viable ones: only they are simulated
-    assert len(table(capsys.readouterr().out)) == 4
+    assert 1 <= rows[0]["sizes"] <= rows[0]["bodies"]  # a Batch per voxel count, at most one per body
+    assert rows[3]["bodies"] == rows[4]["bodies"] and rows[3]["individuals"] == rows[4]["individuals"]  # the same generations
+    assert len(table(capsys.readouterr().out)) == 7
 
 
 def test_bodies_compares_evolved_bodies_with_the_best_fixed_one_at_one_budget(tmp_path, capsys):

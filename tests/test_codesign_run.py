@@ -162,7 +162,7 @@ def test_the_throughput_benchmark_reads_a_codesign_runs_population(codesign_run,
 
     morph, _, out = codesign_run
     rows = codesign.main(["--checkpoint", str(out / records.CHECKPOINT), "--n-sim", "50"])
-    assert rows[0]["individuals"] <= 4 and rows[-1]["generation"] == "single body"  # the run's n_pop 4
+    assert rows[0]["individuals"] <= 4 and rows[-1]["generation"].startswith("single body, the most common")  # the run's n_pop 4
     assert f"{out / records.CHECKPOINT} (generation 3)" in capsys.readouterr().out
 
 

@@ -114,7 +114,24 @@ def _kernel_wrench(r: Robot, dq: np.ndarray, dv: np.ndarray) -> np.ndarray:
     v[0, d + 3 : d + 6] = dv[3:]  # the body frame is the world's at rest
     force, xfrc = np.zeros((1, r.n, 3)), np.zeros((1, r.model.nbody, 6))
     rest, rate = np.full((1, 1), S0), np.zeros((1, 1))
-    kernels.beam(q, v, r.qpos_adr, r.dof_adr, r.body_ids, r.bonds, rest, rate, r.beam_k, r.beam_c, np.zeros_like(force), force, xfrc, True)
+    kernels.beam(
+        q,
+        v,
+        r.qpos_adr,
+        r.dof_adr,
+        r.body_ids,
+        r.tables.bonds,
+        r.tables.n_bonds,
+        np.zeros(1, dtype=np.int64),
+        rest,
+        rate,
+        r.beam_k,
+        r.beam_c,
+        np.zeros_like(force),
+        force,
+        xfrc,
+        True,
+    )
     return np.concatenate([force[0, 1], xfrc[0, r.body_ids[1], 3:]])
 
 

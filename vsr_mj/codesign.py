@@ -7,10 +7,12 @@ none: each voxel's rest side s0 + offset delta_s and phase come from the body's 
 Algorithm 1's mutation and bounds apply to the whole vector unchanged.
 
 `CodesignProblem.evaluate` decodes a population, gives a body that is not viable
-(`bodies.Body.viable`) the worst fitness without simulating it, groups the individuals that
-share a body (`Body.key`) and simulates each group on one Batch of that body's robot; robots and
-their evaluators are built once per distinct body and kept in a cache of the `cache` most
-recently used. Fitness is the evaluator's: the CoM's displacement along +x (mm) in the
+(`bodies.Body.viable`) the worst fitness without simulating it, builds a robot once per distinct
+body (`Body.key`; a cache keeps the `cache` most recently used), and simulates all the bodies of
+one voxel count together, on one Batch: robots of n voxels share MuJoCo's data layout, so each
+simulation runs its own body's model and tables (`vsr_mj.group`), and each individual gets what
+it would get alone on its body's robot, bit for bit. So a generation costs one Batch per voxel
+count present, not one per body (`benchmarks.codesign`); `grouped=False` gives the latter. Fitness is the evaluator's: the CoM's displacement along +x (mm) in the
 evolution scenario of a config of the even or uneven surface (a terrain is drawn for a body's
 length: not for co-design).
 
@@ -33,6 +35,7 @@ from omegaconf import OmegaConf
 from vsr_mj import bodies, config, controllers, cores, environment, morphology
 from vsr_mj.controllers import InvalidParameters, SearchSpace
 from vsr_mj.evaluator import WORST_FITNESS, Evaluator
+from vsr_mj.group import Group
 from vsr_mj.robot import Robot
 
 CONTROLLERS = ("nonsensing", "distributed")  # the controllers that fit any body
@@ -121,9 +124,12 @@ class CodesignProblem:
             (5, 1, 4) or "5x1x4"; encoding_params: more arguments of the encoding (min_voxels,
             n_hidden). Given any of them, they are the encoding (default direct on 5x1x4);
             given none, the config's `morph` is, where it has an `encoding`.
-        cache: robots (with their evaluators) kept between calls.
-        capacity: the largest group of one body simulated at once.
+        cache: robots kept between calls.
+        capacity: the most individuals simulated at once on one Batch (of one voxel count, or
+            with `grouped=False` of one body); each Batch is made for the individuals it runs.
         nthread: Batch threads.
+        grouped: simulate the bodies of one voxel count on one Batch (the default), or each
+            distinct body on its own (what the throughput benchmark compares it with).
 
     Raises:
         ConfigError: a bad override, grid, encoding or a controller that does not fit any body.
@@ -140,6 +146,7 @@ class CodesignProblem:
         cache: int = 64,
         capacity: int = 32,
         nthread: int | None = 1,
+        grouped: bool = True,
     ):
         checked = config.check_main(cfg if cfg is not None else config.compose(list(overrides)))
         self.config = cfg = checked.cfg
@@ -159,17 +166,18 @@ class CodesignProblem:
             self.encoding = bodies.encoding(encoding or "direct", grid, key="codesign", **(encoding_params or {}))
         self._checked, self._capacity, self._cache_size = checked, int(capacity), int(cache)
         self.nthread = nthread or checked.sim.nthread or cores.usable_cores()  # as `Evaluator` resolves it
-        self._cache: collections.OrderedDict[bytes, Evaluator] = collections.OrderedDict()
+        self._cache: collections.OrderedDict[bytes, Robot] = collections.OrderedDict()
+        self.grouped = bool(grouped)
         self.n_body_genes = self.encoding.n_genes
         two = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="probe"), checked.physics, checked.sim)
         self.control_period_s = two.control_period_s
         self._probe = self._controller(two.morph.voxels)  # the controller on any body: its genes, s0, delta_s
         self.n_controller_genes = 0 if cfg.controller.name == "nonsensing" else self._probe.n_params
         self.n_genes = self.n_body_genes + self.n_controller_genes
-        # Before any Batch is allocated: the cached robots' rows at the grid's worst body, the genomes.
+        # Before anything is allocated: a Batch at the grid's worst body, the cached robots, the genomes.
         n = self.encoding.grid.n_cells
-        need = self._cache_size * self._capacity * 8 * 16 * (7 + 6 + 1) * n + 4 * 8 * self._capacity * self.n_genes
-        what = f"{self._cache_size} cached robots of up to {n} voxels ({self.encoding.grid.nx}x{self.encoding.grid.ny}x{self.encoding.grid.nz}), {self._capacity} simulations each,"
+        need = (self._capacity + self._cache_size) * 8 * 16 * (7 + 6 + 1) * n + 4 * 8 * self._capacity * self.n_genes
+        what = f"{self._capacity} simulations and {self._cache_size} cached robots of up to {n} voxels ({self.encoding.grid.nx}x{self.encoding.grid.ny}x{self.encoding.grid.nz})"
         cores.check_memory(need, what, "use a smaller morph.grid or ea.n_pop")
         lo, hi = self.encoding.bounds()
         scale, periodic = (hi - lo) / 2.0, self.encoding.periodic()
@@ -225,19 +233,18 @@ class CodesignProblem:
             return body
         return np.concatenate([body, self._probe.random(rng, size)], axis=1)
 
-    def evaluator_for(self, body: bodies.Body) -> Evaluator:
-        """The (cached) evaluator of a viable body's robot."""
-        ev = self._cache.get(body.key)
-        if ev is not None:
-            self._cache.move_to_end(body.key)
-            return ev
-        c = self._checked
-        robot = Robot(body.morphology(), c.physics, c.sim, gravity=(0.0, 0.0, -float(self.config.env.gravity_norm)))
-        ev = Evaluator(robot, self._controller(robot.morph.voxels), self._capacity, self.nthread)
-        self._cache[body.key] = ev
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return ev
+    def robot_for(self, body: bodies.Body) -> Robot:
+        """The (cached) robot of a viable body."""
+        robot = _lru_get(self._cache, body.key)
+        if robot is None:
+            c = self._checked
+            robot = Robot(body.morphology(), c.physics, c.sim, gravity=(0.0, 0.0, -float(self.config.env.gravity_norm)))
+            _lru_put(self._cache, body.key, robot, self._cache_size)
+        return robot
+
+    def controller_for(self, robot: Robot) -> controllers.Controller:
+        """The run's controller on `robot`'s body."""
+        return self._controller(robot.morph.voxels)
 
     def theta(self, body: bodies.Body, genome: np.ndarray) -> np.ndarray:
         """The controller parameters of one genome on its decoded body."""
@@ -287,14 +294,37 @@ class CodesignProblem:
         for i, b in enumerate(decoded):
             if b.viable:
                 groups.setdefault(b.key, []).append(i)
-        misses = 0
-        for ids in groups.values():
-            body = decoded[ids[0]]
-            misses += body.key not in self._cache
-            ev = self.evaluator_for(body)
+        misses = sum(key not in self._cache for key in groups)
+        robots = {key: self.robot_for(decoded[ids[0]]) for key, ids in groups.items()}
+        batches: dict[int | bytes, list[bytes]] = {}  # the bodies simulated together
+        for key in groups:
+            batches.setdefault(robots[key].n if self.grouped else key, []).append(key)
+        for keys in batches.values():
+            ids = [i for key in keys for i in groups[key]]
+            which = np.array([t for t, key in enumerate(keys) for _ in groups[key]], dtype=np.int64)
+            group = Group([robots[key] for key in keys]) if self.grouped else None
+            first = robots[keys[0]]
             theta = np.array([self.theta(decoded[i], genomes[i]) for i in ids])
-            for start in range(0, len(ids), ev.capacity):
-                part = ev.evaluate(theta[start : start + ev.capacity], self.gravity)
-                sel = ids[start : start + ev.capacity]
-                fitness[sel], diverged[sel] = part.fitness_mm, part.diverged
+            for start in range(0, len(ids), self._capacity):
+                part = slice(start, start + self._capacity)
+                sel = ids[part]
+                # a Batch of exactly these simulations (a millisecond to make): each step is then of all of them
+                ev = Evaluator(first, self.controller_for(first), len(sel), self.nthread)
+                got = ev.evaluate(theta[part], self.gravity, group=group, bodies=which[part] if group else None)
+                fitness[sel], diverged[sel] = got.fitness_mm, got.diverged
         return Result(fitness, diverged, viable, decoded, misses)
+
+
+def _lru_get(cache: collections.OrderedDict, key):
+    """cache[key] made the most recently used, or None."""
+    value = cache.get(key)
+    if value is not None:
+        cache.move_to_end(key)
+    return value
+
+
+def _lru_put(cache: collections.OrderedDict, key, value, size: int) -> None:
+    """cache[key] = value, dropping the least recently used beyond `size`."""
+    cache[key] = value
+    if len(cache) > size:
+        cache.popitem(last=False)

@@ -85,8 +85,15 @@ class Evaluator:
         *,
         record_com: bool = False,
         record_voxels: bool = False,
+        group=None,
+        bodies: np.ndarray | None = None,
     ) -> Evaluation:
         """Simulate individuals `theta` for n_sim control steps.
+
+        With a `group` (`vsr_mj.group.Group` of robots of this robot's layout: as many voxels,
+        kernel bonds, flat ground), individual p runs on robot `bodies[p]` of it, all on this
+        evaluator's one Batch; each gets what it would get on its own robot's evaluator, bit
+        for bit.
 
         Args:
             theta: (P, n_params) parameters, P <= capacity. NaN or infinite values raise
@@ -94,6 +101,7 @@ class Evaluator:
             gravity: (n_sim, 3) gravity per control step (m/s^2); None keeps the model's.
             record_com: also return the CoM trajectory.
             record_voxels: also return per-voxel records (memory: P * n_sim * n * 10 floats).
+            group: robots of this robot's layout; bodies: (P,) each individual's index in it.
 
         Returns:
             An `Evaluation`.
@@ -110,8 +118,9 @@ class Evaluator:
             if gravity.shape != (self.n_sim, 3):
                 raise ValueError(f"gravity schedule must be ({self.n_sim}, 3), got {gravity.shape}")
             dg = sim.gravity_offsets(gravity)
-        policy = c.bind(theta)
-        sim.reset(P)
+        sim.reset(P, group, bodies)
+        self._sensor.use(sim.tables, sim.body[:P])
+        policy = c.bind(theta) if group is None else c.bind_group(theta, sim.tables, sim.body[:P])
         self._sensor.reset()
         qpos, qvel = sim.qpos[:P], sim.qvel[:P]
         sides = self._sides[:P]

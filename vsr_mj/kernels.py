@@ -32,6 +32,13 @@ def clip(a, lo, hi):
 
 
 @_jit
+def _rest_length(si, sj, lateral2):
+    """A bond's control for its voxels' sides: sqrt(((si + sj) / 2)^2 + lateral2) (the one formula)."""
+    d = 0.5 * (si + sj)
+    return math.sqrt(d * d + lateral2)
+
+
+@_jit
 def controls(sides, tendon_i, tendon_j, lateral2, out):
     """out[p, t] = sqrt(((sides[p, i_t] + sides[p, j_t]) / 2)^2 + lateral2[t]).
 
@@ -42,48 +49,51 @@ def controls(sides, tendon_i, tendon_j, lateral2, out):
     P = sides.shape[0]
     for p in range(P):
         for t in range(tendon_i.shape[0]):
-            d = 0.5 * (sides[p, tendon_i[t]] + sides[p, tendon_j[t]])
-            out[p, t] = math.sqrt(d * d + lateral2[t])
+            out[p, t] = _rest_length(sides[p, tendon_i[t]], sides[p, tendon_j[t]], lateral2[t])
     return out
 
 
 @_jit
-def sensed_sides(qpos, cols_i, cols_j, incident, inv_degree, out):
+def sensed_sides(qpos, cols_i, cols_j, n_bonds, incident, inv_degree, body, out):
     """Each voxel's side: mean centre distance to its face neighbours.
 
+    The body tables are stacked for T bodies of one layout (`vsr_mj.group.Tables`), simulation
+    p running body[p] (T = 1 and body = 0 for one robot).
+
     Args:
-        qpos: (P, nq). cols_i, cols_j: (nb, 3) qpos columns of each bond's two centres.
-        incident: (n, w) bond indices per voxel, padded with nb. inv_degree: (n,).
-        out: (P, n), written.
+        qpos: (P, nq). cols_i, cols_j: (T, nb, 3) qpos columns of each bond's two centres, the
+        first n_bonds[tb] of body t. incident: (T, n, w) bond indices per voxel, padded with nb.
+        inv_degree: (T, n). body: (P,) each simulation's body. out: (P, n), written.
     """
-    P, nb = qpos.shape[0], cols_i.shape[0]
+    P, nb = qpos.shape[0], cols_i.shape[1]
     dist = np.empty(nb + 1)
     dist[nb] = 0.0
     for p in range(P):
-        for b in range(nb):
-            dx = qpos[p, cols_j[b, 0]] - qpos[p, cols_i[b, 0]]
-            dy = qpos[p, cols_j[b, 1]] - qpos[p, cols_i[b, 1]]
-            dz = qpos[p, cols_j[b, 2]] - qpos[p, cols_i[b, 2]]
+        tb = body[p]
+        for b in range(n_bonds[tb]):
+            dx = qpos[p, cols_j[tb, b, 0]] - qpos[p, cols_i[tb, b, 0]]
+            dy = qpos[p, cols_j[tb, b, 1]] - qpos[p, cols_i[tb, b, 1]]
+            dz = qpos[p, cols_j[tb, b, 2]] - qpos[p, cols_i[tb, b, 2]]
             dist[b] = math.sqrt(dx * dx + dy * dy + dz * dz)
-        for i in range(incident.shape[0]):
+        for i in range(incident.shape[1]):
             s = 0.0
-            for w in range(incident.shape[1]):
-                s += dist[incident[i, w]]
-            out[p, i] = s * inv_degree[i]
+            for w in range(incident.shape[2]):
+                s += dist[incident[tb, i, w]]
+            out[p, i] = s * inv_degree[tb, i]
     return out
 
 
 @_jit
-def senses(qpos, qvel, cols_i, cols_j, incident, inv_degree, vel_cols, prev, fresh, inv_period, out):
+def senses(qpos, qvel, cols_i, cols_j, n_bonds, incident, inv_degree, body, vel_cols, prev, fresh, inv_period, out):
     """(side, |v|, |a|) per voxel; a = (v - prev) / period, 0 where `fresh`; prev <- v.
 
     Args:
-        qpos: (P, nq); qvel: (P, nv). vel_cols: (n, 3) qvel columns of each centre's velocity.
-        prev: (P, n, 3) previous velocities, updated. fresh: (P,) bool, cleared.
-        inv_period: 1 / control period (1/s). out: (P, n, 3), written.
+        qpos: (P, nq); qvel: (P, nv). cols_i .. body: as `sensed_sides`. vel_cols: (n, 3) qvel
+        columns of each centre's velocity. prev: (P, n, 3) previous velocities, updated.
+        fresh: (P,) bool, cleared. inv_period: 1 / control period (1/s). out: (P, n, 3), written.
     """
     P, n = qpos.shape[0], vel_cols.shape[0]
-    sensed_sides(qpos, cols_i, cols_j, incident, inv_degree, out[:, :, 0])
+    sensed_sides(qpos, cols_i, cols_j, n_bonds, incident, inv_degree, body, out[:, :, 0])
     for p in range(P):
         for i in range(n):
             vx = qvel[p, vel_cols[i, 0]]
@@ -135,7 +145,7 @@ def mlp(w1, b1, w2, b2, senses, drive, s0, delta_s, out):
 
 
 @_jit
-def distributed_mlp(w1, b1, w2, b2, senses, centre, scale, drive, neighbours, inbox, outbox, s0, delta_s, out):
+def distributed_mlp(w1, b1, w2, b2, senses, centre, scale, drive, neighbours, body, inbox, outbox, s0, delta_s, out):
     """One MLP per individual, applied in every voxel to its own inputs (the distributed controller).
 
     Voxel i of individual p feeds x = ((senses[p, i] - centre) / scale, drive, then for each
@@ -146,22 +156,23 @@ def distributed_mlp(w1, b1, w2, b2, senses, centre, scale, drive, neighbours, in
     Args:
         w1: (P, h, 4 + 6 ns); b1: (P, h); w2: (P, 1 + 6 ns, h); b2: (P, 1 + 6 ns).
         senses: (P, n, 3). centre, scale: (3,). drive: sin(2 pi f k dt).
-        neighbours: (n, 6) voxel index across each face (+x, -x, +y, -y, +z, -z; d ^ 1 is d's
-        opposite), -1 for none. inbox: (P, n, 6, ns) the signals of the previous step, read.
+        neighbours: (T, n, 6) voxel index across each face (+x, -x, +y, -y, +z, -z; d ^ 1 is d's
+        opposite), -1 for none, of T bodies; body: (P,) each individual's. inbox: (P, n, 6, ns) the signals of the previous step, read.
         outbox: (P, n, 6, ns) this step's signals, written (not `inbox`). out: (P, n), written.
     """
     P, h, m = w1.shape
     n_out = w2.shape[1]
-    n, ns = neighbours.shape[0], inbox.shape[3]
+    n, ns = neighbours.shape[1], inbox.shape[3]
     x = np.empty(m)
     hidden = np.empty(h)
     for p in range(P):
+        tb = body[p]
         for i in range(n):
             for q in range(3):
                 x[q] = (senses[p, i, q] - centre[q]) / scale[q]
             x[3] = drive
             for d in range(6):
-                j = neighbours[i, d]
+                j = neighbours[tb, i, d]
                 for s in range(ns):
                     if j >= 0:
                         x[4 + d * ns + s] = inbox[p, j, d ^ 1, s]
@@ -234,20 +245,22 @@ def drive(sides, tendon_i, tendon_j, lateral2, gain, rate, rest, prev, lengths, 
 
 
 @_jit
-def beam_drive(sides, bond_i, bond_j, zeros, inv_period, rate_on, rest, prev, rate):
+def beam_drive(sides, bonds, n_bonds, body, inv_period, rate_on, rest, prev, rate):
     """Kernel bonds' controls for target sides: rest = (s_i + s_j) / 2 per bond and its rate.
 
-    With `rate_on` (the `strain_rate` damper), rate = (rest - prev) / control period and
-    prev <- rest; else rate = 0.
+    rest is `controls`' formula with no lateral spacing. With `rate_on` (the `strain_rate`
+    damper), rate = (rest - prev) / control period and prev <- rest; else rate = 0.
 
     Args:
-        sides: (P, n). bond_i, bond_j: (nb,) the bonds' voxels. zeros: (nb,) zeros (`controls`'
-            lateral spacings). inv_period: 1 / control period (1/s). rest, prev, rate: (P, nb), written.
+        sides: (P, n). bonds: (T, nb, 3) i, j, axis of T bodies (as `beam`), the first
+            n_bonds[tb] of body t; body: (P,) each simulation's. inv_period: 1 / control period
+            (1/s). rest, prev, rate: (P, nb), written (the first n_bonds[body[p]] columns).
     """
-    controls(sides, bond_i, bond_j, zeros, rest)
-    P, nb = rest.shape
+    P = rest.shape[0]
     for p in range(P):
-        for b in range(nb):
+        tb = body[p]
+        for b in range(n_bonds[tb]):
+            rest[p, b] = _rest_length(sides[p, bonds[tb, b, 0]], sides[p, bonds[tb, b, 1]], 0.0)
             if rate_on:
                 rate[p, b] = (rest[p, b] - prev[p, b]) * inv_period
                 prev[p, b] = rest[p, b]
@@ -524,7 +537,7 @@ def _rotvec(qa, qb):
 
 
 @_jit
-def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, force, xfrc, write_force):
+def beam(qpos, qvel, qadr, dadr, body_ids, bonds, n_bonds, body, rest, rate, k, c, external, force, xfrc, write_force):
     """Every bond as one Euler-Bernoulli beam between its two rigid voxels: the forces and moments.
 
     Voxelyze's small-angle bond (`CVXS_BondInternal::CalcLinForce`, `AddDampForces`). Bond
@@ -545,7 +558,9 @@ def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, fo
     Args:
         qpos: (P, nq); qvel: (P, nv). qadr, dadr: (n,) each voxel's free joint's qpos / dof address
             (position, quaternion w x y z; linear velocity, angular velocity in the body frame).
-        bonds: (nb, 3) i, j, axis. rest, rate: (P, nb) rest distance (m) and its rate (m/s).
+        bonds: (T, nb, 3) i, j, axis of T bodies of one layout, the first n_bonds[tb] of body t;
+            body: (P,) each simulation's (T = 1, body = 0 for one robot). rest, rate: (P, nb)
+            rest distance (m) and its rate (m/s).
         k: (5,) stiffnesses (N/m, N m/rad, N/m, N, N m/rad). c: (6,) dampings (N s/m, N m s/rad, ...).
         body_ids: (n,) each voxel's body. external: (P, n, 3) other forces at the centres (N).
         force: (P, n, 3), written: external + the bonds' forces (N, world frame), what the floor
@@ -554,7 +569,6 @@ def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, fo
             their forces too (where no floor rule writes them).
     """
     P = qpos.shape[0]
-    nb = bonds.shape[0]
     a1, a2, b1, b2, b3 = k[0], k[1], k[2], k[3], k[4]
     ca1, ca2, cb1, cb2f, cb2m, cb3 = c[0], c[1], c[2], c[3], c[4], c[5]
     n = body_ids.shape[0]
@@ -565,8 +579,9 @@ def beam(qpos, qvel, qadr, dadr, body_ids, bonds, rest, rate, k, c, external, fo
             for e in range(3):
                 force[p, v, e] = external[p, v, e]
                 xfrc[p, body_ids[v], 3 + e] = 0.0  # the moments are summed in place
-        for b in range(nb):
-            i, j, ax = bonds[b, 0], bonds[b, 1], bonds[b, 2]
+        tb = body[p]
+        for b in range(n_bonds[tb]):
+            i, j, ax = bonds[tb, b, 0], bonds[tb, b, 1], bonds[tb, b, 2]
             oi, oj = qadr[i], qadr[j]
             for e in range(4):
                 qi[e] = qpos[p, oi + 3 + e]

@@ -32,6 +32,7 @@ import numpy as np
 from vsr_mj import arena, kernels, records
 from vsr_mj.arena import ARENA_XML, DEFAULT_GRAVITY, MODELS_DIR  # noqa: F401  (their home before vsr_mj.arena)
 from vsr_mj.config import BOND_DAMPERS, BOND_LAYOUTS, FLOOR_DEPTHS, FLOORS, PhysicsConfig, SimConfig, to_object  # noqa: F401
+from vsr_mj.group import Tables
 from vsr_mj.morphology import Morphology
 from vsr_mj.physics import BondTendon, Constants, beam_coefficients, bond_layout, bond_stiffness, constants, site_offsets  # noqa: F401
 
@@ -148,6 +149,7 @@ class Robot:
         self.body_ids, self.qpos_adr, self.dof_adr = self.index.body_ids, self.index.qpos_adr, self.index.dof_adr
         self.rest_key = self.index.rest_key
         self._tendon_form = None
+        self.tables = Tables.of([self])  # what the per-step kernels read of this body (T = 1, body 0)
 
     @property
     def n_controls(self) -> int:
@@ -280,8 +282,7 @@ class Robot:
         """
         if out is None:
             out = np.empty((len(qpos), self.n))
-        ix = self.index
-        return kernels.sensed_sides(qpos, ix.bond_cols_i, ix.bond_cols_j, ix.incident, ix.inv_degree, out)
+        return self.tables.sensed_sides(qpos, np.zeros(len(qpos), dtype=np.int64), out)
 
     @property
     def control_period_s(self) -> float:
@@ -321,7 +322,8 @@ class VoxelSensor:
     """Reads each voxel's (sensed side, |v|, |a|) from a batch's state, one control step at a time.
 
     The acceleration is the change of the centre's velocity since the previous read divided by
-    the control period; it is 0 at the first read after `reset`.
+    the control period; it is 0 at the first read after `reset`. It reads the robot's body, or
+    after `use` each simulation's body of a `vsr_mj.group.Group`.
     """
 
     def __init__(self, robot: Robot, nsim: int, period_s: float):
@@ -330,6 +332,12 @@ class VoxelSensor:
         self._prev = np.zeros((nsim, robot.n, 3))
         self._out = np.zeros((nsim, robot.n, 3))
         self._fresh = np.ones(nsim, dtype=bool)
+        self.tables, self.body = robot.tables, np.zeros(nsim, dtype=np.int64)
+
+    def use(self, tables: Tables, body: np.ndarray) -> None:
+        """Read simulation p as body body[p] of `tables` (a `Group`'s) from now on, until `use(robot.tables, zeros)`."""
+        self.tables = tables
+        self.body[: len(body)] = body
 
     def reset(self, ids=None) -> None:
         """Forget the previous velocity of simulations `ids` (all by default)."""
@@ -348,16 +356,18 @@ class VoxelSensor:
             (P, n, 3): sensed side (m), speed (m/s), acceleration norm (m/s^2) per voxel; a view
             of a buffer that the next call overwrites.
         """
-        ix = self.robot.index
+        t = self.tables
         P = qpos.shape[0]
         return kernels.senses(
             qpos,
             qvel,
-            ix.bond_cols_i,
-            ix.bond_cols_j,
-            ix.incident,
-            ix.inv_degree,
-            ix.vel_cols,
+            t.cols_i,
+            t.cols_j,
+            t.n_bonds,
+            t.incident,
+            t.inv_degree,
+            self.body[:P],
+            self.robot.index.vel_cols,
             self._prev[:P],
             self._fresh[:P],
             1.0 / self.period_s,

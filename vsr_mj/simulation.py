@@ -21,7 +21,9 @@ Batch's per-simulation `tendon_lengthspring` (the tendons are springs); the mode
 
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
 the gym, the tests, the benchmarks) steps it through this class, so the physics is the same
-everywhere, and so is what counts as diverged (`Simulation.diverged`).
+everywhere, and so is what counts as diverged (`Simulation.diverged`). Its simulations run its
+robot, or, after `reset(P, group, bodies)`, each its own body of a `vsr_mj.group.Group` of
+robots of that robot's layout (the kernels read each simulation's body tables).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from vsr_mj import group as group_
 from vsr_mj import kernels
 
 log = logging.getLogger(__name__)
@@ -88,7 +91,8 @@ class Simulation:
 
     Attributes:
         qpos, qvel: live (nsim, ...) state arrays of the Batch.
-        lengths: (nsim, ntendon) the controls in force: each tendon's rest length (m).
+        lengths: (nsim, ntendon) the controls in force: each tendon's rest length (m), or each
+            kernel bond's rest distance (of a group's robots, the first n_bonds of each one's).
         external: (nsim, n, 3) force applied at every voxel's centre besides the floor's (N),
             per simulation (e.g. the uneven gravity's); zero after `reset`.
     """
@@ -146,9 +150,23 @@ class Simulation:
         self._pos_cols = np.ascontiguousarray(robot.index.pos_cols)
         self._vel_cols = np.ascontiguousarray(robot.index.vel_cols)
         self._P = 0
+        # The body tables the kernels read and each simulation's body in them: the robot's
+        # (T = 1, body 0), or a `vsr_mj.group.Group`'s after `reset(P, group, bodies)`.
+        self.tables, self.body = robot.tables, np.zeros(self.nsim, dtype=np.int64)
+        self._grouped = False
 
-    def reset(self, P: int) -> None:
-        """Put simulations 0..P-1 at the robot's rest keyframe (every voxel commanded s0)."""
+    def reset(self, P: int, group=None, bodies: np.ndarray | None = None) -> None:
+        """Put simulations 0..P-1 at the robot's rest keyframe (every voxel commanded s0).
+
+        With a `vsr_mj.group.Group` of robots of this robot's layout, simulation p runs
+        robot `bodies[p]` of it (its model, via `Batch.set_models`, and its body tables) until
+        the next `reset`; without, every simulation runs this robot.
+
+        Raises:
+            ValueError: a group whose robots do not share this robot's layout, or bodies
+                that are not P indices into it.
+        """
+        self._use(P, group, bodies)
         self._P = P
         self._bind(P)
         self.restart(np.arange(P))
@@ -164,12 +182,13 @@ class Simulation:
         self._xfrc[ids] = 0.0
         self._warning[ids] = 0
         self.external[ids] = 0.0
-        rest = r.rest_lengths()
-        self._prev_rest[ids] = rest
-        self._rest[ids] = rest
-        self.lengths[ids] = rest
+        rest = self.tables.rest[self.body[ids]]  # (len(ids), nc): each one's body at s0
+        nc = rest.shape[1]  # the arrays may be wider, from a group with more bonds
+        self._prev_rest[ids, :nc] = rest
+        self._rest[ids, :nc] = rest
+        self.lengths[ids, :nc] = rest
         if not self.kernel:
-            self._spring[ids] = rest[:, None]
+            self._spring[ids] = rest[:, :, None]
         self._beam_rate[ids] = 0.0
         self._depth_sides[ids] = r.s0
         self._queued[ids] = r.s0
@@ -191,14 +210,13 @@ class Simulation:
 
     def _command(self, sides: np.ndarray) -> None:
         """Sides (P, n) into the controls from the next step on: rest lengths, their rate, the floor depth."""
-        P = self._P
         if self.kernel:
             kernels.beam_drive(sides, *self._beam_drive_args)
         else:
             kernels.drive(sides, *self._drive_args)
         self._rest_pending = False
         if self._depth == "commanded":
-            self._depth_sides[:P] = sides
+            self._depth_sides_P[:] = sides
 
     def gravity_offsets(self, gravity: np.ndarray) -> np.ndarray | None:
         """What `apply_gravity` takes for a gravity schedule: g(k) - g_model at each control step.
@@ -246,10 +264,12 @@ class Simulation:
             simulation -> the first reason that applies; failures first, then warnings, then
             states, each in ascending order.
         """
-        P = self._P
+        P, w = self._P, self._warning
+        warned = kernels.any_warning(w, P)
+        if not (failed or warned or state):  # every control step of an evaluation: nothing to say
+            return {}
         out = {int(i): why for i, why in failed.items() if among[i]}
-        w = self._warning
-        if kernels.any_warning(w, P):
+        if warned:
             for i in np.flatnonzero(w[:P, :, 1].any(axis=1) & among):
                 names = ", ".join(mujoco.mjtWarning(int(j)).name for j in np.flatnonzero(w[i, :, 1]))
                 out.setdefault(int(i), f"MuJoCo warning {names}")
@@ -304,6 +324,28 @@ class Simulation:
             self._is_queued = False
         return failed
 
+    def _use(self, P: int, group, bodies) -> None:
+        """The robot of each simulation for `reset`: this one, or `group.robots[bodies[p]]`."""
+        b = self.batch
+        if group is None:
+            if self._grouped:
+                b.set_models(None)
+                self.tables, self._grouped = self.robot.tables, False
+            self.body[:] = 0
+            return
+        why = group_.layout_mismatch(self.robot, group.robots[0])
+        if why:
+            raise ValueError(f"Simulation of {self.robot.morph.name!r}: a group of {group.robots[0].morph.name!r}: {why}")
+        bodies = np.asarray(bodies, dtype=np.int64)
+        if bodies.shape != (P,) or (P and (bodies.min() < 0 or bodies.max() >= len(group))):
+            raise ValueError(f"bodies: expected {P} indices into a group of {len(group)} robots, got {bodies!r}")
+        b.set_models([group.models[t] for t in bodies] + [self.robot.model] * (self.nsim - P))
+        self.tables, self._grouped = group.tables, True
+        self.body[:P], self.body[P:] = bodies, 0
+        nc = group.tables.width
+        if nc > self.lengths.shape[1]:  # more bonds than this robot's: wider control arrays
+            self.lengths, self._rest, self._prev_rest, self._beam_rate = (np.empty((self.nsim, nc)) for _ in range(4))
+
     def _push(self, P: int) -> None:
         """The controls into the springs of simulations 0..P-1 (both ends of `springlength`)."""
         kernels.springs(self.lengths[:P], self._spring[:P])
@@ -313,6 +355,7 @@ class Simulation:
         r, pas_con = self.robot, tuple(x[:P] for x in self._qfrc) if self.floor else ()
         q, v, cols = self.qpos[:P], self.qvel[:P], (self._pos_cols, self._vel_cols)
         mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
+        self._depth_sides_P = self._depth_sides[:P]
         others = self._force[:P] if self.kernel else self.external[:P]  # what the floor rule adds to
         self._before_args = (
             q, v, *cols, r.body_ids, self._depth_sides[:P], others, self._mass,
@@ -329,20 +372,20 @@ class Simulation:
             self._rest[:P], self._prev_rest[:P], self.lengths[:P], self._spring[:P],
         )  # fmt: skip
         if self.kernel:
-            ix = r.index
+            t, body = self.tables, self.body[:P]
             self._beam_drive_args = (
-                ix.tendon_i, ix.tendon_j, ix.lateral2, self._inv_period, self._rate,
+                t.bonds, t.n_bonds, body, self._inv_period, self._rate,
                 self.lengths[:P], self._prev_rest[:P], self._beam_rate[:P],
             )  # fmt: skip
             self._beam_args = (
                 q, v, np.ascontiguousarray(r.qpos_adr), np.ascontiguousarray(r.dof_adr), np.ascontiguousarray(r.body_ids),
-                np.ascontiguousarray(r.bonds), self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c,
+                t.bonds, t.n_bonds, body, self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c,
                 self.external[:P], self._force[:P], self._xfrc[:P], not self.floor,
             )  # fmt: skip
 
     def _floor_before(self, P: int) -> None:
         if self._depth == "measured":
-            self.robot.sensed_sides(self.qpos[:P], out=self._depth_sides[:P])
+            self.tables.sensed_sides(self.qpos[:P], self.body[:P], self._depth_sides[:P])
         if self.terrain is None:
             kernels.floor_before(*self._before_args)
         else:

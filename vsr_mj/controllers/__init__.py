@@ -148,6 +148,18 @@ class Controller:
         """A policy for the population `theta` (P, n_params)."""
         raise NotImplementedError
 
+    def bind_group(self, theta: np.ndarray, tables, body: np.ndarray) -> Policy:
+        """A policy for `theta` (P, n_params) where individual p drives body body[p] of a
+        `vsr_mj.group.Group` (its `tables`), all of this controller's n voxels.
+
+        A controller that does not read the body (`needs_body` false) is the same on any of
+        them: `bind`. One that does overrides this (the distributed one reads each body's
+        neighbours); otherwise it cannot drive a group.
+        """
+        if self.needs_body:
+            raise NotImplementedError(f"{type(self).__name__} reads its body and has no bind_group: it cannot drive a group of bodies")
+        return self.bind(theta)
+
     def check(self, theta: np.ndarray) -> np.ndarray:
         """Return `theta` as a float (P, n_params) array, or raise InvalidParameters."""
         theta = np.asarray(theta, dtype=np.float64)

@@ -112,7 +112,14 @@ class Distributed(Controller):
 
     def bind(self, theta):
         w1, b1, w2, b2 = self.unpack(self.check(theta))
-        return _DistributedPolicy(self, w1, b1, w2, b2)
+        return _DistributedPolicy(self, w1, b1, w2, b2, self.neighbours[None], np.zeros(len(w1), dtype=np.int64))
+
+    def bind_group(self, theta, tables, body):
+        """Individual p in body body[p] of a group: its neighbours are that body's (`tables.neighbours`)."""
+        w1, b1, w2, b2 = self.unpack(self.check(theta))
+        if tables.neighbours.shape[1] != self.n:
+            raise ValueError(f"Distributed: a group of {tables.neighbours.shape[1]}-voxel bodies for a controller of {self.n} voxels")
+        return _DistributedPolicy(self, w1, b1, w2, b2, tables.neighbours, np.ascontiguousarray(body, dtype=np.int64))
 
     def describe(self) -> str:
         return f"Distributed(n={self.n}, ns={self.n_signals}, h={self.h}, |theta|={self.n_params})"
@@ -121,9 +128,10 @@ class Distributed(Controller):
 class _DistributedPolicy(Policy):
     """Holds the signals in flight: `inbox` (P, n, 6, ns), those emitted at the previous step."""
 
-    def __init__(self, c: Distributed, w1, b1, w2, b2):
+    def __init__(self, c: Distributed, w1, b1, w2, b2, neighbours, body):
         self.w1, self.b1, self.w2, self.b2 = w1, b1, w2, b2
         self.c = c
+        self.neighbours, self.body = neighbours, body  # (T, n, 6) and each individual's body in it
         self.omega_dt = 2.0 * np.pi * c.frequency_hz * c.dt
         shape = (len(w1), c.n, len(FACE_OFFSETS), c.n_signals)
         self.inbox, self.outbox = np.zeros(shape), np.zeros(shape)
@@ -144,7 +152,8 @@ class _DistributedPolicy(Policy):
             c.centre,
             c.scale,
             drive,
-            c.neighbours,
+            self.neighbours,
+            self.body,
             self.inbox,
             self.outbox,
             c.s0,
