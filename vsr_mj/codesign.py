@@ -12,9 +12,10 @@ body (`Body.key`; a cache keeps the `cache` most recently used), and simulates a
 one voxel count together, on one Batch: robots of n voxels share MuJoCo's data layout, so each
 simulation runs its own body's model and tables (`vsr_mj.group`), and each individual gets what
 it would get alone on its body's robot, bit for bit. So a generation costs one Batch per voxel
-count present, not one per body (`benchmarks.codesign`); `grouped=False` gives the latter. Fitness is the evaluator's: the CoM's displacement along +x (mm) in the
-evolution scenario of a config of the even or uneven surface (a terrain is drawn for a body's
-length: not for co-design).
+count present, not one per body (`benchmarks.codesign`); `grouped=False` gives the latter.
+Fitness is the evaluator's: the CoM's displacement along +x (mm) in the evolution scenario of
+a config of the even or uneven surface (a terrain is drawn for a body's length: not for
+co-design).
 
 A run co-designs when its `morph` has an `encoding` (conf/morph/direct.yaml, cppn.yaml;
 `python -m vsr_mj.main morph=direct controller=nonsensing`, `experiment=codesign`): the problem
@@ -234,12 +235,16 @@ class CodesignProblem:
         return np.concatenate([body, self._probe.random(rng, size)], axis=1)
 
     def robot_for(self, body: bodies.Body) -> Robot:
-        """The (cached) robot of a viable body."""
-        robot = _lru_get(self._cache, body.key)
-        if robot is None:
-            c = self._checked
-            robot = Robot(body.morphology(), c.physics, c.sim, gravity=(0.0, 0.0, -float(self.config.env.gravity_norm)))
-            _lru_put(self._cache, body.key, robot, self._cache_size)
+        """The (cached) robot of a viable body; the cache keeps the `cache` most recently used."""
+        robot = self._cache.get(body.key)
+        if robot is not None:
+            self._cache.move_to_end(body.key)
+            return robot
+        c = self._checked
+        robot = Robot(body.morphology(), c.physics, c.sim, gravity=(0.0, 0.0, -float(self.config.env.gravity_norm)))
+        self._cache[body.key] = robot
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
         return robot
 
     def controller_for(self, robot: Robot) -> controllers.Controller:
@@ -313,18 +318,3 @@ class CodesignProblem:
                 got = ev.evaluate(theta[part], self.gravity, group=group, bodies=which[part] if group else None)
                 fitness[sel], diverged[sel] = got.fitness_mm, got.diverged
         return Result(fitness, diverged, viable, decoded, misses)
-
-
-def _lru_get(cache: collections.OrderedDict, key):
-    """cache[key] made the most recently used, or None."""
-    value = cache.get(key)
-    if value is not None:
-        cache.move_to_end(key)
-    return value
-
-
-def _lru_put(cache: collections.OrderedDict, key, value, size: int) -> None:
-    """cache[key] = value, dropping the least recently used beyond `size`."""
-    cache[key] = value
-    if len(cache) > size:
-        cache.popitem(last=False)

@@ -222,15 +222,14 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
         f"; {k} {v['distance_mm']:.1f} mm (rho {v['rho']:.2f})" if v["rho"] is not None else f"; {k} {v['distance_mm']:.1f} mm"
         for k, v in validation.items()
     )
+    voxels = f" with {body['voxels']} voxels" if body is not None else ""
     summary = (
-        f"{label}: best {fitness:.1f} mm (age {age}) after {cfg.ea.n_gen} generations, "
+        f"{label}: best {fitness:.1f} mm{voxels} (age {age}) after {cfg.ea.n_gen} generations, "
         f"{ea.evaluations} evaluations ({ea.simulations} simulated, {diverged} diverged) in {duration(wall)}{val}"
     )
     status = "complete" if np.isfinite(fitness) else "diverged"
     if status == "diverged":
         summary = f"{label}: every one of the {ea.evaluations} evaluations diverged: no result (try a smaller sim.timestep_s)"
-    if body is not None:
-        summary = summary.replace(" (age", f" with {body['voxels']} voxels (age", 1)
     result = records.Result(
         status=status,
         summary=summary,

@@ -355,10 +355,10 @@ class Simulation:
         r, pas_con = self.robot, tuple(x[:P] for x in self._qfrc) if self.floor else ()
         q, v, cols = self.qpos[:P], self.qvel[:P], (self._pos_cols, self._vel_cols)
         mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
-        self._depth_sides_P = self._depth_sides[:P]
+        self._depth_sides_P = self._depth_sides[:P]  # what a command writes, the floor rule reads
         others = self._force[:P] if self.kernel else self.external[:P]  # what the floor rule adds to
         self._before_args = (
-            q, v, *cols, r.body_ids, self._depth_sides[:P], others, self._mass,
+            q, v, *cols, r.body_ids, self._depth_sides_P, others, self._mass,
             self._floor_k, self._floor_c, self._mu_d, self.timestep_s, mode, normal, held, self._xfrc[:P],
         )  # fmt: skip
         self._all = np.arange(P) if P < self.nsim else None  # the ids of `step`: None is all
@@ -385,7 +385,7 @@ class Simulation:
 
     def _floor_before(self, P: int) -> None:
         if self._depth == "measured":
-            self.tables.sensed_sides(self.qpos[:P], self.body[:P], self._depth_sides[:P])
+            self.tables.sensed_sides(self.qpos[:P], self.body[:P], self._depth_sides_P)
         if self.terrain is None:
             kernels.floor_before(*self._before_args)
         else:
