@@ -7,7 +7,8 @@ every control step, the floor and the damper term of `vsr_mj.simulation` every M
 a Batch with all usable cores, timed --repeat times (the fastest counts: this machine's timings
 vary by 15-50 % run to run). "outside MuJoCo" is the share of that time spent outside
 `Batch.step`: the Python loop, the controllers and the compiled kernels (sensing, controls,
-the floor). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm),
+the floor); "compiled" where the whole evaluation ran in compiled code (`vsr_mj.rollout`, the
+default for the built-in controllers: no Batch call to time; `sim.compiled=false` measures it). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm),
 evaluations/s, simulated steps/s per core, microseconds per step per voxel (the scaling).
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
 
@@ -131,7 +132,7 @@ def main(argv=None) -> None:
                 xv = f"{ms_eval_core / VOXELYZE_WORM_MS:.1f}" if morph == "worm" else ""
                 print(
                     f"| {sim} | {morph} | {b.robot.n} | {ctrl} | {ms_eval_core:.1f} | {xv} | {P / t_fw:.1f} "
-                    f"| {steps_core / 1e3:.1f} k | {us_voxel:.2f} | {t_py / t_fw:.1%} |",
+                    f"| {steps_core / 1e3:.1f} k | {us_voxel:.2f} | {f'{t_py / t_fw:.1%}' if t_py < t_fw else 'compiled'} |",
                     flush=True,
                 )
                 profiles.setdefault(sim, {})[morph] = b

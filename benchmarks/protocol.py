@@ -5,8 +5,8 @@
 
 Reads a runs table (the report's `runs.csv`; the committed one is docs/data/paper_protocol.csv,
 one row per run with its best's θ) and prints, per env × physics × sim × morph × controller, the
-runs' n and mean ± sd fitness (mm); where the engine ran the same cell (even surface, worm and
-biped, n_pop 30, n_gen 200, dt 0.14 ms: ../shared/voxelyze-reference/README.md, "Closed loop")
+runs' n and mean ± sd fitness (mm); where the engine ran the same cell (even surface, worm,
+biped and tripod, n_pop 30, n_gen 200, dt 0.14 ms: ../shared/voxelyze-reference/README.md, "Closed loop")
 also the engine's mean ± sd over its 10 seeds, the ratio of means vsr_mj / engine and the
 two-sided Mann-Whitney U p-value of vsr_mj's runs against the engine's 5 public seeds
 (benchmarks/data/evolved_public.csv, the only per-seed values the reference gives). Then RQ1 per
@@ -41,9 +41,12 @@ ENGINE = {
     ("worm", "sensing"): (174.6, 38.5),
     ("biped", "nonsensing"): (149.3, 0.5),
     ("biped", "sensing"): (83.6, 18.9),
+    ("tripod", "nonsensing"): (116.6, 0.2),
+    ("tripod", "sensing"): (27.2, 13.2),
 }
-ENGINE_RQ1_P = {"worm": 0.026, "biped": 1.8e-4}
-ENGINE_CELL = dict(env="even", physics="voxelyze", sim="paper", n_pop="30", n_gen="200")  # the cell the engine ran
+ENGINE_RQ1_P = {"worm": 0.026, "biped": 1.8e-4, "tripod": 1.8e-4}
+ENGINE_CELL = dict(env="even", sim="paper", n_pop="30", n_gen="200")  # the cell the engine ran (physics: ENGINE_PHYSICS)
+ENGINE_PHYSICS = ("voxelyze", "voxelyze_1217")  # the preset, and its version of 2026-12-17 to 23
 ORDER = {"worm": 0, "biped": 1, "tripod": 2, "nonsensing": 0, "sensing": 1}
 
 
@@ -57,6 +60,11 @@ def public_seeds() -> dict[tuple[str, str], list[float]]:
     for r in read(PUBLIC):
         out.setdefault((r["morph"], r["controller"]), []).append(float(r["voxelyze_mm"]))
     return out
+
+
+def _engine_cell(setup: dict) -> bool:
+    """Whether a cell's set-up is the one the engine ran (`ENGINE_CELL`, on `ENGINE_PHYSICS`)."""
+    return setup["physics"] in ENGINE_PHYSICS and all(setup[k] == v for k, v in ENGINE_CELL.items())
 
 
 def _values(rows: list[dict], column: str) -> list[float]:
@@ -80,7 +88,7 @@ def compare(rows: list[dict]) -> tuple[list[dict], list[dict]]:
             mean, sd, n = summary(v)
             cell = dict(zip(setup, key[:5]), morph=morph, controller=ctrl, measure=m[: -len("_mm")], n=n, mean_mm=mean, sd_mm=sd,
                         engine_mean_mm=np.nan, engine_sd_mm=np.nan, ratio=np.nan, u_p=np.nan)  # fmt: skip
-            if m == "fitness_mm" and dict(zip(setup, key[:5])) == ENGINE_CELL and (morph, ctrl) in ENGINE:
+            if m == "fitness_mm" and _engine_cell(dict(zip(setup, key[:5]))) and (morph, ctrl) in ENGINE:
                 e_mean, e_sd = ENGINE[morph, ctrl]
                 cell |= dict(engine_mean_mm=e_mean, engine_sd_mm=e_sd, ratio=mean / e_mean, u_p=u_test(v, public[morph, ctrl]))
             cells.append(cell)
@@ -90,7 +98,7 @@ def compare(rows: list[dict]) -> tuple[list[dict], list[dict]]:
     for (*s, morph), got in rq1.items():
         if {"nonsensing", "sensing"} <= set(got):
             ns, se = summary(got["nonsensing"])[0], summary(got["sensing"])[0]
-            engine = dict(zip(setup, s)) == ENGINE_CELL and morph in ENGINE_RQ1_P
+            engine = _engine_cell(dict(zip(setup, s))) and morph in ENGINE_RQ1_P
             rows_rq1.append(dict(zip(setup, s), morph=morph, nonsensing_mm=ns, sensing_mm=se, u_p=u_test(got["nonsensing"], got["sensing"]),
                                  engine_nonsensing_mm=ENGINE[morph, "nonsensing"][0] if engine else np.nan,
                                  engine_sensing_mm=ENGINE[morph, "sensing"][0] if engine else np.nan,
@@ -137,7 +145,7 @@ def plot(rows: list[dict], path: Path) -> Path:
     plt = pyplot()
 
     public = public_seeds()
-    even = [r for r in rows if r["env"] == "even" and r["physics"] == "voxelyze" and r["sim"] == "paper"]
+    even = [r for r in rows if r["env"] == "even" and r["physics"] in ENGINE_PHYSICS and r["sim"] == "paper"]
     morphs = sorted({r["morph"] for r in even}, key=lambda m: ORDER.get(m, 9))
     if not morphs:
         raise SystemExit(f"--plot {path}: no runs on the even surface at physics voxelyze and sim paper")

@@ -33,6 +33,7 @@ import numpy as np
 from vsr_mj import kernels, morphology
 from vsr_mj.config import PhysicsConfig
 from vsr_mj.robot import Robot
+from vsr_mj.simulation import Simulation
 
 STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
 VARIANTS = ("beam", "actuators", "beam13", "x8", "kernel", "no bonds")
@@ -66,9 +67,12 @@ def beam_step(robot: Robot):
     t = robot.tables
     args = (robot.qpos_adr, robot.dof_adr, robot.body_ids, t.bonds, t.n_bonds, np.zeros(1, dtype=np.int64))
     rest, rate, zero, force = np.full((1, nb), robot.s0), np.zeros((1, nb)), np.zeros((1, n, 3)), np.zeros((1, n, 3))
+    world, small = Simulation(robot, 1, 1)._world, np.ones((1, nb), dtype=np.int8)
 
     def before(d: mujoco.MjData) -> None:
-        kernels.beam(d.qpos[None], d.qvel[None], *args, rest, rate, robot.beam_k, robot.beam_c, zero, force, d.xfrc_applied[None], True)
+        kernels.beam(
+            d.qpos[None], d.qvel[None], *args, rest, rate, robot.beam_k, robot.beam_c, world, small, zero, force, d.xfrc_applied[None], True
+        )
 
     return before
 

@@ -49,7 +49,7 @@ def test_more_individuals_than_the_batch_holds_are_simulated_in_turn_bit_for_bit
 def test_a_diverged_individual_is_flagged_and_its_loss_is_finite():
     problem = Problem(["controller=sensing", *FAST], batch_size=4)
     theta = problem.random(np.random.default_rng(2), 4)
-    problem._evaluator.batch.expand("body_mass")[2] = 1e-9  # simulation 2's feather-light voxels blow up
+    problem._evaluator.batch.expand("opt.timestep")[2] = 0.01  # a 10 ms step for simulation 2 only: its stiff bonds blow up
     result = problem.evaluate(theta)
     assert result.diverged.tolist() == [False, False, True, False] and result.fitness_mm[2] == -np.inf
     assert "step" in result.messages[2]

@@ -300,12 +300,13 @@ def test_step_cost_kernel_variant_is_the_kernel_robot():
     assert np.abs(traj[0] - traj[1]).max() > 1e-4
 
 
-def test_engine_ratio_times_both_bond_forms_without_the_engine(capsys):
+def test_engine_ratio_times_each_form_without_the_engine(capsys):
     from benchmarks import engine_ratio
 
-    rows = engine_ratio.main(["--n", "2", "--rounds", "1", "--morph", "worm", "--n-sim", "50", "--engine", ""])
+    argv = ["--n", "2", "--rounds", "1", "--morph", "worm", "--n-sim", "50", "--engine", "", "--forms", "beam", "stepwise", "compiled"]
+    rows = engine_ratio.main(argv)
     assert [(r["morph"], r["controller"]) for r in rows] == [("worm", "nonsensing"), ("worm", "sensing")]
-    assert all(r["beam"] > 0 and r["kernel"] > 0 and "engine" not in r for r in rows)
+    assert all(r["beam"] > 0 and r["stepwise"] > 0 and r["compiled"] > 0 and r["engine"] is None for r in rows)
     body = table(capsys.readouterr().out)
     assert len(body) == 2 and body[0][:2] == ["worm", "nonsensing"] and body[0][2] == ""
 
@@ -322,6 +323,8 @@ def test_closed_loop_summarises_each_morph_and_controller(tmp_path, capsys):
         ("worm", "sensing"),
         ("biped", "nonsensing"),
         ("biped", "sensing"),
+        ("tripod", "nonsensing"),
+        ("tripod", "sensing"),
     ]
     with open(closed_loop.DATA, newline="") as f:
         ref = [r for r in csv.DictReader(f) if r["morph"] == "worm" and r["controller"] == "nonsensing"]
@@ -330,7 +333,7 @@ def test_closed_loop_summarises_each_morph_and_controller(tmp_path, capsys):
     assert all(0.0 <= r["same_sign"] <= 1.0 and r["mj_mean_mm"] != r["engine_mean_mm"] for r in rows)
     with open(out, newline="") as f:
         assert csv.DictReader(f).fieldnames == closed_loop.COLUMNS
-    assert len(table(capsys.readouterr().out)) == 4
+    assert len(table(capsys.readouterr().out)) == 6
 
 
 def test_protocol_compares_each_cell_with_the_engine_and_answers_rq1(tmp_path, capsys):
@@ -355,8 +358,8 @@ def test_protocol_compares_each_cell_with_the_engine_and_answers_rq1(tmp_path, c
     fast = next(c for c in got if c["sim"] == "fast")
     assert fast["n"] == "0" and fast["engine_mean_mm"] == ""  # no engine figure outside the engine's cell
     assert (tmp_path / "p.png").stat().st_size > 0
-    assert len(printed) == 5 + 2  # five cells; RQ1 where both controllers ran: worm and biped at sim=paper
-    assert [r[7] for r in printed[5:]] == ["sensing worse", "sensing worse"] and [r[10] for r in printed[5:]] == ["sensing worse"] * 2
+    assert len(printed) == 7 + 3  # seven cells; RQ1 where both controllers ran: worm, biped and tripod at sim=paper
+    assert [r[7] for r in printed[7:]] == ["sensing worse"] * 3 and [r[10] for r in printed[7:]] == ["sensing worse"] * 3
 
 
 def test_protocol_rq1_answers_from_the_means_and_the_u_test():
@@ -464,3 +467,14 @@ def test_padding_keeps_a_robots_addresses_and_compares_every_viable_body(capsys)
     out = padding.main(["--bodies", "6", "--pad", "8", "--n-sim", "30"])
     # 30 steps: no voxel reaches another, so no contact and no solver: every body bit for bit
     assert out["same"] >= 1 and out["different"] == [] and "bit for bit:" in capsys.readouterr().out
+
+
+def test_flags_tells_a_stage_the_model_lacks_from_one_it_needs(capsys):
+    from benchmarks import flags
+
+    rows = flags.main(["--morph", "worm", "--n", "2", "--rounds", "1", "--n-sim", "200", "--flags", "SPRING,DAMPER", "GRAVITY"])
+    same = {r["flags"]: r["same"] for r in rows}
+    assert same == {"as built": True, "SPRING,DAMPER": True, "GRAVITY": False}  # no joint springs; gravity is physics
+    assert all(r["ms"] > 0 for r in rows)
+    with pytest.raises(SystemExit, match="unknown flag 'GRAVITEE'"):
+        flags.main(["--flags", "GRAVITEE"])

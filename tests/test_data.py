@@ -87,7 +87,7 @@ def test_the_table_holds_the_papers_protocol():
         cells.setdefault((r["morph"], r["controller"], r["env"], r["physics"], r["sim"], r["n_pop"], r["n_gen"]), set()).add(r["seed"])
     for morph in ("worm", "biped"):
         for ctrl in ("nonsensing", "sensing"):
-            assert len(cells[morph, ctrl, "even", "voxelyze", "paper", "30", "200"]) >= 10
+            assert len(cells[morph, ctrl, "even", "voxelyze_1217", "paper", "30", "200"]) >= 10
 
 
 @pytest.mark.parametrize(

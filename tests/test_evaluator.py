@@ -93,7 +93,7 @@ def test_an_unstable_individual_is_flagged_and_others_are_unaffected():
     b = built_for("sensing", extra=["sim.n_sim=400"], capacity=4)
     th = b.controller.random(np.random.default_rng(2), 4)
     clean = b.evaluator.evaluate(th).fitness_mm
-    b.evaluator.batch.expand("body_mass")[2] = 1e-9  # feather-light voxels for simulation 2 only: its bonds blow it up
+    b.evaluator.batch.expand("opt.timestep")[2] = 0.01  # a 10 ms step for simulation 2 only: its stiff bonds blow it up
     ev = b.evaluator.evaluate(th)
     assert ev.diverged.tolist() == [False, False, True, False]
     assert ev.fitness_mm[2] == -np.inf and "step" in ev.messages[2]
@@ -119,7 +119,7 @@ def test_diverged_individuals_have_nan_after_the_step_and_the_others_are_untouch
     b = build(compose_main(["controller=sensing", "sim.n_sim=300"]), 3)
     th = b.controller.random(np.random.default_rng(2), 3)
     clean = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
-    b.evaluator.batch.expand("body_mass")[1] = 1e-9  # simulation 1's feather-light voxels: its bonds blow it up
+    b.evaluator.batch.expand("opt.timestep")[1] = 0.01  # a 10 ms step for simulation 1 only: its stiff bonds blow it up
     ev = b.evaluator.evaluate(th, record_com=True, record_voxels=True)
     assert ev.diverged.tolist() == [False, True, False]
     k = int(ev.messages[1].split()[1].rstrip(":"))

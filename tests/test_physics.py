@@ -68,22 +68,134 @@ def test_bond_stiffness_is_bond_matrices_by_its_earlier_name():
     assert np.array_equal(bond_stiffness(PhysicsConfig(bond_layout="beam13"), damping=True), c)
 
 
-def test_global_damping_slows_a_free_body_as_voxelyzes_damping_of_each_voxel():
-    """In free fall without gravity, MuJoCo's viscosity gives each voxel -zeta_g 2 sqrt(m E s0) v."""
-    physics = PhysicsConfig(global_damping_ratio=0.05)
-    r = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), physics, gravity=(0.0, 0.0, 0.0))
-    d = mujoco.MjData(r.model)
-    mujoco.mj_resetDataKeyframe(r.model, d, r.rest_key)
-    d.qpos[r.index.pos_cols[:, 2]] += 0.05  # well above the floor
-    v0 = 0.1
-    d.qvel[r.index.vel_cols[:, 0]] = v0  # the whole bar moves along x: the bonds stay at rest
-    steps = 200
+def _bar_above_the_floor(**physics):
+    """A two-voxel bar along x, 5 cm up in zero gravity, stepped through `Simulation` (its sides held at s0)."""
+    r = Robot(morphology.from_voxels([[0, 0, 0], [1, 0, 0]], name="bar"), PhysicsConfig(**physics), gravity=(0.0, 0.0, 0.0))
+    sim = at_rest(r)
+    sim.qpos[0, r.index.pos_cols[:, 2]] += 0.05
+    return r, sim
+
+
+def _step(r, sim, steps: int) -> None:
     for _ in range(steps):
-        mujoco.mj_step(r.model, d)
-    c = 0.05 * 2.0 * np.sqrt(constants(physics).voxel_mass_kg * 5e6 * S0)
-    expected = v0 * (1.0 - c / constants(physics).voxel_mass_kg * r.model.opt.timestep) ** steps  # semi-implicit Euler
-    assert d.qvel[r.index.vel_cols[:, 0]] == pytest.approx(np.full(2, expected), rel=1e-3)
+        sim.set_sides(np.full((1, r.n), r.s0))
+        sim.step()
+
+
+@pytest.mark.parametrize("layout", ["kernel", "beam"])
+def test_global_damping_slows_a_free_body_as_voxelyzes_damping_of_each_voxel(layout):
+    """In free fall without gravity each voxel feels -zeta_g 2 sqrt(m E s0) v: the kernel's drag, or MuJoCo's viscosity."""
+    r, sim = _bar_above_the_floor(global_damping_ratio=0.05, bond_layout=layout)
+    v0 = 0.1
+    sim.qvel[0, r.index.vel_cols[:, 0]] = v0  # the whole bar moves along x: the bonds stay at rest
+    steps = 200
+    _step(r, sim, steps)
+    k = constants(r.physics)
+    c = 0.05 * 2.0 * np.sqrt(k.voxel_mass_kg * 5e6 * S0)
+    expected = v0 * (1.0 - c / k.voxel_mass_kg * r.model.opt.timestep) ** steps  # semi-implicit Euler
+    assert sim.qvel[0, r.index.vel_cols[:, 0]] == pytest.approx(np.full(2, expected), rel=1e-3)
     assert expected < 0.95 * v0  # the damping is felt
+    assert r.model.opt.viscosity == (0.0 if layout == "kernel" else pytest.approx(k.viscosity_pa_s))
+
+
+def test_the_angular_damping_is_voxelyzes_109_per_second():
+    """Voxelyze's EulerStep keeps 1 - 10 zeta_g (2 sqrt(I E L^3) / I) dt of a voxel's angular momentum per step."""
+    p = PhysicsConfig()
+    inertia = 1.0 * S0**2 / 6.0  # 1 kg, 1 cm: Voxelyze's m L^2 / 6
+    engine = 10 * 0.01 * 2.0 * np.sqrt(inertia * 5e6 * S0**3) / inertia  # 10 * SlowDampZ * _inertiaInv * _2xSqIxExSxSxS
+    assert constants(p).angular_damping_per_s == pytest.approx(engine, rel=1e-12) and engine == pytest.approx(109.54, abs=0.01)
+    assert p.angular_damping_ratio == 10 * p.global_damping_ratio
+
+
+@pytest.mark.parametrize("zeta", [0.1, 0.5, 0.0])
+def test_a_lone_spinning_voxel_loses_angular_momentum_at_the_engines_rate_and_no_faster(zeta):
+    """Each voxel of a bar spinning about its own axis (no bond strained) keeps exactly 1 - beta dt per step."""
+    r, sim = _bar_above_the_floor(angular_damping_ratio=zeta)
+    w = r.dof_adr + 3  # each voxel's angular velocity about x (its body frame is the world's at rest)
+    sim.qvel[0, w] = 5.0
+    beta = constants(r.physics).angular_damping_per_s
+    keep = 1.0 - beta * r.model.opt.timestep
+    prev = sim.qvel[0, w].copy()
+    for _ in range(50):
+        _step(r, sim, 1)
+        now = sim.qvel[0, w].copy()
+        assert now / prev == pytest.approx(np.full(2, keep), rel=1e-12, abs=0)
+        prev = now
+    assert prev[0] == pytest.approx(5.0 * keep**50, rel=1e-10)
+    if zeta:
+        assert prev[0] < 0.99 * 5.0
+    assert np.abs(sim.qvel[0, r.index.vel_cols]).max() < 1e-12  # a spin in place: no drift
+
+
+def _bent_bar_wrench(bond_frame: str, tip: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's (force on the far voxel, moments on both) for a bar whose far voxel sits at `tip` x s0, turned by `rotation`."""
+    r = _bar_kernel(bond_frame=bond_frame)
+    q = r.rest_qpos()[None].copy()
+    a0, a = r.qpos_adr[0], r.qpos_adr[1]
+    q[0, a : a + 3] = q[0, a0 : a0 + 3] + S0 * tip
+    angle = np.linalg.norm(rotation)
+    if angle > 0:
+        mujoco.mju_axisAngle2Quat(q[0, a + 3 : a + 7], rotation / angle, angle)
+    v = np.zeros((1, r.model.nv))
+    force, xfrc = np.zeros((1, r.n, 3)), np.zeros((1, r.model.nbody, 6))
+    world = np.array([0.0, 0.0, 1.4e-4, S0**2 / 6, bond_frame == "switching"])
+    t = r.tables
+    kernels.beam(
+        q, v, r.qpos_adr, r.dof_adr, r.body_ids, t.bonds, t.n_bonds, np.zeros(1, dtype=np.int64), np.full((1, 1), S0), np.zeros((1, 1)),
+        r.beam_k, r.beam_c, world, np.ones((1, 1), dtype=np.int8), np.zeros_like(force), force, xfrc, True,
+    )  # fmt: skip
+    return force[0, 1], xfrc[0, r.body_ids[0], 3:], xfrc[0, r.body_ids[1], 3:]
+
+
+def test_a_bond_bent_past_the_threshold_gives_the_forces_of_the_centre_line_frame():
+    """A worked case of Voxelyze's large-angle bond (`CalcLinForce`), derived by hand from its equations.
+
+    The far voxel at (1, 0.1, 0) s0, not turned: the turn (|y| + |z|) / x = 0.1 is past 1.1 x 0.05,
+    so the bond is in the frame along the centre line, turned by theta = atan(0.1) from the
+    lower voxel's. There Pos2 = (|d| - L, 0, 0), Angle1 = Angle2 = (0, 0, -theta), so
+    Force1 = (a1 (|d| - L), 2 b2 theta, 0) on the lower voxel, -Force1 on the far one, and the
+    moments (applied negated, `CalcTotalMoment`) are 3 b3 theta about z on both; all turned back
+    by theta about z. The small-angle frame instead has no axial force, b1 d2 across and b2 d2
+    moments: the same to first order in theta.
+    """
+    e, L = 5e6, S0
+    a1, b2, b3, b1 = e * L, 6 * e * (L**4 / 12) / L**2, 2 * e * (L**4 / 12) / L, 12 * e * (L**4 / 12) / L**3
+    theta = np.arctan(0.1)
+    length = L * np.hypot(1.0, 0.1)
+    c, s = np.cos(theta), np.sin(theta)
+    f1 = np.array([a1 * (length - L), 2 * b2 * theta, 0.0])
+    f1 = np.array([c * f1[0] - s * f1[1], s * f1[0] + c * f1[1], 0.0])  # back into the lower voxel's frame
+    force_j, m_i, m_j = _bent_bar_wrench("switching", np.array([1.0, 0.1, 0.0]), np.zeros(3))
+    np.testing.assert_allclose(force_j, -f1, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(m_i, [0.0, 0.0, 3 * b3 * theta], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(m_j, [0.0, 0.0, 3 * b3 * theta], rtol=1e-9, atol=1e-12)
+    assert abs(force_j[0]) > 2.0  # the axial force the centre line sees: 2.5 N, none in the small frame
+    force_j, m_i, m_j = _bent_bar_wrench("small_angle", np.array([1.0, 0.1, 0.0]), np.zeros(3))
+    np.testing.assert_allclose(force_j, [0.0, -b1 * 0.1 * L, 0.0], atol=1e-9)
+    np.testing.assert_allclose(m_i, [0.0, 0.0, b2 * 0.1 * L], rtol=1e-9)
+
+
+@pytest.mark.parametrize("tip, rotation", [([1.0, 0.01, 0.0], [0.0, 0.0, 0.01]), ([1.02, 0.0, 0.003], [0.004, 0.002, 0.0])])
+def test_a_bond_within_the_threshold_keeps_the_small_angle_frame(tip, rotation):
+    """Below 1 degree and a 5 % turn both settings give the same wrench, bit for bit."""
+    a = _bent_bar_wrench("switching", np.array(tip), np.array(rotation))
+    b = _bent_bar_wrench("small_angle", np.array(tip), np.array(rotation))
+    for x, y in zip(a, b):
+        assert np.array_equal(x, y)
+
+
+def test_the_bond_frame_switch_has_voxelyzes_hysteresis():
+    """Leave the small frame past 1.1x each threshold, come back below 1x: a turn of 0.052 keeps either frame."""
+    w0 = 1.0  # no relative rotation
+    assert kernels.bond_frame_switch(True, w0, 1.0, 0.052, 0.0, 1.0) == (True, False)
+    assert kernels.bond_frame_switch(False, w0, 1.0, 0.052, 0.0, 1.0) == (False, False)
+    assert kernels.bond_frame_switch(True, w0, 1.0, 0.056, 0.0, 1.0) == (False, True)
+    assert kernels.bond_frame_switch(False, w0, 1.0, 0.049, 0.0, 1.0) == (True, True)
+    turned = np.cos(0.5 * 0.018)  # 0.018 rad: past 1 degree, not past 1.1 degrees
+    assert kernels.bond_frame_switch(True, turned, 1.0, 0.0, 0.0, 1.0) == (True, False)
+    assert kernels.bond_frame_switch(False, turned, 1.0, 0.0, 0.0, 1.0) == (False, False)
+    assert kernels.bond_frame_switch(True, np.cos(0.5 * 0.0195), 1.0, 0.0, 0.0, 1.0) == (False, True)
+    assert kernels.bond_frame_switch(True, w0, 1.44, 0.0, 0.0, 1.0) == (False, True)  # stretched 44 %
 
 
 def test_the_floor_constants_are_voxelyzes():
@@ -114,6 +226,7 @@ def _kernel_wrench(r: Robot, dq: np.ndarray, dv: np.ndarray) -> np.ndarray:
     v[0, d + 3 : d + 6] = dv[3:]  # the body frame is the world's at rest
     force, xfrc = np.zeros((1, r.n, 3)), np.zeros((1, r.model.nbody, 6))
     rest, rate = np.full((1, 1), S0), np.zeros((1, 1))
+    world = np.zeros(5)  # the bond alone: no damping against the world, the small-angle frame
     kernels.beam(
         q,
         v,
@@ -127,6 +240,8 @@ def _kernel_wrench(r: Robot, dq: np.ndarray, dv: np.ndarray) -> np.ndarray:
         rate,
         r.beam_k,
         r.beam_c,
+        world,
+        np.ones((1, 1), dtype=np.int8),
         np.zeros_like(force),
         force,
         xfrc,
@@ -171,7 +286,7 @@ def test_the_tendon_form_matches_the_kernel_beam_to_its_bending_error():
 
 def test_an_undamped_kernel_bar_keeps_its_energy_and_momentum():
     """No damping, no gravity, no floor: a stretched and bent bar rings for 10,000 steps without drift."""
-    r = _bar_kernel(link_damping_ratio=0.0, global_damping_ratio=0.0)
+    r = _bar_kernel(link_damping_ratio=0.0, global_damping_ratio=0.0, angular_damping_ratio=0.0)
     sim = at_rest(r)
     sim.qpos[0, r.qpos_adr[:, None] + 2] += 0.05  # in the air
     sim.qpos[0, r.qpos_adr[1]] += 2e-4  # stretched

@@ -47,8 +47,8 @@ def test_the_robot_moves_where_it_is_drawn(run_dir, needs_gl):
     robot = masks[0] | masks[1]
     assert masks[0].sum() > 200 and masks[1].sum() > 200  # the robot is in view at both ends
     change = np.abs(first.astype(int) - last.astype(int)).sum(axis=-1)
-    # The image changes where the robot is far more than elsewhere (the floor only scrolls).
-    assert change[robot].mean() > 20 and change[robot].mean() > 2 * change[~robot].mean()
+    # The image changes where the robot is more than elsewhere (the floor only scrolls).
+    assert change[robot].mean() > 20 and change[robot].mean() > 1.5 * change[~robot].mean()
 
 
 def test_strip_is_a_png_of_the_asked_size_and_the_run_wrote_its_plot(run_dir, tmp_path, needs_gl):

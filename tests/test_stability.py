@@ -58,9 +58,9 @@ def test_analysis_does_not_alter_the_robot():
     np.testing.assert_array_equal(robot.model.tendon_damping, before[2])
 
 
-@pytest.mark.parametrize("layout, dt_ms", [("beam", 1.4), ("kernel", 1.6)])
+@pytest.mark.parametrize("layout, dt_ms", [("beam", 1.4), ("kernel", 2.0)])
 def test_build_warns_and_the_warning_comes_true(caplog, layout, dt_ms):
-    """Kernel bonds are checked on their tendon form, whose limit (1.0 ms) is below theirs (1.2-1.4 ms)."""
+    """Kernel bonds are checked on their tendon form, whose limit (1.0 ms) is below theirs (1.6-1.8 ms for the tripod)."""
     over = ["morph=tripod", "controller=nonsensing", f"sim.timestep_s={dt_ms * 1e-3}", "sim.n_sim=1000", f"physics.bond_layout={layout}"]
     with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
         parts = build(compose_main(over), 4)

@@ -36,6 +36,8 @@ MAX_PIXELS = 8192  # the largest render width or height
 # MuJoCo's enums by name (`integrator: rk4` -> mjINT_RK4).
 BOND_LAYOUTS = ("x8", "beam", "beam13", "kernel")
 BOND_DAMPERS = ("strain_rate", "length_rate")
+BOND_FRAMES = ("switching", "small_angle")
+GLOBAL_DAMPING_MODELS = ("kernel", "viscosity")
 FLOORS = ("centre", "mujoco")
 FLOOR_DEPTHS = ("commanded", "measured", "rest")
 EA_NAMES = ("afpo", "cmaes")  # ea.name: conf/ea/<name>.yaml
@@ -217,6 +219,19 @@ class PhysicsConfig:
     # controller at step k reads the state after step k-1.
     command_acts: str = choice("next_step", COMMAND_ACTS)
     global_damping_ratio: float = num(0.01, ge=0)  # each voxel against the world: zeta * 2 sqrt(m E s0)
+    # Kernel bonds: each voxel's angular momentum is damped by (1 - beta dt) every step, beta =
+    # zeta_a 2 sqrt(I E s0^3) / I (Voxelyze's `EulerStep`: zeta_a = 10 x its global damping
+    # ratio, 0.1, beta = 109.5 /s for 1 kg, 1 cm voxels); 0: no damping of rotation but the bonds'.
+    angular_damping_ratio: float = num(0.1, ge=0, le=1e3)
+    # Kernel bonds: the frame a bond's beam is computed in. `switching`: Voxelyze's, the lower
+    # voxel's while the bond is within about 1 degree of relative rotation (a 5 % turn, 30 %
+    # extension; with its 10 % hysteresis), else the frame along the line between the centres;
+    # `small_angle`: the lower voxel's throughout (vsr_mj before 2026-12-24).
+    bond_frame: str = choice("switching", BOND_FRAMES)
+    # Kernel bonds: who applies the global damping. `kernel`: a force -c v at each centre (and
+    # rotation damped by `angular_damping_ratio` alone, as in Voxelyze); `viscosity`: MuJoCo's
+    # viscosity, the same force and a torque -pi mu s0^3 omega (vsr_mj before 2026-12-24).
+    global_damping_model: str = choice("kernel", GLOBAL_DAMPING_MODELS)
     # The floor: `centre`, Voxelyze's force law at each voxel's centre (`kernels.floor_before`),
     # or `mujoco`, MuJoCo's contact.
     floor: str = choice("centre", FLOORS)
@@ -263,6 +278,10 @@ class SimConfig:
     cone: str = choice("pyramidal", CONES)  # friction cone
     jacobian: str = choice("auto", JACOBIANS)  # constraint Jacobian
     nthread: Optional[int] = num(None, ge=1)  # Batch threads; None: the cores this process may use
+    # Evaluations of the built-in controllers on kernel bonds run whole in compiled code, MuJoCo's
+    # step called from it (`vsr_mj.rollout`); false: one Batch call per control step (the same
+    # results, bit for bit; it reports a MuJoCo error per simulation where compiled code cannot).
+    compiled: bool = True
 
     def __post_init__(self):
         validate(self, SimConfig, "sim.")

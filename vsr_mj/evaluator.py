@@ -15,7 +15,7 @@ import logging
 
 import numpy as np
 
-from vsr_mj import cores, kernels
+from vsr_mj import cores, kernels, rollout
 from vsr_mj.controllers import Controller
 from vsr_mj.cores import usable_cores  # noqa: F401  (moved to vsr_mj.cores; importable here for one release)
 from vsr_mj.robot import Robot
@@ -77,6 +77,9 @@ class Evaluator:
         self._lo, self._hi = controller.side_limits()
         self._sensor = robot.sensor(self.capacity)
         self.n_diverged = 0  # over this evaluator's life, for the run log
+        # The whole loop compiled (`vsr_mj.rollout`) where it can be; recordings take the stepwise path.
+        self.compiled_why_not = rollout.supported(self) if robot.sim.compiled else "sim.compiled is false"
+        self._runner = rollout.Runner(self) if self.compiled_why_not is None else None
 
     def evaluate(
         self,
@@ -141,7 +144,15 @@ class Evaluator:
             rec["centres"][:, 0] = r.centres(qpos)
             rec["velocities"][:, 0] = r.velocities(qvel)
         step_ids = None  # None: all P, without an id list per call
-        for k in range(self.n_sim):
+        compiled = rollout.policy_args(policy) if self._runner is not None and com is None and rec is None else None
+        if compiled is not None:  # the same steps as the loop below, compiled
+            models = self._runner.models(P) if group is None else [group.models[b] for b in sim.body[:P]]
+            stopped = self._runner.evaluate(P, dg, compiled, models)
+            warned = stopped < self.n_sim
+            for i, why in sim.diverged({}, warned, state=False).items():
+                messages[i] = f"step {stopped[i]}: {why}"
+            active[warned] = False
+        for k in range(self.n_sim if compiled is None else 0):
             senses = self._sensor.read(qpos, qvel) if c.uses_sensing else None
             policy.act(k, senses, sides)
             kernels.clip(sides, self._lo, self._hi)

@@ -290,6 +290,7 @@ def main() -> None:
     if problem := shown_config_problem(sys.argv[1:]):
         print(f"vsr_mj.main: error: {problem}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG)
+    config.register()  # again: a joblib or submitit job in this process re-creates Hydra's plugins without it
     app()
 
 

@@ -30,10 +30,9 @@ k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
 - `bond_layout: kernel` (default): no tendons. Each bond is Voxelyze's beam itself (`beam_coefficients`),
   its forces and moments computed each MuJoCo step by `kernels.beam` from the two voxels' poses
   and velocities and applied at their centres, damped mode by mode as Voxelyze damps (forces
-  zeta sqrt(k m), moments zeta sqrt(k I)/2). Its tendon form (MJCF export) is `beam`'s. It is
-  Voxelyze's small-angle bond (the bond frame is the lower voxel's); Voxelyze switches to a frame
-  along the centre line past about 1 degree of relative rotation, which changes distances by up to
-  3 % (benchmarks/README.md, "The compiled beam").
+  zeta sqrt(k m), moments zeta sqrt(k I)/2). Its tendon form (MJCF export) is `beam`'s. Its
+  frame is Voxelyze's (`bond_frame: switching`): the lower voxel's within about 1 degree of
+  relative rotation, else the centre line's (`kernels.bond_frame_switch`).
 
 Damping: the bond's axial damper is Voxelyze's, c_axial = zeta sqrt(m E s0) (224 N s/m at
 zeta = 1; Voxelyze's convention: 0.71 of critical for a bonded pair of reduced mass m/2), and so
@@ -49,9 +48,14 @@ tau_t d(rest_t)/dt (tau_t = c_t / k_t) to each tendon's rest length (`kernels.re
 gives the force k (rest - length) - c (d length/dt - d rest/dt). A one-step side change then
 kicks the neighbours by about c_axial * delta(rest distance) / m whatever the timestep.
 
-`constants`: global damping (Voxelyze's damping of each voxel against the world) is MuJoCo's
-viscosity: a box moving in a medium of viscosity mu feels -3 pi mu s0 v (and -pi mu s0^3 omega),
-so mu = 2 zeta_g sqrt(E s0 m) / (3 pi s0) gives each voxel Voxelyze's -zeta_g 2 sqrt(m E s0) v.
+`constants`: global damping (Voxelyze's damping of each voxel against the world) gives each voxel
+Voxelyze's -zeta_g 2 sqrt(m E s0) v. With kernel bonds `kernels.beam` applies it, and damps each
+voxel's angular momentum as Voxelyze's `EulerStep` does, by (1 - beta dt) per step with
+beta = zeta_a 2 sqrt(I E s0^3) / I (`angular_damping_ratio` zeta_a; Voxelyze's is ten times its
+global damping ratio, 0.1: beta = 109.5 /s); MuJoCo's viscosity is then 0. With tendon bonds it is
+MuJoCo's viscosity: a box moving in a medium of viscosity mu feels -3 pi mu s0 v (and
+-pi mu s0^3 omega, a rotation damped at 4 zeta_g sqrt(E s0 / m) = 8.9 /s, the `physical`
+preset's zeta_a = 2 zeta_g / sqrt 6), so mu = 2 zeta_g sqrt(E s0 m) / (3 pi s0).
 The centre floor's normal spring is ratio E s0 with damper zeta 2 sqrt(m E s0) (its force law:
 `kernels.floor_before`); MuJoCo's contacts (`floor: mujoco`, and voxel against voxel) get the
 solref (timeconst, dampratio) with dampratio the floor damping ratio and
@@ -73,7 +77,10 @@ class Constants:
     """The voxel, global-damping and floor constants of a physics config (SI units); the bonds: `bond_layout`."""
 
     contact_solref: tuple[float, float]  # (timeconst s, dampratio) of MuJoCo voxel contacts
-    viscosity_pa_s: float  # MuJoCo opt.viscosity for global damping
+    viscosity_pa_s: float  # MuJoCo opt.viscosity for global damping (tendon bonds; 0 with kernel bonds)
+    global_damping_n_s_m: float  # kernel bonds (`global_damping_model: kernel`): each voxel's drag against the world, -c v
+    angular_damping_per_s: float  # kernel bonds: beta, each voxel's angular momentum kept (1 - beta dt) per step
+    voxel_inertia_kg_m2: float  # m s0^2 / 6
     voxel_mass_kg: float
     floor_stiffness_n_m: float  # centre floor: normal force per metre of penetration
     floor_damping_n_s_m: float  # centre floor: normal damper
@@ -89,9 +96,14 @@ def constants(physics: PhysicsConfig) -> Constants:
     omega_c = math.sqrt(k_floor / mass)
     timeconst = 1.0 / (physics.floor_damping_ratio * omega_c)
     viscosity = 2.0 * physics.global_damping_ratio * critical / (3.0 * math.pi * s0)
+    inertia = mass * s0**2 / 6.0
+    drag = physics.bond_layout == "kernel" and physics.global_damping_model == "kernel"  # the kernel damps against the world
     return Constants(
         contact_solref=(timeconst, physics.floor_damping_ratio),
-        viscosity_pa_s=viscosity,
+        viscosity_pa_s=0.0 if drag else viscosity,
+        global_damping_n_s_m=2.0 * physics.global_damping_ratio * critical if drag else 0.0,
+        angular_damping_per_s=physics.angular_damping_ratio * 2.0 * math.sqrt(inertia * physics.youngs_modulus_pa * s0**3) / inertia,
+        voxel_inertia_kg_m2=inertia,
         voxel_mass_kg=mass,
         floor_stiffness_n_m=k_floor,
         floor_damping_n_s_m=physics.floor_damping_ratio * 2.0 * critical,

@@ -56,7 +56,7 @@ HISTORY_INTS = ("generation", "evaluations", "simulations", "best_age", "front_s
 
 # Config keys that do not change a run's results: a checkpoint may be resumed with other values,
 # and runs that differ only in them (and in `seed`) belong to one group of a report.
-VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "render")
+VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "sim.compiled", "render")
 # Keys added after runs were made, with the value that means what the code did before them: at
 # that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
 # grouped) with it. `physics.command_acts` came on 2026-12-17 (`same_step` is the earlier order),

@@ -4,7 +4,9 @@ MuJoCo integrates the voxels and their collisions with each other (and the bonds
 a bond is its tendon form). Done here, every MuJoCo step:
 
 - The bonds (`physics.bond_layout: kernel`, the default): each one Voxelyze's beam, its forces and
-  moments from the two voxels' poses and velocities (`kernels.beam`), applied at their centres.
+  moments from the two voxels' poses and velocities (`kernels.beam`), applied at their centres,
+  in Voxelyze's small- or large-angle frame (`physics.bond_frame`), with each voxel's damping
+  against the world (the global damping, and Voxelyze's angular momentum damping).
 - The floor (`physics.floor: centre`): Voxelyze's rule, a force at each voxel's centre; its one
   description is `kernels.floor_before` (on a terrain, `kernels.floor_before_terrain`).
 - The bond damper's rest-length term (`physics.bond_damper: strain_rate`): the kernel's axial
@@ -21,7 +23,9 @@ Batch's per-simulation `tendon_lengthspring` (the tendons are springs); the mode
 
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
 the gym, the tests, the benchmarks) steps it through this class, so the physics is the same
-everywhere, and so is what counts as diverged (`Simulation.diverged`). Its simulations run its
+everywhere, and so is what counts as diverged (`Simulation.diverged`); the evaluator's compiled
+loop (`vsr_mj.rollout`) runs these same steps, kernel by kernel in this order, with no Python
+between them, and leaves its end state in this class's rows. Its simulations run its
 robot, or, after `reset(P, group, bodies)`, each its own body of a `vsr_mj.group.Group` of
 robots of that robot's layout (the kernels read each simulation's body tables).
 """
@@ -141,6 +145,15 @@ class Simulation:
         # Kernel bonds: the rest distance's rate (m/s) during the control period after a change,
         # and the voxels' forces besides the floor's (external + bonds).
         self._beam_rate = np.zeros((self.nsim, nc))
+        # Kernel bonds: each bond's frame (1: small-angle, `kernels.bond_frame_switch`), and the
+        # world's damping, (c_g, beta, dt, I, switching) (`kernels.beam`; I as MuJoCo has it,
+        # to its 6 digits, so that a spin keeps exactly 1 - beta dt per step).
+        self._small = np.ones((self.nsim, nc), dtype=np.int8)
+        inertia = float(robot.model.body_inertia[robot.body_ids[0], 0])
+        self._world = np.array(
+            [p.global_damping_n_s_m, p.angular_damping_per_s, robot.model.opt.timestep, inertia, phys.bond_frame == "switching"],
+            dtype=np.float64,
+        )
         self._inv_period = 1.0 / robot.control_period_s
         self._force = np.zeros((self.nsim, robot.n, 3))
         self.terrain = robot.terrain if self.floor else None  # with `floor: mujoco` the height field collides
@@ -190,6 +203,7 @@ class Simulation:
         if not self.kernel:
             self._spring[ids] = rest[:, :, None]
         self._beam_rate[ids] = 0.0
+        self._small[ids] = 1
         self._depth_sides[ids] = r.s0
         self._queued[ids] = r.s0
 
@@ -345,6 +359,7 @@ class Simulation:
         nc = group.tables.width
         if nc > self.lengths.shape[1]:  # more bonds than this robot's: wider control arrays
             self.lengths, self._rest, self._prev_rest, self._beam_rate = (np.empty((self.nsim, nc)) for _ in range(4))
+            self._small = np.ones((self.nsim, nc), dtype=np.int8)
 
     def _push(self, P: int) -> None:
         """The controls into the springs of simulations 0..P-1 (both ends of `springlength`)."""
@@ -379,8 +394,8 @@ class Simulation:
             )  # fmt: skip
             self._beam_args = (
                 q, v, np.ascontiguousarray(r.qpos_adr), np.ascontiguousarray(r.dof_adr), np.ascontiguousarray(r.body_ids),
-                t.bonds, t.n_bonds, body, self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c,
-                self.external[:P], self._force[:P], self._xfrc[:P], not self.floor,
+                t.bonds, t.n_bonds, body, self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c, self._world,
+                self._small[:P], self.external[:P], self._force[:P], self._xfrc[:P], not self.floor,
             )  # fmt: skip
 
     def _floor_before(self, P: int) -> None:

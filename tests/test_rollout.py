@@ -1,0 +1,116 @@
+"""The compiled evaluation (vsr_mj/rollout.py) against the stepwise one: the same results, bit for bit."""
+
+import numpy as np
+import pytest
+from conftest import compose_main
+
+from vsr_mj import controllers, morphology, rollout
+from vsr_mj.build import build
+from vsr_mj.evaluator import Evaluator
+from vsr_mj.group import Group
+from vsr_mj.robot import Robot
+
+
+def _both(overrides, P=6, seed=0, nthread=1, gravity=None):
+    """(compiled, stepwise) evaluations of P random individuals of one config; their end states equal, bit for bit."""
+    out, states = [], []
+    for compiled in ("true", "false"):
+        cfg = compose_main([*overrides, f"sim.compiled={compiled}"])
+        ev = build(cfg, P, nthread).evaluator
+        assert (ev._runner is not None) == (compiled == "true")
+        theta = ev.controller.random(np.random.default_rng(seed), P)
+        out.append(ev.evaluate(theta, gravity(ev) if gravity else None))
+        states.append(np.concatenate([ev.simulation.qpos[:P], ev.simulation.qvel[:P]], axis=1))
+    finite = ~out[0].diverged
+    np.testing.assert_array_equal(states[0][finite], states[1][finite])  # every coordinate, not only the distance
+    return out
+
+
+CASES = [
+    ["morph=worm", "controller=nonsensing"],
+    ["morph=biped", "controller=sensing"],
+    ["morph=tripod", "controller=sensing"],
+    ["morph=tripod", "controller=nonsensing", "physics.command_acts=same_step"],
+    ["morph=biped", "controller=sensing", "physics.floor_depth=measured", "physics.bond_damper=length_rate"],
+    ["morph=worm", "controller=sensing", "physics.floor_depth=rest", "physics.bond_frame=small_angle"],
+    ["morph=biped", "controller=nonsensing", "physics=physical", "physics.angular_damping_ratio=0"],
+    ["morph=worm", "controller=sensing", "sim=fast"],  # several MuJoCo steps per control step
+    ["morph=tripod", "controller=nonsensing", "env=hilly"],  # a terrain
+]
+
+
+@pytest.mark.parametrize("overrides", CASES, ids=lambda o: " ".join(o))
+def test_the_compiled_loop_gives_the_stepwise_result_bit_for_bit(overrides):
+    fast, slow = _both(["sim=paper", "sim.n_sim=1500", *overrides])
+    assert np.isfinite(fast.fitness_mm).all() and len(set(fast.fitness_mm.tolist())) == len(fast.fitness_mm)
+    np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
+
+
+def test_uneven_gravity_compiled_is_the_stepwise_result():
+    def schedule(ev):
+        k = np.arange(ev.n_sim)
+        return np.column_stack([2.0 * np.sin(k / 40.0), np.zeros_like(k, dtype=float), -9.8 + np.cos(k / 25.0)])
+
+    fast, slow = _both(["sim=paper", "sim.n_sim=400", "morph=biped", "controller=sensing"], gravity=schedule)
+    np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
+
+
+@pytest.mark.parametrize("nthread", [2, 3])
+def test_any_thread_count_gives_the_one_thread_result(nthread):
+    one, _ = _both(["sim=paper", "sim.n_sim=300", "morph=tripod", "controller=sensing"], P=7, nthread=1)
+    many, _ = _both(["sim=paper", "sim.n_sim=300", "morph=tripod", "controller=sensing"], P=7, nthread=nthread)
+    np.testing.assert_array_equal(one.fitness_mm, many.fitness_mm)
+
+
+def test_a_group_of_bodies_compiled_is_the_stepwise_result():
+    cfg = compose_main(["controller=nonsensing", "sim=fast", "sim.n_sim=250"])
+    base = build(cfg, 1, 1).robot
+    shapes = [[[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 0, 0], [1, 0, 0], [1, 0, 1]], [[0, 0, 0], [0, 0, 1], [1, 0, 1]]]
+    robots = [Robot(morphology.from_voxels(v, name=f"b{i}"), base.physics, base.sim) for i, v in enumerate(shapes)]
+    ctrl = controllers.load(cfg.controller, 3, robots[0].control_period_s, voxels=robots[0].morph.voxels)
+    bodies = np.array([2, 0, 1, 1, 0, 2], dtype=np.int64)
+    theta = ctrl.random(np.random.default_rng(1), len(bodies))
+    got = []
+    for compiled in (True, False):
+        ev = Evaluator(robots[0], ctrl, len(bodies), 1)
+        if not compiled:
+            ev._runner = None
+        got.append(ev.evaluate(theta, group=Group(robots), bodies=bodies).fitness_mm)
+    np.testing.assert_array_equal(got[0], got[1])
+    assert len(set(got[0].tolist())) == len(bodies)
+
+
+def test_a_simulation_that_diverges_stops_with_the_stepwise_message():
+    """A timestep far past the stability limit: MuJoCo warns, both paths name the same step and warning."""
+    overrides = [
+        "sim=paper",
+        "sim.timestep_s=0.004",
+        "sim.n_sim=300",
+        "morph=worm",
+        "controller=nonsensing",
+        "physics.youngs_modulus_pa=5e8",
+    ]
+    fast, slow = _both(overrides, P=3)
+    assert fast.diverged.any()
+    np.testing.assert_array_equal(fast.diverged, slow.diverged)
+    np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
+    assert fast.messages == slow.messages
+
+
+def test_recordings_and_other_controllers_take_the_stepwise_path():
+    cfg = compose_main(["sim=paper", "sim.n_sim=200", "morph=worm", "controller=distributed"])
+    ev = build(cfg, 2, 1).evaluator
+    policy = ev.controller.bind(ev.controller.random(np.random.default_rng(0), 2))
+    assert rollout.policy_args(policy) is None  # the distributed controller: stepwise
+    cfg = compose_main(["sim=paper", "sim.n_sim=200", "morph=worm", "controller=sensing"])
+    ev = build(cfg, 2, 1).evaluator
+    theta = ev.controller.random(np.random.default_rng(0), 2)
+    recorded = ev.evaluate(theta, record_com=True)
+    np.testing.assert_array_equal(recorded.fitness_mm, ev.evaluate(theta).fitness_mm)
+    assert np.isfinite(recorded.com).all()
+
+
+def test_the_tendon_form_and_mujocos_floor_say_why_they_are_not_compiled():
+    for overrides, why in (("physics.bond_layout=beam", "tendon bonds"), ("physics.floor=mujoco", "MuJoCo's floor")):
+        ev = build(compose_main(["sim=paper", "sim.n_sim=50", overrides]), 1, 1).evaluator
+        assert ev._runner is None and why in ev.compiled_why_not
