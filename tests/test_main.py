@@ -44,6 +44,7 @@ def test_a_run_writes_complete_records(tmp_path):
     assert traj["com_uneven"].shape == (201, 3)
     assert (traj["com_uneven"][-1, 0] - traj["com_uneven"][0, 0]) * 1e3 == best["fitness_mm"]
     assert "best" in res.stdout and "generations" in res.stdout  # the summary line in the log
+    assert "rho: distance in a validation scenario / fitness" in res.stdout and "age: the generations" in res.stdout  # how to read it
     assert "main.log" in {p.name for p in tmp_path.iterdir()}
 
 

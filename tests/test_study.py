@@ -53,6 +53,13 @@ def test_a_study_adds_a_row_per_run_and_runs_only_what_its_data_lacks(tmp_path, 
     for r in got:
         assert float(by_seed[r["seed"]]["best_fitness_mm"].split()[-1]) == pytest.approx(float(r["fitness_mm"]), abs=5e-4)
 
+    # what a run of the same cell and budget is told the study measured (vsr_mj.main's last line)
+    from vsr_mj.config import compose
+
+    mean, sd, n = study_mod.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "seed=7"]), "tiny", data)
+    assert n == 2 and mean == pytest.approx(sum(float(r["fitness_mm"]) for r in got) / 2)
+    assert study_mod.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "ea.n_gen=3"]), "tiny", data) is None
+
     # again: nothing to run, nothing rewritten
     before = (data / "tiny.csv").read_bytes()
     assert study_mod.main(argv) == 0

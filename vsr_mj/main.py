@@ -246,6 +246,7 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
     if status == "diverged":
         raise RunDiverged(summary)
     log.info("%s", summary)
+    log.info("%s", reading(cfg, validation))
     _render(cfg, out, parts, replay)
     return result
 
@@ -278,6 +279,21 @@ def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
         ".hydra/hydra.yaml": OmegaConf.to_yaml({"hydra": hc}),
         ".hydra/overrides.yaml": OmegaConf.to_yaml(list(hc.overrides.task)),
     }
+
+
+def reading(cfg, validation: dict) -> str:
+    """How to read a run's summary: rho and age, and what the paper's study measured for this cell at this budget."""
+    from vsr_mj import study
+
+    out = "age: the generations the best's lineage has lived (Algorithm 1)"
+    if validation:
+        out += "; rho: distance in a validation scenario / fitness (above 1: farther there than where it evolved)"
+    got = study.measured(cfg)
+    if got is not None:
+        mean, sd, n = got
+        spread = f" ± {sd:.1f}" if np.isfinite(sd) else ""
+        out += f"; the study measured {mean:.1f}{spread} mm for this cell at this budget over {n} seeds (docs/reproduction.md)"
+    return out
 
 
 def main() -> None:

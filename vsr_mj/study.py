@@ -148,6 +148,23 @@ def config_digest(job: Job, cache: dict) -> tuple[str, int]:
     return cache[key]
 
 
+def measured(cfg, name: str = "paper", data: Path | None = None) -> tuple[float, float, int] | None:
+    """(mean, sd, n) of the fitness the study `name` measured for `cfg`'s cell at the same config
+    (its digest without seed), from the checkout's docs/data; None where it has no such row."""
+    path = (data or ROOT / "docs" / "data") / f"{name}.csv"
+    try:
+        rows = read_rows(path, COLUMNS)
+    except (OSError, records.RecordError, UnicodeDecodeError):
+        return None
+    digest = records.digest(records.fingerprint(cfg, drop=("seed", "morph", "controller", "env")))
+    cell = (str(cfg.morph.name), str(cfg.controller.name), str(cfg.env.name), digest)
+    values = [float(r["fitness_mm"]) for r in rows if (r["morph"], r["controller"], r["env"], r["config"]) == cell and r["fitness_mm"]]
+    values = [v for v in values if np.isfinite(v)]
+    if not values:
+        return None
+    return float(np.mean(values)), float(np.std(values, ddof=1)) if len(values) > 1 else float("nan"), len(values)
+
+
 PROBE_STEPS = 400  # control steps of each probe evaluation (the fingerprint, not a result)
 
 
