@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
-from conftest import cli, compose_main
+from conftest import cli, compose_main, group_options
 
 from vsr_mj import config, environment, terrain
 from vsr_mj.build import build
@@ -182,3 +183,98 @@ def test_bad_scenarios_name_the_problem(terms, fragment):
     assert fragment in str(e.value)
     with pytest.raises(ConfigError, match="unknown scenario 'bumpy'"):
         environment.scenario({"flat": []}, "bumpy", 10)
+
+
+# ---------------------------------------------------------------------------- keys nobody declared
+UNDECLARED = [
+    ("+morph.voxelz=1", "morph.voxelz: unknown key (did you mean morph.voxels?)"),
+    ("++morph.voxelz=1", "morph.voxelz: unknown key (did you mean morph.voxels?)"),
+    ("+controller.foo=1", "controller.foo: unknown key"),
+    ("+env.bar=1", "env.bar: unknown key"),
+    ("+sim.baz=1", "sim.baz: unknown key"),
+    ("+ea.qux=1", "ea.qux: unknown key"),
+    ("+physics.youngs=1", "physics.youngs: unknown key"),
+    ("+sead=3", "sead: unknown key (did you mean seed?)"),
+    ("+render.fpss=3", "render.fpss: unknown key (did you mean render.fps?)"),
+]
+
+
+@pytest.mark.parametrize("override, message", UNDECLARED)
+def test_a_key_no_schema_declares_is_refused_naming_the_nearest(override, message):
+    from vsr_mj import Problem
+
+    with pytest.raises(config.ConfigError, match=re.escape(message)):
+        config.check_main(config.compose(["experiment=smoke", override]))
+    with pytest.raises(config.ConfigError, match=re.escape(message)):
+        Problem(["experiment=smoke", override])
+
+
+def test_every_shipped_config_declares_every_key():
+    for group in ("morph", "controller", "env", "physics", "sim", "ea", "experiment"):
+        for option in group_options(group):
+            try:
+                config.check_main(config.compose([f"{group}={option}"]))
+            except config.ConfigError as e:
+                assert "unknown key" not in str(e), (group, option, e)
+    config.check_export(config.compose(["morph=tripod"], config_name="export"))
+
+
+@pytest.mark.robustness
+def test_undeclared_keys_are_refused_by_every_entry_point(tmp_path):
+    from vsr_mj.codesign import CodesignProblem
+    from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv
+
+    with pytest.raises(config.ConfigError, match="morph.gridd: unknown key"):
+        CodesignProblem(["morph=direct", "controller=nonsensing", "+morph.gridd=1"])
+    for env in (lambda: VoxelRobotEnv(["+sim.baz=1"]), lambda: VoxelRobotVectorEnv(2, ["+sim.baz=1"])):
+        with pytest.raises(config.ConfigError, match="sim.baz: unknown key"):
+            env()
+    run = cli("vsr_mj.main", "experiment=smoke", "+morph.voxelz=1", f"hydra.run.dir={tmp_path / 'run'}")
+    assert run.returncode == 2 and "morph.voxelz: unknown key" in run.stderr and not (tmp_path / "run").exists()
+    out = tmp_path / "x.xml"
+    exp = cli("vsr_mj.export", "morph=tripod", "+morph.voxelz=1", f"out={out}")
+    assert exp.returncode == 2 and "morph.voxelz: unknown key" in exp.stderr and not out.exists()
+    sweep = cli(
+        "vsr_mj.main", "-m", "experiment=smoke", "+ea.qux=1", "seed=0,1", "hydra/launcher=processes", f"hydra.sweep.dir={tmp_path / 'sw'}"
+    )
+    assert sweep.returncode != 0 and "ea.qux: unknown key" in sweep.stderr and "no job was run" in sweep.stderr
+    assert not any((tmp_path / "sw").rglob("*.json"))  # no job started
+    user = tmp_path / "conf" / "morph"
+    user.mkdir(parents=True)
+    (user / "mine.yaml").write_text("name: mine\nvoxels: [[0, 0, 0], [1, 0, 0]]\nvoxelz: 3\n")
+    own = cli("vsr_mj.main", "--config-dir", str(tmp_path / "conf"), "experiment=smoke", "morph=mine", f"hydra.run.dir={tmp_path / 'r2'}")
+    assert own.returncode != 0 and "voxelz" in own.stderr
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(overrides="morph=worm"), "overrides: expected a list of overrides such as ['morph=worm'], got a single string"),
+        (dict(overrides=["experiment=smoke"], nthread=-1), "nthread: must be an integer from 1 to 4096"),
+        (dict(overrides=["experiment=smoke"], nthread=2.5), "nthread: must be an integer from 1 to 4096"),
+        (dict(overrides=["experiment=smoke"], batch_size=10**9), "batch_size: must be an integer from 1 to 1000000"),
+    ],
+)
+def test_library_arguments_out_of_range_are_refused_naming_them(kwargs, message):
+    from vsr_mj import Problem
+
+    with pytest.raises(config.ConfigError, match=re.escape(message)):
+        Problem(**kwargs)
+
+
+@pytest.mark.parametrize("setting", ["hydra.launcher.grace_s=nan", "hydra.launcher.grace_s=-1", "hydra.launcher.n_jobs=99999999999"])
+def test_launcher_settings_out_of_range_are_one_line_and_no_job_runs(tmp_path, setting):
+    res = cli(
+        "vsr_mj.main", "-m", "experiment=smoke", "seed=0,1", "hydra/launcher=processes", setting, f"hydra.sweep.dir={tmp_path / 'sw'}"
+    )
+    assert res.returncode != 0 and f"error: {setting.split('=')[0]}: expected" in res.stderr and "no job was run" in res.stderr
+    assert not any((tmp_path / "sw").rglob("*.json"))
+
+
+def test_gym_arguments_out_of_range_are_refused_naming_them():
+    from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv
+
+    with pytest.raises(config.ConfigError, match=r"num_envs: must be an integer from 1 to 1000000, got 1000000000"):
+        VoxelRobotVectorEnv(10**9, ["morph=worm"])
+    with pytest.raises(config.ConfigError, match=r"overrides: expected a list of overrides such as \['morph=worm'\]"):
+        VoxelRobotEnv("morph=worm")

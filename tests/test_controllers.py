@@ -136,3 +136,19 @@ def test_a_record_naming_foreign_code_runs_none_unless_allowed(finished_run, tmp
     res = run_cli("vsr_mj.render", str(run), "--no-video", "--allow-controller", "evil_ctrl.Evil", cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "IMPORTED").exists() and (run / "strip.png").exists()
+
+
+@pytest.mark.robustness
+def test_the_gym_envs_of_a_record_naming_foreign_code_run_none_unless_allowed(finished_run, tmp_path, monkeypatch):
+    from vsr_mj.config import ConfigError
+    from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv
+
+    run = crafted(finished_run, tmp_path, **{"config.controller.cls": "evil_gym.Evil", "cls": "evil_gym.Evil"})
+    (tmp_path / "evil_gym.py").write_text(EVIL)
+    monkeypatch.syspath_prepend(str(tmp_path))  # importable: only the rule stands between the record and its code
+    for make in (lambda **k: VoxelRobotEnv.from_run(run, **k), lambda **k: VoxelRobotVectorEnv.from_run(run, 2, **k)):
+        with pytest.raises(ConfigError, match="'evil_gym.Evil', which is not a built-in controller"):
+            make()
+        assert not (tmp_path / "IMPORTED").exists()
+    env = VoxelRobotEnv.from_run(run, allowed_controllers=["evil_gym.Evil"])  # allowed explicitly: it runs
+    assert (tmp_path / "IMPORTED").exists() and env.robot is not None

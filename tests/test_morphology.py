@@ -60,6 +60,12 @@ def test_touching_pairs_include_edge_neighbours():
         ([[0, 0, 0], [1, 0]], "morph.voxels[1]: expected an [x, y, z] triple"),
         ([[0, 0, 0], [0.5, 0, 0]], "triple of integers"),
         ([[x, 0, 0] for x in range(40)], "exceeds the bound of 32"),
+        # int64 would wrap around to a difference of -1 (one connected body) or overflow: Python integers do neither
+        ([[-9223372036854775808, 0, 0], [9223372036854775807, 0, 0]], "extent more than 1000000 x 1 x 1 voxels exceeds"),
+        ([[0, 0, 0], [99999999999999999999, 0, 0]], "extent more than 1000000 x 1 x 1 voxels exceeds"),
+        ([[0, 0, 0], [float("inf"), 0, 0]], "triple of integers"),
+        ([[0, 0, 0], [1e300, 0, 0]], "extent more than 1000000"),
+        ([[0, 0, 0], ["1", 0, 0]], "triple of integers"),
     ],
 )
 def test_bad_voxel_lists_name_the_problem(voxels, fragment):

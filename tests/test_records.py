@@ -211,3 +211,33 @@ def test_a_link_planted_in_a_sweep_folder_is_refused_before_any_job(tmp_path):
     res = main("-m", *SMALL, "seed=0,1", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 2 and "holds multirun.yaml (a link to" in res.stderr
     assert theirs.read_text() == "precious\n" and [p.name for p in sweep_dir.iterdir()] == ["multirun.yaml"]
+
+
+# ---------------------------------------------------------------------------- a folder that is not a run
+@pytest.mark.robustness
+def test_a_folder_holding_a_users_files_is_refused_naming_them_and_nothing_is_replaced(tmp_path):
+    run = tmp_path / "u"
+    run.mkdir()
+    mine = {"config.yaml": "mine\n", "history.csv": "data\n", "trajectory.png": "not a picture", "notes.txt": "kept\n"}
+    for name, text in mine.items():
+        (run / name).write_text(text)
+    (run / ".hydra").mkdir()
+    (run / ".hydra" / "overrides.yaml").write_text("just: a mapping\n")  # Hydra writes a list
+    res = main(*SMALL, f"hydra.run.dir={run}")
+    assert res.returncode == 2
+    assert "config.yaml, history.csv, trajectory.png, .hydra/overrides.yaml, which vsr_mj did not write" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert {p.name for p in run.iterdir()} == {*mine, ".hydra"} and all((run / n).read_text() == t for n, t in mine.items())
+    assert (run / ".hydra" / "overrides.yaml").read_text() == "just: a mapping\n"
+
+
+def test_a_run_killed_before_its_first_checkpoint_starts_again_over_its_own_records(tmp_path):
+    run = tmp_path / "run"
+    assert main(*SMALL, f"hydra.run.dir={run}").returncode == 0
+    first = records.read_json(run / records.BEST)["theta"]
+    (run / records.RESULT).unlink()
+    (run / records.CHECKPOINT).unlink()  # vsr_mj's config.yaml, history.csv, best.json, .hydra/ stay
+    assert records.not_ours(run) == []
+    res = main(*SMALL, f"hydra.run.dir={run}")
+    assert res.returncode == 0, res.stderr
+    assert records.read_json(run / records.BEST)["theta"] == first  # the same run again

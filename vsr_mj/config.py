@@ -171,6 +171,32 @@ def validate(cfg: Any, schema: type, prefix: str = "", skip: Collection[str] = (
             raise ConfigError(f"{key}: {why}, got {value!r}")
 
 
+def check_known(cfg: Any, schema: type, prefix: str = "") -> None:
+    """Refuse a key `schema` does not declare (added with `+`, `++` or a config file), recursing into
+    nested schemas, naming the key and the nearest declared one.
+
+    Raises:
+        ConfigError: the first unknown key.
+    """
+    import difflib
+
+    if cfg is None or not hasattr(cfg, "keys"):
+        return
+    fields = {f.name: f for f in dataclasses.fields(schema)}
+    hints = typing.get_type_hints(schema)
+    for k in cfg.keys():
+        if k not in fields:
+            near = difflib.get_close_matches(str(k), list(fields), n=1, cutoff=0.6)
+            hint = f"did you mean {prefix}{near[0]}?" if near else f"the keys of {prefix[:-1] or 'the config'}: {', '.join(sorted(fields))}"
+            raise ConfigError(f"{prefix}{k}: unknown key ({hint})")
+        if dataclasses.is_dataclass(hints[k]):
+            try:
+                value = cfg[k]
+            except Exception:  # noqa: BLE001  (an unresolved interpolation: `validate` names it)
+                continue
+            check_known(value, hints[k], f"{prefix}{k}.")
+
+
 @dataclasses.dataclass
 class MorphConfig:
     """A morphology: exactly one of `layers` (ASCII side views) or `voxels` (coordinates); or,
@@ -562,6 +588,7 @@ def check_main(cfg: Any) -> Checked:
     """
     if isinstance(cfg, Checked):
         return cfg
+    check_known(cfg, MainConfig)
     physics, sim = to_object(cfg.physics, PhysicsConfig), to_object(cfg.sim, SimConfig)  # check themselves
     validate(cfg, MainConfig, skip=("physics", "sim"))
     check_name("env.evolution", cfg.env.evolution)
@@ -597,6 +624,7 @@ def check_export(cfg: Any) -> tuple[PhysicsConfig, SimConfig]:
     Raises:
         ConfigError: naming the first bad key.
     """
+    check_known(cfg, ExportConfig)
     physics, sim = to_object(cfg.physics, PhysicsConfig), to_object(cfg.sim, SimConfig)
     validate(cfg, ExportConfig, skip=("physics", "sim"))
     return physics, sim

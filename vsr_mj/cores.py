@@ -58,9 +58,10 @@ def job_threads(cfg) -> int:
 def available_memory() -> int | None:
     """The memory this machine has available now (MemAvailable of /proc/meminfo, bytes); None where unknown."""
     try:
-        for line in open("/proc/meminfo"):
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
         pass
     return None

@@ -48,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from vsr_mj import cores
 from vsr_mj.build import build
 from vsr_mj.config import ConfigError, compose, is_integer
 from vsr_mj.cores import usable_cores
@@ -60,7 +61,9 @@ ENV_ID = "vsr_mj/VoxelRobot-v0"
 class _World:
     """P copies of one robot's world, each with its own clock, on one Simulation."""
 
-    def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None):
+    def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None, allowed_controllers=None):
+        if isinstance(overrides, str | bytes):
+            raise ConfigError(f"overrides: expected a list of overrides such as [{str(overrides)!r}], got a single string")
         cfg = cfg if cfg is not None else compose(list(overrides))
         if not is_integer(action_repeat) or action_repeat < 1:
             raise ConfigError(f"action_repeat: must be an integer >= 1, got {action_repeat!r}")
@@ -69,8 +72,10 @@ class _World:
             raise ConfigError(f"action_repeat: {action_repeat} does not divide sim.n_sim = {n_sim}")
         route_mujoco_warnings()
         nthread = min(nthread or cfg.sim.nthread or usable_cores(), P)
-        parts = build(cfg, capacity=None)  # the world only: the gym steps its own Simulation
+        parts = build(cfg, capacity=None, allowed_controllers=allowed_controllers)  # the world only: the gym steps its own Simulation
         self.cfg, self.robot, self.P = cfg, parts.robot, P
+        m = self.robot.model  # before P copies are allocated (the Batch's check, `vsr_mj.build`)
+        cores.check_memory(P * 8 * 16 * (m.nq + m.nv + m.nbody), f"{P:,} copies of this {self.robot.n}-voxel robot", "lower num_envs")
         self.sim = Simulation(self.robot, P, nthread)
         self.sensor = self.robot.sensor(P)
         self.n_sim, self.repeat = n_sim, int(action_repeat)
@@ -234,6 +239,8 @@ class VoxelRobotEnv(gymnasium.Env):
         observation_dtype: float32 (what RL libraries expect) or float64 (the simulation's
             values exactly, e.g. to compare with the evaluator).
         render_mode: None or "rgb_array"; width, height: its frame size.
+        allowed_controllers: for a config read from a record (`from_run`), the controller classes
+            that may be imported; None (the default) for a config of your own.
 
     Attributes:
         observations: the observation vector's names, bounds and scale (`Observations`).
@@ -252,19 +259,23 @@ class VoxelRobotEnv(gymnasium.Env):
         render_mode=None,
         width=320,
         height=240,
+        allowed_controllers=None,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
-        self._world = _World(overrides, cfg, 1, action_repeat, 1)
+        self._world = _World(overrides, cfg, 1, action_repeat, 1, allowed_controllers)
         self.observations, self.observation_space, self.action_space = _spaces(self._world, normalize_obs, observation_dtype)
         self.render_mode, self._size, self._renderer = render_mode, (width, height), None
         self.robot = self._world.robot
 
     @classmethod
-    def from_run(cls, run_dir, **kwargs) -> VoxelRobotEnv:
+    def from_run(cls, run_dir, allowed_controllers: Sequence[str] = (), **kwargs) -> VoxelRobotEnv:
         """The env of a run's best body, in the world it was evolved in (its best.json), e.g. a
-        co-design run's evolved body; `kwargs` as the constructor's (not `overrides`, `cfg`)."""
-        return cls(cfg=_run_config(run_dir), **kwargs)
+        co-design run's evolved body; `kwargs` as the constructor's (not `overrides`, `cfg`).
+
+        A record names its controller's class; one that is not built in is imported (its code
+        runs) only if listed in `allowed_controllers`, as `python -m vsr_mj.render --allow-controller`."""
+        return cls(cfg=_run_config(run_dir), allowed_controllers=tuple(allowed_controllers), **kwargs)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -319,13 +330,14 @@ class VoxelRobotVectorEnv(VectorEnv):
         render_mode=None,
         width=320,
         height=240,
+        allowed_controllers=None,
     ):
-        if not is_integer(num_envs) or num_envs < 1:
-            raise ConfigError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
+        if not is_integer(num_envs) or not 1 <= num_envs <= 1_000_000:
+            raise ConfigError(f"num_envs: must be an integer from 1 to 1000000, got {num_envs!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self.num_envs = int(num_envs)
-        self._world = _World(overrides, cfg, self.num_envs, action_repeat, nthread)
+        self._world = _World(overrides, cfg, self.num_envs, action_repeat, nthread, allowed_controllers)
         self.observations, self.single_observation_space, self.single_action_space = _spaces(self._world, normalize_obs, observation_dtype)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
@@ -334,9 +346,9 @@ class VoxelRobotVectorEnv(VectorEnv):
         self.robot = self._world.robot
 
     @classmethod
-    def from_run(cls, run_dir, num_envs: int = 1, **kwargs) -> VoxelRobotVectorEnv:
-        """`num_envs` copies of a run's best body in its world (`VoxelRobotEnv.from_run`)."""
-        return cls(num_envs, cfg=_run_config(run_dir), **kwargs)
+    def from_run(cls, run_dir, num_envs: int = 1, allowed_controllers: Sequence[str] = (), **kwargs) -> VoxelRobotVectorEnv:
+        """`num_envs` copies of a run's best body in its world (`VoxelRobotEnv.from_run`, `allowed_controllers` too)."""
+        return cls(num_envs, cfg=_run_config(run_dir), allowed_controllers=tuple(allowed_controllers), **kwargs)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -88,10 +88,23 @@ def _why(job: Job, code: int) -> str:
     return (errors or list(job.tail) or [f"exit {code}"])[-1]
 
 
+def check_settings(n_jobs, grace_s) -> None:
+    """`hydra.launcher.n_jobs` and `grace_s` in range, or a ConfigError naming the key."""
+    import math
+
+    from vsr_mj.config import ConfigError, is_integer
+
+    if not is_integer(n_jobs) or not -1 <= int(n_jobs) <= 4096:
+        raise ConfigError(f"hydra.launcher.n_jobs: expected an integer from -1 (every core) to 4096, got {n_jobs!r}")
+    if isinstance(grace_s, bool) or not isinstance(grace_s, int | float) or not math.isfinite(grace_s) or not 0 <= grace_s <= 86400:
+        raise ConfigError(f"hydra.launcher.grace_s: expected seconds from 0 to 86400, got {grace_s!r}")
+
+
 class Processes(Launcher):
     """The launcher (Hydra takes it as `hydra_plugins.vsr_mj_launcher.ProcessLauncher`)."""
 
     def __init__(self, n_jobs: int = -1, grace_s: float = 60.0) -> None:
+        check_settings(n_jobs, grace_s)
         self.n_jobs, self.grace_s = int(n_jobs), float(grace_s)
         self.config: Any = None
         self.hydra_context: Any = None

@@ -94,6 +94,11 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
     if has_checkpoint and not cfg.resume:
         raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
     ck = checkpoint.read(ck_path, fp) if has_checkpoint else None
+    if ck is None and (foreign := records.not_ours(out)):
+        raise ConfigError(
+            f"{out} holds {', '.join(foreign)}, which vsr_mj did not write and a new run would replace; "
+            "move them, or choose another hydra.run.dir"
+        )
     nthread = job_threads(cfg)
     if codesign.is_codesign(cfg):  # bodies and brains: the genome space is the problem's
         parts = ctrl = codesign.CodesignProblem(cfg=checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)

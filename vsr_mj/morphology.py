@@ -181,13 +181,15 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
         seen.setdefault(t, k)
     if dups:
         raise MorphologyError(f"{key}: duplicate voxels: {', '.join(dups)}")
-    arr = np.array(rows, dtype=np.int64)
-    arr -= arr.min(axis=0)
-    if len(arr) > MAX_VOXELS:
-        raise MorphologyError(f"{key}: {len(arr)} voxels, more than the bound of {MAX_VOXELS}")
-    ext = arr.max(axis=0) + 1
-    if (ext > MAX_EXTENT).any():
-        raise MorphologyError(f"{key}: extent {tuple(int(e) for e in ext)} voxels exceeds the bound of {MAX_EXTENT} per axis")
+    if len(rows) > MAX_VOXELS:
+        raise MorphologyError(f"{key}: {len(rows)} voxels, more than the bound of {MAX_VOXELS}")
+    # the extent in Python integers, before numpy sees a coordinate (no int64 wrap-around, no overflow)
+    lo = [min(t[a] for t in rows) for a in range(3)]
+    ext = tuple(max(t[a] for t in rows) - lo[a] + 1 for a in range(3))
+    if max(ext) > MAX_EXTENT:
+        shown = " x ".join(str(e) if e <= 10**6 else f"more than {10**6}" for e in ext)
+        raise MorphologyError(f"{key}: extent {shown} voxels exceeds the bound of {MAX_EXTENT} per axis")
+    arr = np.array([[t[a] - lo[a] for a in range(3)] for t in rows], dtype=np.int64)
     if len(arr) < 2:
         raise MorphologyError(
             f"{key}: a single voxel has no neighbour to bond to, so nothing it commands can move it; use at least 2 face-connected voxels"

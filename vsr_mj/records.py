@@ -589,3 +589,46 @@ def _holder(fd: int) -> str:
         return f"pid {info['pid']} on {info['host']} since {info['since']}: {argv}"
     except (ValueError, TypeError, KeyError, AttributeError, OSError):
         return "unknown"
+
+
+# What a run writes into its folder, by name, and how each is recognised as vsr_mj's own: a new
+# run replaces only files that are (a user's file of the same name is refused, not replaced).
+_MAGIC = {"trajectory.png": b"\x89PNG", "strip.png": b"\x89PNG", TRAJECTORIES: b"PK\x03\x04"}
+
+
+def _ours(path: Path) -> bool:
+    name = path.name
+    try:
+        if not path.is_file() or path.is_symlink():
+            return False
+        if name in _MAGIC:
+            with open(path, "rb") as f:
+                return f.read(len(_MAGIC[name])) == _MAGIC[name]
+        if name == "video.mp4":
+            with open(path, "rb") as f:
+                return f.read(12)[4:8] == b"ftyp"
+        if name == HISTORY:
+            with open(path, "rb") as f:
+                return f.readline().rstrip(b"\r\n") == ",".join(HISTORY_COLUMNS).encode()
+        if path.parent.name == ".hydra":  # Hydra's own files: YAML (with interpolations), a mapping or the overrides' list
+            d = yaml.safe_load(read_bytes(path).decode("utf-8"))
+            return isinstance(d, list if name == "overrides.yaml" else dict)
+        if name == CONFIG:
+            return {"morph", "controller", "ea"} <= set(read_yaml(path))
+        if name in (BEST, RESULT, VALIDATION, CHECKPOINT):
+            return isinstance(read_json(path), dict)
+    except (OSError, RecordError, ValueError, yaml.YAMLError):
+        return False
+    return True
+
+
+RUN_FILES = (CONFIG, HISTORY, BEST, VALIDATION, TRAJECTORIES, RESULT, "trajectory.png", "video.mp4", "strip.png")
+HYDRA_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml")
+
+
+def not_ours(folder: Path) -> list[str]:
+    """The files of a run folder that a new run would replace and that vsr_mj did not write (relative names)."""
+    folder = Path(folder)
+    return [
+        name for name in (*RUN_FILES, *HYDRA_FILES) if (folder / name).exists() or (folder / name).is_symlink() if not _ours(folder / name)
+    ]

@@ -24,6 +24,7 @@ from hydra.experimental.callback import Callback
 
 from vsr_mj import records
 from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
+from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known
 
 FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
 FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures
@@ -93,9 +94,13 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> str | None:
             continue
         seen.add(shape)
         try:
-            compose(config_name=config_name, overrides=list(job))
+            cfg = compose(config_name=config_name, overrides=list(job))
         except Exception as e:
             return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}"
+        try:  # a key no schema declares fails every job
+            check_known(cfg, ExportConfig if config_name == "export" else MainConfig)
+        except ConfigError as e:
+            return f"job {i} ({' '.join(job)}): {e}"
     return None
 
 
@@ -175,6 +180,14 @@ class SweepCallback(Callback):
             raise SystemExit(EXIT_CONFIG) from None
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
         problem = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
+        launcher = config.hydra.launcher
+        if not problem and "vsr_mj" in str(launcher.get("_target_", "")):
+            from vsr_mj.launcher import check_settings
+
+            try:
+                check_settings(launcher.get("n_jobs", -1), launcher.get("grace_s", 60.0))
+            except ConfigError as e:
+                problem = str(e)
         if problem:
             print(f"vsr_mj.main: error: {problem}; no job was run", file=sys.stderr, flush=True)
             _lock.release()
