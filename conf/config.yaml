@@ -11,6 +11,7 @@ defaults:
   - _self_
   - experiment: null      # a preset: smoke, paper_even, paper_uneven, ...
   - override hydra/help: vsr_mj  # --help: what it does, commands, exit statuses (conf/hydra/help/)
+  - override hydra/launcher: processes  # -m: one process per job (a killed job fails alone); joblib, submitit_slurm on request
 
 # Top-level keys, with their defaults in one place (`MainConfig` in vsr_mj/config.py): seed (0,
 # seeds the EA's only random generator), resume (false: continue from the checkpoint in

@@ -62,11 +62,30 @@ def test_evaluate(capsys):
         ms, evals_s, us_voxel = number(r[4]), number(r[6]), number(r[8])
         assert ms > 0 and evals_s > 0 and us_voxel > 0
         assert number(r[5]) == pytest.approx(ms / evaluate.VOXELYZE_WORM_MS, abs=0.06)  # x Voxelyze
-        assert 0 <= number(r[9]) <= 100  # outside MuJoCo, %
+        assert r[9] == "compiled"  # the whole evaluation in compiled code: no Batch call to time
     steps = table(profile)  # one row per sim x morph
     assert [r[:2] for r in steps] == [["fast", "worm"]]
     us = [number(c) for c in steps[0][2:]]
     assert len(us) == 8 and us[0] > 0 and all(u >= 0 for u in us)
+    evaluate.main(
+        [
+            "sim.compiled=false",
+            "--pop",
+            "2",
+            "--sim",
+            "fast",
+            "--morph",
+            "worm",
+            "--controller",
+            "nonsensing",
+            "--repeat",
+            "1",
+            "--nthread",
+            "1",
+        ]
+    )
+    stepwise = table(capsys.readouterr().out.split("data.timer")[0])
+    assert 0 <= number(stepwise[0][9]) <= 100  # outside MuJoCo, % of the stepwise path
 
 
 def test_parity(tmp_path, capsys):

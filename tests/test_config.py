@@ -278,3 +278,11 @@ def test_gym_arguments_out_of_range_are_refused_naming_them():
         VoxelRobotVectorEnv(10**9, ["morph=worm"])
     with pytest.raises(config.ConfigError, match=r"overrides: expected a list of overrides such as \['morph=worm'\]"):
         VoxelRobotEnv("morph=worm")
+
+
+def test_sweeps_run_under_processes_unless_told_otherwise():
+    # a killed job then fails alone (tests/test_sweep.py); joblib ends the whole sweep on a kill -9
+    hc = config.compose(["experiment=smoke"], return_hydra_config=True).hydra
+    assert hc.launcher._target_.endswith("ProcessLauncher")
+    hc = config.compose(["experiment=smoke", "hydra/launcher=joblib"], return_hydra_config=True).hydra
+    assert "joblib" in hc.launcher._target_.lower()

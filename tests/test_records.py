@@ -241,3 +241,21 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_over_its_own_reco
     res = main(*SMALL, f"hydra.run.dir={run}")
     assert res.returncode == 0, res.stderr
     assert records.read_json(run / records.BEST)["theta"] == first  # the same run again
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["ea=cmaes", "ea.sigma0=null"], "ea.sigma0: ea=cmaes needs an initial step size"),
+        (["morph.name=../../x"], "morph.name: '../../x' is not a valid name"),
+        (["+sead=1"], "sead: unknown key"),
+    ],
+)
+def test_a_refused_run_leaves_nothing_behind(tmp_path, overrides, message):
+    cwd = tmp_path / "a" / "b"
+    cwd.mkdir(parents=True)
+    before = {p for p in tmp_path.rglob("*")}
+    res = main(*SMALL, *overrides, cwd=cwd)  # the default folder, outputs/<morph.name>-...: inside cwd, or not
+    assert res.returncode == 2 and message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert {p for p in tmp_path.rglob("*")} == before  # no .hydra/, no empty folder, here or above

@@ -156,6 +156,7 @@ def test_jobs_that_would_write_one_folder_are_refused_before_any_starts(tmp_path
     res = main("-m", *SMALL, "seed=0,1", "hydra/launcher=processes", "hydra.sweep.subdir=same", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 2 and "would both write" in res.stderr and "no job was run" in res.stderr
     assert not (sweep_dir / "same").exists()
+    assert not (sweep_dir / records.LOCK).exists()  # refused: no stale lock left behind
 
 
 @pytest.mark.slow

@@ -142,24 +142,46 @@ class RunCallback(Callback):
 
     def on_run_start(self, config: Any, **kwargs: Any) -> None:
         global made_run_dir
+        from omegaconf import OmegaConf
+
+        from vsr_mj.config import ConfigError, MainConfig, check_known, check_name
+
+        try:  # what names the folder, and keys nobody declared, before the folder exists
+            check_known(OmegaConf.masked_copy(config, [k for k in config if k != "hydra"]), MainConfig)
+            for key in ("morph.name", "env.name", "controller.name"):
+                node = OmegaConf.select(config, key, default=None)
+                if node is not None:
+                    check_name(key, node)
+        except ConfigError as e:
+            print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
+            raise SystemExit(EXIT_CONFIG) from None
         run_dir = Path(str(config.hydra.run.dir))
         try:
             existed = run_dir.exists() or run_dir.is_symlink()
+            top = run_dir.absolute()  # the highest folder this makes: a refused run removes up to it
+            while not top.parent.exists() and top.parent != top:
+                top = top.parent
             run_dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             print(f"vsr_mj.main: error: {os_error(e)}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
-        made_run_dir = None if existed else run_dir.resolve()
+        made_run_dir = None if existed else (run_dir.resolve(), top.resolve())
 
 
-made_run_dir: Path | None = None  # the run folder `RunCallback` made in this process, if it did
+made_run_dir: tuple[Path, Path] | None = None  # (the run folder, the highest folder made for it) if `RunCallback` made it
 
 
 def remove_if_made_and_empty(folder: Path) -> None:
-    """Remove `folder` if `RunCallback` made it and nothing was written in it (a refused run)."""
+    """Remove `folder`, and the parents made for it, if `RunCallback` made them and nothing was written (a refused run)."""
     folder = Path(folder)
-    if made_run_dir is not None and folder.resolve() == made_run_dir and folder.is_dir() and not any(folder.iterdir()):
-        folder.rmdir()
+    if made_run_dir is None or folder.resolve() != made_run_dir[0]:
+        return
+    top, here = made_run_dir[1], made_run_dir[0]
+    while here.is_dir() and not any(here.iterdir()):
+        here.rmdir()
+        if here == top or top not in here.parents:
+            break
+        here = here.parent
 
 
 CONFIG_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn")

@@ -143,6 +143,7 @@ class Processes(Launcher):
                     file=sys.stderr,
                     flush=True,
                 )
+                sweep.release()
                 raise SystemExit(EXIT_CONFIG)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         records.write_text(sweep_dir / "multirun.yaml", OmegaConf.to_yaml(self.config))

@@ -117,10 +117,10 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
             return ev.fitness_mm, ev.diverged
 
     restored = ck.restore(ck_path, cfg, ctrl) if ck is not None else None
+    ea = optimiser(cfg.ea, ctrl, evaluate)  # refuses what the optimiser cannot take (ea=cmaes ea.sigma0=null)
     for name, text in extra.items():  # everything checked: the first write
         records.write_text(out / name, text)
 
-    ea = optimiser(cfg.ea, ctrl, evaluate)
     if ck is not None and hasattr(ea, "restore"):  # CMA-ES: its state, replayed from the checkpoint
         ea.restore(ck.optimiser, ck.generation, ck_path)
     records.write_text(out / records.CONFIG, OmegaConf.to_yaml(recorded_config(cfg)))

@@ -45,6 +45,14 @@ def record_failure(sweep_dir: Path, job: int, overrides: list[str], folder: Path
     records.write_json(Path(sweep_dir) / FAILURES / f"{int(job):06d}.json", entry)
 
 
+def release() -> None:
+    """The sweep folder's lock released (a launcher that refuses the sweep before any job)."""
+    global _lock
+    if _lock is not None:
+        _lock.release()
+        _lock = None
+
+
 def write_failures(sweep_dir: Path) -> list[dict]:
     """At a sweep's end: `failed_jobs.json` from the jobs' failure records (or none, if none
     failed), the failures said on stderr, the records and the sweep's lock removed; the failures."""
