@@ -175,9 +175,19 @@ def start_main(*overrides, **kw):
     """`python -m vsr_mj.main overrides` as a process of its own (to be killed, or run beside another)."""
     import subprocess
 
+    kw.setdefault("preexec_fn", _default_signals)
     return subprocess.Popen(
         [sys.executable, "-m", "vsr_mj.main", *overrides], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw
     )
+
+
+def _default_signals() -> None:
+    """In a child before exec: SIGINT and SIGTERM at their defaults, whatever the suite was started with
+    (`nohup pytest &` ignores SIGINT, which children inherit): the tests that send them set them up."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def wait_for_generation(folder: Path, proc, gen: int = 1, timeout: float = 120) -> None:

@@ -245,3 +245,11 @@ def test_a_checkpoint_with_nan_or_of_another_shape_exits_2(tmp_path):
         res = main(*SMALL, "resume=true", f"hydra.run.dir={folder}")
         assert res.returncode == 2 and message in res.stderr and "checkpoint.json" in res.stderr
         assert {p.name for p in folder.iterdir()} == {records.CHECKPOINT}
+
+
+def test_a_checkpoint_of_another_optimiser_names_both_optimisers(tmp_path):
+    run = tmp_path / "run"
+    assert cli("vsr_mj.main", *SMALL, "ea=cmaes", f"hydra.run.dir={run}").returncode == 0
+    (run / "result.json").unlink()
+    res = cli("vsr_mj.main", *SMALL, "resume=true", f"hydra.run.dir={run}")
+    assert res.returncode == 2 and "ea.name ('cmaes' in the checkpoint, 'afpo' now)" in res.stderr and "<absent>" not in res.stderr

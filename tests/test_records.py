@@ -147,6 +147,8 @@ FOREIGN = [
     ("bomb.npz", lambda p: p.write_bytes(_npz_declaring((200_000_000,))), records.read_npz, "declare more than"),
     ("obj.npz", lambda p: np.savez(p, a=np.array([{}], dtype=object)), records.read_npz, "holds objects"),
     ("fifo.csv", lambda p: os.mkfifo(p), records.read_history, "not a regular file"),
+    ("dir.json", lambda p: p.mkdir(), records.read_json, "a folder where a record (a regular file) should be"),
+    ("dir.csv", lambda p: p.mkdir(), records.read_history, "a folder where a record (a regular file) should be"),
     ("alias.yaml", lambda p: p.write_text("a: &x [1, 2]\nb: [*x, *x]\n"), records.read_yaml, "alias or anchor"),
     ("tag.yaml", lambda p: p.write_text("seed: !!python/object/apply:os.getcwd []\n"), records.read_yaml, "a YAML tag"),
     ("env.yaml", lambda p: p.write_text("env:\n  name: ${oc.env:HOME}\n"), records.read_yaml, "env.name is an interpolation"),

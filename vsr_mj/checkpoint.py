@@ -189,6 +189,8 @@ def _differences(a, b, prefix="") -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         out = []
         for k in sorted(set(a) | set(b)):
-            out += _differences(a.get(k, "<absent>"), b.get(k, "<absent>"), f"{prefix}{k}.")
+            # a key the fingerprint leaves out stands at its `LEGACY` value (e.g. ea.name afpo)
+            missing = records.LEGACY.get(f"{prefix}{k}", "<absent>")
+            out += _differences(a.get(k, missing), b.get(k, missing), f"{prefix}{k}.")
         return out
     return [] if a == b else [f"{prefix[:-1]} ({a!r} in the checkpoint, {b!r} now)"]

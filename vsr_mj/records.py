@@ -199,10 +199,12 @@ def read_bytes(path: Path, limit: int = MAX_TEXT_BYTES) -> bytes:
         raise RecordError(f"{path}: no such file") from None
     except OSError as e:
         raise RecordError(f"{path}: cannot be read ({e.strerror})") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):  # before a file object: a folder opens, but reads as "fd 3: Is a directory"
+        os.close(fd)
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise RecordError(f"{path}: {kind} where a record (a regular file) should be")
     with os.fdopen(fd, "rb") as f:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise RecordError(f"{path}: not a regular file (a record is one)")
         if st.st_size > limit:
             raise RecordError(f"{path}: {st.st_size:,} bytes, more than a record may hold ({limit:,})")
         try:
