@@ -253,3 +253,29 @@ def test_a_checkpoint_of_another_optimiser_names_both_optimisers(tmp_path):
     (run / "result.json").unlink()
     res = cli("vsr_mj.main", *SMALL, "resume=true", f"hydra.run.dir={run}")
     assert res.returncode == 2 and "ea.name ('cmaes' in the checkpoint, 'afpo' now)" in res.stderr and "<absent>" not in res.stderr
+
+
+@pytest.mark.robustness
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda ck, other: ck["optimiser"].__setitem__("y0", [1e300] * len(ck["optimiser"]["y0"])), "y0 lies outside the search space"),
+        (lambda ck, other: ck.__setitem__("optimiser", other["optimiser"]), "not the one of seed=0 (the state of another run)"),
+        (lambda ck, other: ck["fitness"].__setitem__(0, 1e308), "fitness[0]: must be a distance of at most 1e+06 mm"),
+    ],
+    ids=["y0", "another_seed", "fitness"],
+)
+def test_a_tampered_cmaes_checkpoint_is_refused_in_one_line(tmp_path, edit, message):
+    over = [*SMALL, "ea=cmaes", "ea.n_gen=3"]
+    runs = {}
+    for seed in (0, 1):
+        runs[seed] = tmp_path / f"seed{seed}"
+        assert cli("vsr_mj.main", *over, f"seed={seed}", f"hydra.run.dir={runs[seed]}").returncode == 0
+        (runs[seed] / records.RESULT).unlink()
+    ck = records.read_json(runs[0] / records.CHECKPOINT)
+    edit(ck, records.read_json(runs[1] / records.CHECKPOINT))
+    records.write_json(runs[0] / records.CHECKPOINT, ck)
+    res = cli("vsr_mj.main", *over, "seed=0", "resume=true", f"hydra.run.dir={runs[0]}")
+    assert res.returncode == 2 and message in res.stderr, res.stderr[-800:]
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert cli("vsr_mj.main", *over, "seed=1", "resume=true", f"hydra.run.dir={runs[1]}").returncode == 0  # an untouched one resumes

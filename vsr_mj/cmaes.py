@@ -131,7 +131,13 @@ class CMAES:
         """The archive's fittest (its first: the archive is sorted)."""
         return int(np.argsort(-pop.fitness, kind="stable")[0])
 
-    def restore(self, state, generation: int, where: str) -> None:
+    def seed_of(self, run_seed: int) -> int:
+        """The cma seed a run of `seed=run_seed` draws at generation 0 (`initialise`), without evaluating."""
+        rng = np.random.default_rng(run_seed)
+        self.random(rng, self.n_pop)
+        return int(rng.integers(2**63))
+
+    def restore(self, state, generation: int, where: str, run_seed: int | None = None) -> None:
         """Rebuild cma's state after `generation` from checkpoint.json's `optimiser` (module docstring).
 
         Raises:
@@ -156,6 +162,13 @@ class CMAES:
             raise bad(f"not numbers of the right shape ({e})") from None
         if y0.shape != (self.n_params,) or not np.isfinite(y0).all() or not np.isfinite(L).all() or not 0 <= seed < 2**63:
             raise bad(f"y0 must be {self.n_params} finite numbers, losses finite, seed an integer in [0, 2^63)")
+        lo, hi = self.space.lower / self.space.scale, self.space.upper / self.space.scale
+        if ((y0 < lo) | (y0 > hi)).any():
+            raise bad("y0 lies outside the search space's bounds (a run starts inside them)")
+        if (np.abs(L) > PENALTY_MM).any():
+            raise bad(f"a loss beyond {PENALTY_MM:g} mm (farther than any robot goes; the penalty of a diverged one)")
+        if run_seed is not None and seed != self.seed_of(run_seed):
+            raise bad(f"its cma seed is not the one of seed={run_seed} (the state of another run)")
         es = self._strategy(seed, y0)
         y = None
         for row in L:

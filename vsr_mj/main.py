@@ -122,7 +122,7 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         records.write_text(out / name, text)
 
     if ck is not None and hasattr(ea, "restore"):  # CMA-ES: its state, replayed from the checkpoint
-        ea.restore(ck.optimiser, ck.generation, ck_path)
+        ea.restore(ck.optimiser, ck.generation, ck_path, run_seed=int(cfg.seed))
     records.write_text(out / records.CONFIG, OmegaConf.to_yaml(recorded_config(cfg)))
     rng = np.random.default_rng(cfg.seed)
     if ck is None:
