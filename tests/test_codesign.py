@@ -89,3 +89,12 @@ def test_the_readmes_codesign_example_runs_as_printed():
     exec(compile(readme_block("### Bodies and brains from one genome"), "README.md", "exec"), namespace)  # noqa: S102
     result = namespace["result"]
     assert len(result.bodies) == 16 and result.viable.any() and np.isfinite(result.fitness_mm[result.viable]).all()
+
+
+def test_an_encoding_that_never_makes_a_viable_body_is_refused_before_any_evaluation():
+    from vsr_mj.codesign import CodesignProblem
+    from vsr_mj.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"morph.min_voxels: none of 256 random bodies in the 5x1x4 grid has 20 connected voxels"):
+        CodesignProblem(["morph=direct", "controller=nonsensing", "morph.min_voxels=20"])
+    assert CodesignProblem(["morph=direct", "controller=nonsensing", "morph.min_voxels=4"]).n_genes > 0

@@ -189,7 +189,24 @@ class CodesignProblem:
         self.lower, self.upper = lo, hi
         self._space = SearchSpace(lo, hi, scale, periodic)
         self.n_sim = checked.sim.n_sim
+        self._check_reachable()
         self.gravity = environment.scenario(checked.scenarios, cfg.env.evolution, self.n_sim, cfg.env.gravity_norm, {}, checked=True)
+
+    PROBE_BODIES = 256  # random genomes decoded (not simulated) before a run: can it make a viable body at all?
+
+    def _check_reachable(self) -> None:
+        """Refuse an encoding whose random bodies are never viable (e.g. morph.min_voxels near the grid's
+        cells): the run would spend its whole budget on none. Decodes PROBE_BODIES genomes of a fixed seed."""
+        lo, hi = self.encoding.bounds()
+        genes = np.random.default_rng(0).uniform(lo, hi, size=(self.PROBE_BODIES, len(lo)))
+        if any(b.viable for b in self.encoding.decode_all(genes)):
+            return
+        g = self.encoding.grid
+        raise config.ConfigError(
+            f"morph.min_voxels: none of {self.PROBE_BODIES} random bodies in the {g.nx}x{g.ny}x{g.nz} grid has "
+            f"{self.encoding.min_voxels} connected voxels or more, so evolution would have nothing to select; "
+            "lower morph.min_voxels or enlarge morph.grid"
+        )
 
     # ------------------------------------------------ the EA's search space (a controller's interface)
     @property
