@@ -255,6 +255,20 @@ def test_a_checkpoint_of_another_optimiser_names_both_optimisers(tmp_path):
     assert res.returncode == 2 and "ea.name ('cmaes' in the checkpoint, 'afpo' now)" in res.stderr and "<absent>" not in res.stderr
 
 
+CMAES = [*SMALL, "ea=cmaes", "ea.n_gen=3"]
+
+
+@pytest.fixture(scope="module")
+def cmaes_runs(tmp_path_factory):
+    """Two CMA-ES runs (seeds 0 and 1) stopped after their last checkpoint, as if killed before the end."""
+    runs = {}
+    for seed in (0, 1):
+        runs[seed] = tmp_path_factory.mktemp("cmaes") / f"seed{seed}"
+        assert cli("vsr_mj.main", *CMAES, f"seed={seed}", f"hydra.run.dir={runs[seed]}").returncode == 0
+        (runs[seed] / records.RESULT).unlink()
+    return runs
+
+
 @pytest.mark.robustness
 @pytest.mark.parametrize(
     "edit, message",
@@ -265,17 +279,20 @@ def test_a_checkpoint_of_another_optimiser_names_both_optimisers(tmp_path):
     ],
     ids=["y0", "another_seed", "fitness"],
 )
-def test_a_tampered_cmaes_checkpoint_is_refused_in_one_line(tmp_path, edit, message):
-    over = [*SMALL, "ea=cmaes", "ea.n_gen=3"]
-    runs = {}
-    for seed in (0, 1):
-        runs[seed] = tmp_path / f"seed{seed}"
-        assert cli("vsr_mj.main", *over, f"seed={seed}", f"hydra.run.dir={runs[seed]}").returncode == 0
-        (runs[seed] / records.RESULT).unlink()
+def test_a_tampered_cmaes_checkpoint_is_refused_in_one_line(cmaes_runs, tmp_path, edit, message):
+    import shutil
+
+    runs = {seed: shutil.copytree(folder, tmp_path / f"seed{seed}") for seed, folder in cmaes_runs.items()}
     ck = records.read_json(runs[0] / records.CHECKPOINT)
     edit(ck, records.read_json(runs[1] / records.CHECKPOINT))
     records.write_json(runs[0] / records.CHECKPOINT, ck)
-    res = cli("vsr_mj.main", *over, "seed=0", "resume=true", f"hydra.run.dir={runs[0]}")
+    res = cli("vsr_mj.main", *CMAES, "seed=0", "resume=true", f"hydra.run.dir={runs[0]}")
     assert res.returncode == 2 and message in res.stderr, res.stderr[-800:]
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
-    assert cli("vsr_mj.main", *over, "seed=1", "resume=true", f"hydra.run.dir={runs[1]}").returncode == 0  # an untouched one resumes
+
+
+def test_an_untouched_cmaes_checkpoint_of_either_seed_resumes(cmaes_runs, tmp_path):
+    import shutil
+
+    run = shutil.copytree(cmaes_runs[1], tmp_path / "seed1")
+    assert cli("vsr_mj.main", *CMAES, "seed=1", "resume=true", f"hydra.run.dir={run}").returncode == 0

@@ -198,3 +198,16 @@ def test_ctrl_c_wrapped_by_a_compiled_call_is_still_one_line(capsys):
         except KeyboardInterrupt as k:
             raise SystemError("CPUDispatcher(<function floor_after>) returned a result with an exception set") from k
     assert e.value.code == 130 and capsys.readouterr().err == "vsr_mj.main: interrupted (Ctrl-C)\n"
+
+
+def test_a_full_disk_tells_a_run_to_resume_and_other_commands_to_run_again(capsys):
+    full = OSError(errno.ENOSPC, "No space left on device", "/r/video.mp4")
+    for prog, advice in (
+        ("vsr_mj.main", "resume=true"),
+        ("vsr_mj.render", "run the same command again"),
+        ("vsr_mj.report", "run the same command again"),
+    ):
+        with pytest.raises(SystemExit), cli.user_errors(prog):
+            raise full
+        err = capsys.readouterr().err
+        assert advice in err and (prog == "vsr_mj.main") == ("resume=true" in err)

@@ -22,7 +22,9 @@ EXIT_CONFIG = 2  # a config or input mistake
 EXIT_DIVERGED = 3  # every evaluation of the run diverged: its records are complete but hold no result
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT): the last complete generation is in checkpoint.json
 
-_FULL = "the disk is full (or the quota is used up): free some space, then run the same command with resume=true"
+_FULL = "the disk is full (or the quota is used up): free some space, then {again}"
+RESUME = "run the same command with resume=true"  # what a run or sweep does after a full disk
+AGAIN = "run the same command again"  # render, report, export: they have no resume
 _DENIED = "vsr_mj cannot write there: choose another folder (hydra.run.dir, hydra.sweep.dir, --out) or change its permissions"
 OS_HINTS = {  # what to do about an operating-system error, by errno
     errno.ENOSPC: _FULL,
@@ -37,13 +39,14 @@ OS_HINTS = {  # what to do about an operating-system error, by errno
 }
 
 
-def os_error(e: OSError) -> str:
-    """An operating-system error as one line: the path, what went wrong and what to do."""
+def os_error(e: OSError, again: str = RESUME) -> str:
+    """An operating-system error as one line: the path, what went wrong and what to do (`again`:
+    how to continue after freeing space, `RESUME` for runs, `AGAIN` for the other commands)."""
     where = f"{e.filename}: " if e.filename else ""
     if e.filename2:
         where = f"{e.filename} -> {e.filename2}: "
     hint = OS_HINTS.get(e.errno)
-    return f"{where}{e.strerror or e}" + (f"; {hint}" if hint else "")
+    return f"{where}{e.strerror or e}" + (f"; {hint.format(again=again)}" if hint else "")
 
 
 class RunLog(logging.FileHandler):
@@ -80,7 +83,7 @@ def user_errors(prog: str, interrupted: str = "interrupted (Ctrl-C)"):
         print(f"{prog}: error: {e}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
     except OSError as e:
-        print(f"{prog}: error: {os_error(e)}", file=sys.stderr, flush=True)
+        print(f"{prog}: error: {os_error(e, RESUME if prog == 'vsr_mj.main' else AGAIN)}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
     except KeyboardInterrupt:
         print(f"{prog}: {interrupted}", file=sys.stderr, flush=True)

@@ -33,7 +33,7 @@ import numpy as np
 
 import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
-from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED, os_error
+from vsr_mj.cli import AGAIN, EXIT_CONFIG, EXIT_FAILED, os_error
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
 from vsr_mj.cores import usable_cores
 from vsr_mj.plots import trajectory_figure, write_trajectory_plot  # noqa: F401  (trajectory_figure moved there; importable from here for one release)
@@ -301,7 +301,7 @@ def _render_one(args: tuple) -> tuple[str, str]:
     except (gl.RenderBackendError, records.RecordError, ConfigError) as e:
         return str(run_dir), f"failed: {e}"
     except OSError as e:
-        return str(run_dir), f"failed: {os_error(e)}"
+        return str(run_dir), f"failed: {os_error(e, AGAIN)}"
     except Exception as e:  # one bad run folder must not stop the others
         return str(run_dir), f"failed: {type(e).__name__}: {e}"
 
@@ -382,7 +382,7 @@ def main(argv=None) -> int:
         print(f"vsr_mj.render: error: {e}", file=sys.stderr)
         return EXIT_CONFIG
     except OSError as e:  # a full disk, a folder it may not write
-        print(f"vsr_mj.render: error: {os_error(e)}", file=sys.stderr)
+        print(f"vsr_mj.render: error: {os_error(e, AGAIN)}", file=sys.stderr)
         return EXIT_CONFIG
 
 

@@ -13,7 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 from vsr_mj import records
-from vsr_mj.cli import EXIT_CONFIG, os_error
+from vsr_mj.cli import AGAIN, EXIT_CONFIG, os_error
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, bodies_figure, figure2
@@ -308,7 +308,7 @@ def main(argv=None) -> int:
         print(f"vsr_mj.report: error: {e}", file=sys.stderr)
         return EXIT_CONFIG
     except OSError as e:
-        print(f"vsr_mj.report: error: {os_error(e)}; the report folder was left as it was", file=sys.stderr)
+        print(f"vsr_mj.report: error: {os_error(e, AGAIN)}; the report folder was left as it was", file=sys.stderr)
         return EXIT_CONFIG
     for p in sweep.problems:
         print(f"skipped {p[0]}: {p[1]}", file=sys.stderr)
