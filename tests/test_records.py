@@ -261,3 +261,22 @@ def test_a_refused_run_leaves_nothing_behind(tmp_path, overrides, message):
     res = main(*SMALL, *overrides, cwd=cwd)  # the default folder, outputs/<morph.name>-...: inside cwd, or not
     assert res.returncode == 2 and message in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert {p for p in tmp_path.rglob("*")} == before  # no .hydra/, no empty folder, here or above
+
+
+def test_a_large_yaml_record_reads_in_bounded_time_and_as_omegaconf_reads_it(tmp_path):
+    import time
+
+    from omegaconf import OmegaConf
+
+    text = "seed: 3\nsim: {timestep_s: 1.4e-4, n_sim: 1_000}\nwhen: 2001-12-14\nflag: yes\njunk: [" + ",".join(["1e-3"] * 100_000) + "]\n"
+    (tmp_path / "big.yaml").write_text(text)
+    t0 = time.process_time()
+    d = records.read_yaml(tmp_path / "big.yaml")
+    took = time.process_time() - t0
+    assert len(d["junk"]) == 100_000 and d["junk"][0] == 1e-3
+    small = text.split("junk:")[0]
+    assert {k: v for k, v in d.items() if k != "junk"} == OmegaConf.to_container(OmegaConf.create(small))  # the same values
+    assert took < 5.0  # OmegaConf's node per entry took 12-16 s; libyaml into plain values, well under one
+    (tmp_path / "dup.yaml").write_text("seed: 1\nseed: 2\n")
+    with pytest.raises(records.RecordError, match="duplicate key seed"):
+        records.read_yaml(tmp_path / "dup.yaml")

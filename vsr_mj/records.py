@@ -20,6 +20,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import stat
 import tempfile
@@ -278,18 +279,55 @@ def refuse_interpolations(path: Path, obj: Any, where: str = "") -> None:
             raise RecordError(f"{path}: {key or 'a value'} is an interpolation ({x[:60]!r}); a record holds values, and none is resolved")
 
 
+_FAST = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where PyYAML has it: a large record in bounded time
+
+
+class _RecordLoader(_FAST):
+    """YAML read as OmegaConf reads it (its float forms, no timestamps, duplicate keys refused),
+    into plain values: no OmegaConf node per entry (a 100,000-entry list took seconds each way)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.value in seen:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark, f"found duplicate key {key_node.value}", key_node.start_mark
+                )
+            seen.add(key_node.value)
+        return super().construct_mapping(node, deep=deep)
+
+
+_RecordLoader.yaml_implicit_resolvers = {
+    k: [(tag, rx) for tag, rx in v if tag not in ("tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:float")]
+    for k, v in _FAST.yaml_implicit_resolvers.items()
+}
+_RecordLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?[0-9]+(?:_[0-9]+)*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9]+(?:_[0-9]+)*(?:[eE][-+]?[0-9]+)
+        |\.[0-9]+(?:_[0-9]+)*(?:[eE][-+][0-9]+)?
+        |[-+]?[0-9]+(?:_[0-9]+)*(?::[0-5]?[0-9])+\.[0-9_]*
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
 def read_yaml(path: Path) -> dict:
     """A YAML record (config.yaml) as a plain dict, read as data: no aliases or anchors, no tags,
     no interpolation (none is resolved), limits as `read_bytes`; its numbers as OmegaConf reads them."""
     path = Path(path)
     try:
         text = read_bytes(path).decode("utf-8")
-        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+        for ev in yaml.parse(text, Loader=_FAST):
             if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):
                 raise RecordError(f"{path}: holds a YAML alias or anchor (line {ev.start_mark.line + 1}); records hold plain values")
             if getattr(ev, "tag", None) is not None:  # an explicit tag: !!python/..., !!binary, ...
                 raise RecordError(f"{path}: holds a YAML tag {ev.tag[:40]!r} (line {ev.start_mark.line + 1}); records hold plain values")
-        d = OmegaConf.to_container(OmegaConf.create(text), resolve=False)
+        d = yaml.load(text, Loader=_RecordLoader)
     except UnicodeDecodeError:
         raise RecordError(f"{path}: not UTF-8 text") from None
     except RecursionError:
