@@ -211,3 +211,20 @@ def test_a_full_disk_tells_a_run_to_resume_and_other_commands_to_run_again(capsy
             raise full
         err = capsys.readouterr().err
         assert advice in err and (prog == "vsr_mj.main") == ("resume=true" in err)
+
+
+def test_a_log_line_the_disk_cannot_take_is_one_warning_not_a_traceback(tmp_path, capsys):
+    import logging
+
+    h = cli.RunLog(str(tmp_path / "main.log"), delay=True)
+    h.stream = open("/dev/full", "w")  # every write fails with ENOSPC
+    log = logging.getLogger("vsr_mj.test_full")
+    log.addHandler(h)
+    try:
+        for _ in range(3):
+            log.warning("a line")
+    finally:
+        log.removeHandler(h)
+        h.stream = None
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "main.log: No space left on device; the disk is full" in err and "Traceback" not in err

@@ -199,3 +199,11 @@ def test_every_experiment_file_composes(experiment):
         assert params.morph == "worm,biped,tripod" and params.controller == "nonsensing,sensing"
         assert params.seed == "range(30)"
         assert cfg.env.name == experiment.removeprefix("paper_")
+
+
+def test_resume_of_a_finished_run_completes_a_plot_the_disk_did_not_take(tmp_path):
+    run = tmp_path / "run"
+    assert cli("vsr_mj.main", *SMALL, f"hydra.run.dir={run}").returncode == 0
+    (run / "trajectory.png").unlink()  # as if the disk filled after result.json
+    res = cli("vsr_mj.main", *SMALL, "resume=true", f"hydra.run.dir={run}")
+    assert res.returncode == 0 and "already finished" in res.stdout and (run / "trajectory.png").read_bytes()[:4] == b"\x89PNG"

@@ -65,6 +65,16 @@ class RunLog(logging.FileHandler):
             return
         super().emit(record)
 
+    def handleError(self, record: logging.LogRecord) -> None:
+        """A line main.log cannot take (a full disk) is one line on stderr, once, not logging's traceback;
+        the error itself reaches the run as an OSError at its next record, naming that file."""
+        e = sys.exc_info()[1]
+        if not isinstance(e, OSError):
+            return super().handleError(record)
+        if not getattr(self, "_told", False):
+            self._told = True
+            print(f"vsr_mj.main: warning: {self.baseFilename}: {os_error(e)}; its lines go to stderr only", file=sys.stderr, flush=True)
+
 
 class RunDiverged(RuntimeError):
     """Every evaluation of a run diverged: its records are complete but hold no result."""

@@ -87,6 +87,7 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         checkpoint.read(ck_path, fp)
         result = records.Result.read(out / records.RESULT)
         log.info("%s: already finished: %s", label, result.summary)
+        _complete_plot(cfg, out)
         if result.status == "diverged":
             raise RunDiverged(result.summary)
         return result
@@ -261,6 +262,22 @@ def recorded_config(cfg: DictConfig) -> dict:
     d = OmegaConf.to_container(cfg, resolve=True)
     d.pop("resume", None)
     return d
+
+
+def _complete_plot(cfg, out: Path) -> None:
+    """A finished run whose trajectory.png was never written (the disk filled after result.json): it is
+    drawn now from the recorded trajectory, so that resume=true leaves the records complete."""
+    plot = out / "trajectory.png"
+    if not cfg.render.plot or plot.exists() or not (out / records.TRAJECTORIES).exists():
+        return
+    try:
+        com = records.read_npz(out / records.TRAJECTORIES).get(f"com_{cfg.env.evolution}")
+        if com is not None:
+            dt = float(cfg.sim.timestep_s) * int(cfg.sim.substeps)
+            render.write_trajectory_plot(com, dt, plot, title=f"{cfg.morph.name}, {cfg.env.evolution}")
+            log.info("%s: drawn (it was missing)", plot)
+    except (records.RecordError, OSError) as e:
+        log.warning("%s: not drawn (the run's records are complete): %s", plot, e)
 
 
 def _render(cfg, out: Path, parts, replay) -> None:
