@@ -280,3 +280,16 @@ def test_a_large_yaml_record_reads_in_bounded_time_and_as_omegaconf_reads_it(tmp
     (tmp_path / "dup.yaml").write_text("seed: 1\nseed: 2\n")
     with pytest.raises(records.RecordError, match="duplicate key seed"):
         records.read_yaml(tmp_path / "dup.yaml")
+
+
+def test_a_record_the_disk_cannot_take_names_the_record(tmp_path, monkeypatch):
+    import errno
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, "No space left on device")  # what a write to a full disk raises: no file name
+
+    monkeypatch.setattr(type(tmp_path), "write_bytes", full)
+    with pytest.raises(OSError) as e:
+        records.write_json(tmp_path / "best.json", {"a": 1})
+    assert e.value.errno == errno.ENOSPC and e.value.filename == str(tmp_path / "best.json")
+    assert list(tmp_path.iterdir()) == []  # nothing half-written, no temporary folder left

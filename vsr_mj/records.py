@@ -145,6 +145,10 @@ def atomic_path(path: Path):
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as e:  # a write that fails (a full disk) names the record, not a descriptor or the private folder
+        if e.filename is None or str(folder) in str(e.filename):
+            raise OSError(e.errno, e.strerror, str(path)) from None
+        raise
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
