@@ -152,3 +152,17 @@ def test_the_gym_envs_of_a_record_naming_foreign_code_run_none_unless_allowed(fi
         assert not (tmp_path / "IMPORTED").exists()
     env = VoxelRobotEnv.from_run(run, allowed_controllers=["evil_gym.Evil"])  # allowed explicitly: it runs
     assert (tmp_path / "IMPORTED").exists() and env.robot is not None
+
+
+@pytest.mark.parametrize("value", [1e308, -1e300, 1e20])
+def test_parameters_near_overflow_are_refused_naming_them(value):
+    from vsr_mj import Problem
+    from vsr_mj.controllers import InvalidParameters
+
+    p = Problem(["experiment=smoke"])
+    theta = np.zeros((2, p.n_params))
+    theta[1, 3] = value
+    with pytest.raises(InvalidParameters, match=r"parameter 3 of individual 1 is .*beyond \+-"):
+        p.evaluate(theta)
+    theta[1, 3] = p.upper[3]  # anywhere in the search box, and well beyond it, still evaluates
+    assert np.isfinite(p.evaluate(theta).fitness_mm).all()

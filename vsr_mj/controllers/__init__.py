@@ -172,7 +172,25 @@ class Controller:
                 f"{type(self).__name__}: parameter {j} of individual {p} is {theta[p, j]}; "
                 f"{int(bad.any(axis=1).sum())} of {len(theta)} individuals have NaN or infinite parameters"
             )
+        limit = self._theta_limit()
+        over = np.abs(theta) > limit
+        if over.any():
+            p, j = np.argwhere(over)[0]
+            raise InvalidParameters(
+                f"{type(self).__name__}: parameter {j} of individual {p} is {theta[p, j]:g}, beyond +-{limit[j]:g} "
+                f"(a million times its search box, `search_space()`); {int(over.any(axis=1).sum())} of {len(theta)} individuals have such parameters"
+            )
         return theta
+
+    THETA_LIMIT = 1e6  # |theta_j| <= this x max(1, |lower_j|, |upper_j|) of the search space: no value near overflow
+
+    def _theta_limit(self) -> np.ndarray:
+        limit = getattr(self, "_limit", None)
+        if limit is None:
+            space = self.search_space()
+            limit = self.THETA_LIMIT * np.maximum(1.0, np.maximum(np.abs(space.lower), np.abs(space.upper)))
+            self._limit = limit
+        return limit
 
     def describe(self) -> str:
         """A one-line summary for logs."""
