@@ -98,3 +98,18 @@ def test_an_encoding_that_never_makes_a_viable_body_is_refused_before_any_evalua
     with pytest.raises(ConfigError, match=r"morph.min_voxels: none of 256 random bodies in the 5x1x4 grid has 20 connected voxels"):
         CodesignProblem(["morph=direct", "controller=nonsensing", "morph.min_voxels=20"])
     assert CodesignProblem(["morph=direct", "controller=nonsensing", "morph.min_voxels=4"]).n_genes > 0
+
+
+@pytest.mark.parametrize("encoding", ["direct", "cppn"])
+def test_genes_near_overflow_are_refused_naming_them(encoding):
+    import numpy as np
+
+    from vsr_mj.bodies import GenomeError
+    from vsr_mj.codesign import CodesignProblem
+
+    c = CodesignProblem([f"morph={encoding}", "controller=nonsensing", "experiment=smoke"])
+    g = np.zeros((2, c.n_params))
+    for value in (1e308, 10.0**30):
+        g[1, 0] = value
+        with pytest.raises(GenomeError, match=r"gene 0 of genome 1 is .*beyond \+-"):
+            c.evaluate(g)

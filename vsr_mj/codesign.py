@@ -239,7 +239,18 @@ class CodesignProblem:
         if len(bad):
             p, j = bad[0]
             raise InvalidParameters(f"co-design: gene {j} of genome {p} is {g[p, j]}; a genome must be finite")
+        self._bounded(g)
         return g
+
+    def _bounded(self, g: np.ndarray) -> None:
+        """Genes beyond a million times their box (no value near overflow), as `Controller.check` bounds theta."""
+        limit = controllers.Controller.THETA_LIMIT * np.maximum(1.0, np.maximum(np.abs(self.lower), np.abs(self.upper)))
+        over = np.argwhere(np.abs(np.nan_to_num(g, nan=0.0)) > limit)
+        if len(over):
+            p, j = over[0]
+            raise bodies.GenomeError(
+                f"co-design: gene {j} of genome {p} is {g[p, j]:g}, beyond +-{limit[j]:g} (a million times its box, `bounds()`)"
+            )
 
     def _controller(self, voxels: np.ndarray) -> controllers.Controller:
         return controllers.load(self.config.controller, len(voxels), self.control_period_s, voxels=voxels)
@@ -308,6 +319,7 @@ class CodesignProblem:
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         if genomes.shape[1] != self.n_genes:
             raise bodies.GenomeError(f"genomes: expected {self.n_genes} genes each, got shape {genomes.shape}")
+        self._bounded(genomes)
         decoded = self.encoding.decode_all(genomes[:, : self.n_body_genes])
         P = len(genomes)
         fitness, diverged = np.full(P, WORST_FITNESS), np.zeros(P, dtype=bool)
