@@ -85,8 +85,9 @@ def test_a_resumed_cmaes_run_equals_an_uninterrupted_one_at_another_thread_count
 @pytest.mark.parametrize(
     "edit, message",
     [
-        (lambda o: o["losses"][0].__setitem__(0, -1e9), "does not give the recorded sample"),  # ranks changed
-        (lambda o: o["losses"][1].__setitem__(0, -1e9), "does not give the recorded sample"),
+        (lambda o: o["losses"][0].__setitem__(0, -1e5), "does not give the recorded sample"),  # ranks changed
+        (lambda o: o["losses"][1].__setitem__(0, -1e5), "does not give the recorded sample"),
+        (lambda o: o["losses"][1].__setitem__(0, -1e9), r"a loss beyond 1e\+06 mm"),  # farther than any robot goes
         (lambda o: o["losses"].pop(), "losses of generations 1..2"),
         (lambda o: o.pop("seed"), "field optimiser"),
         (lambda o: o.__setitem__("y0", [float("nan")] * 8), "finite"),
