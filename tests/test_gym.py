@@ -135,7 +135,7 @@ def test_bad_arguments_are_clear_errors(kwargs, message):
     kwargs = {"overrides": SHORT, **kwargs}
     with pytest.raises(ConfigError, match=message):
         vg.VoxelRobotEnv(**kwargs)
-    with pytest.raises(ConfigError, match="num_envs: must be an integer >= 1"):
+    with pytest.raises(ConfigError, match="num_envs: must be an integer from 1 to 1000000"):
         vg.VoxelRobotVectorEnv(0, SHORT)
 
 
