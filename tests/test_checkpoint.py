@@ -195,7 +195,7 @@ BAD_CHECKPOINTS = [
     (("theta", 0, 3), None, "field theta[0][3]: must be a finite number, got None"),
     (("theta", 0), [0.01] * 7, "field theta: must be 4 lists (ea.n_pop) of 58 numbers"),
     (("theta",), [[0.0] * 58] * 3, "field theta: must be 4 lists"),
-    (("fitness", 1), "fast", "field fitness[1]: must be a finite number or null, got 'fast'"),
+    (("fitness", 1), "fast", "field fitness[1]: must be a distance of at most 1e+06 mm or null, got 'fast'"),
     (("fitness",), [1.0], "field fitness: must be a list of 4 numbers"),
     (("age", 2), -1, "field age: must be a list of 4 integers in [0, generation = 3]"),
     (("rng", "state"), "seven", "field rng: not a random generator state"),
