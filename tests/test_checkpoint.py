@@ -296,3 +296,15 @@ def test_an_untouched_cmaes_checkpoint_of_either_seed_resumes(cmaes_runs, tmp_pa
 
     run = shutil.copytree(cmaes_runs[1], tmp_path / "seed1")
     assert cli("vsr_mj.main", *CMAES, "seed=1", "resume=true", f"hydra.run.dir={run}").returncode == 0
+
+
+def test_a_long_runs_checkpoint_is_read_past_the_records_limit_and_a_short_runs_is_not(tmp_path, monkeypatch):
+    monkeypatch.setattr(records, "MAX_TEXT_BYTES", 1 << 20)  # 64 MiB in use: a 1 MiB one here
+    short, long_run = {"ea": {"n_gen": 10, "n_pop": 4}}, {"ea": {"n_gen": 100_000, "n_pop": 30}}
+    assert checkpoint.size_limit(short) == 1 << 20 and checkpoint.size_limit(long_run) > 100 * (1 << 20)
+    path = tmp_path / "checkpoint.json"
+    path.write_text('{"version": 0' + " " * (2 << 20) + "}")  # 2 MiB: what a long run's checkpoint grows to
+    with pytest.raises(ConfigError, match="more than a record may hold"):
+        checkpoint.read(path, short)
+    with pytest.raises(ConfigError, match="lacks"):  # read, then judged on its fields
+        checkpoint.read(path, long_run)

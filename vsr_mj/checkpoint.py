@@ -151,6 +151,23 @@ FIELDS = tuple(f.name for f in dataclasses.fields(Checkpoint))
 OPTIONAL = ("optimiser",)
 
 
+def size_limit(fingerprint: dict) -> int:
+    """The most bytes a checkpoint of this config can hold: the records' limit, or more for a long run.
+
+    A checkpoint grows with its generations (history rows, and CMA-ES's losses, n_pop + 1 per
+    generation): past about 124,000 CMA-ES generations of n_pop 30 it outgrows the 64 MiB records'
+    limit, and the run's own resume would refuse it. The bound follows the config's budget (a
+    user's own, not the file's), at a generous 64 bytes per number and 1 KiB per history row.
+    """
+    ea = fingerprint.get("ea", {}) if isinstance(fingerprint, dict) else {}
+    try:
+        n_gen, n_pop = int(ea.get("n_gen", 0)), int(ea.get("n_pop", 0))
+    except (TypeError, ValueError):
+        return records.MAX_TEXT_BYTES
+    n_gen, n_pop = min(max(n_gen, 0), 10**7), min(max(n_pop, 0), 10**6)
+    return max(records.MAX_TEXT_BYTES, (n_gen + 1) * ((n_pop + 1) * 64 + 1024))
+
+
 def read(path: Path, fingerprint: dict) -> Checkpoint:
     """The checkpoint at `path`, if it has every field and was written by this vsr_mj and this config.
 
@@ -166,7 +183,7 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
             the keys that differ).
     """
     try:
-        ck = records.read_json(path)
+        ck = records.read_json(path, size_limit(fingerprint))
     except records.RecordError as e:
         raise ConfigError(f"corrupt checkpoint: {e}; delete it to start over") from None
     needed = set(FIELDS) - set(OPTIONAL)

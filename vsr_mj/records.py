@@ -240,10 +240,10 @@ def _check_depth(path: Path, obj: Any) -> Any:
     return obj
 
 
-def read_json(path: Path) -> Any:
+def read_json(path: Path, limit: int = MAX_TEXT_BYTES) -> Any:
     """A JSON record: no NaN, Infinity or overflowing numbers (records hold them as null), limits as `read_bytes`."""
     path = Path(path)
-    data = read_bytes(path)
+    data = read_bytes(path, limit)
     try:
         obj = json.loads(data, parse_constant=_no_constant, parse_float=_finite_float)
     except RecursionError:
