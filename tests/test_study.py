@@ -114,3 +114,26 @@ def test_the_paper_study_is_every_cell_at_ten_seeds():
 def test_an_unknown_study_name_lists_the_shipped_ones(capsys):
     assert study_mod.main(["papr", "--status"]) == 2
     assert "shipped: paper" in capsys.readouterr().err
+
+
+def test_the_status_line_says_runs_done_each_runs_generation_and_the_time_left(tmp_path):
+    import time
+
+    spec = study_mod.Spec("tiny", "", 3, {"env": ["even"], "morph": ["worm"], "controller": ["nonsensing", "sensing"]}, ())
+    st = study_mod.Study.__new__(study_mod.Study)  # no physics probe: the line needs the data and the folders only
+    st.spec, st.data, st.runs, st.jobs, st._digests, st.physics = spec, tmp_path, tmp_path / "runs", study_mod.plan(spec), {}, "f" * 16
+    st.rows_path, st.history_path = tmp_path / "tiny.csv", tmp_path / "tiny_curves.csv"
+    st._digests = {(j.morph, j.controller, j.env, j.overrides): ("d" * 16, 200) for j in st.jobs}
+    done = [dict.fromkeys(study_mod.COLUMNS, "") | {"morph": "worm", "controller": c, "env": "even", "seed": "0", "config": "d" * 16,
+            "physics": "f" * 16, "wall_s": "600"} for c in ("nonsensing", "sensing")]  # fmt: skip
+    from vsr_mj import records
+
+    records.write_csv(st.rows_path, study_mod.COLUMNS, done)
+    running_job = st.jobs[2]  # seed 1, non-sensing: 50 of 200 generations in 150 s
+    folder = st.folder(running_job)
+    folder.mkdir(parents=True)
+    (folder / records.HISTORY).write_text("header\n" + "row\n" * 51)
+    line = study_mod.status_line(st, st.jobs[3:], {running_job: (None, time.time() - 150, None)}, 2)
+    assert line.startswith("study tiny: 2/6 done") and "worm-even-nonsensing seed 1 gen 50/200" in line and "3 to start" in line
+    # left: the running run's 450 s at its pace, then 3 runs of 600 s measured, over 2 jobs: about 18 min
+    assert "about 18m" in line or "about 17m" in line or "about 19m" in line, line
