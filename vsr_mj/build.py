@@ -99,6 +99,3 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
         cores.check_memory(need, what, "lower ea.n_pop (or num_envs)")
     evaluator = Evaluator(robot, ctrl, capacity, nthread) if capacity is not None else None
     return Parts(robot, ctrl, evaluator, env.evolution, list(env.validation), gravity, grounds)
-
-
-Built = Parts  # the name of earlier releases

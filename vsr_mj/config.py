@@ -615,9 +615,6 @@ def check_main(cfg: Any) -> Checked:
     return Checked(cfg, physics, sim, ground, terrains, scenarios)
 
 
-validate_main = check_main  # the name of earlier releases
-
-
 def check_export(cfg: Any) -> tuple[PhysicsConfig, SimConfig]:
     """Check a composed `ExportConfig`; return its typed `physics` and `sim`.
 

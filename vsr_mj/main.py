@@ -76,8 +76,8 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
 
 
 def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> records.Result:
-    cfg = checked.cfg
     """`run` with `out` locked: refuse or resume by what the folder holds, evolve, checkpoint, record."""
+    cfg = checked.cfg
     fp = fingerprint(cfg)
     label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
     ck_path = out / records.CHECKPOINT

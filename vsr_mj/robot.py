@@ -36,9 +36,6 @@ from vsr_mj.group import Tables
 from vsr_mj.morphology import Morphology
 from vsr_mj.physics import BondTendon, Constants, beam_coefficients, bond_layout, bond_stiffness, constants, site_offsets  # noqa: F401
 
-# The names of earlier releases, kept for one release.
-BondParameters, bond_parameters = Constants, constants
-
 
 def voxel_name(coord) -> str:
     """MJCF body name of the voxel at lattice coordinate (x, y, z)."""
@@ -164,11 +161,6 @@ class Robot:
             physics = dataclasses.replace(self.physics, bond_layout="beam")
             self._tendon_form = Robot(self.morph, physics, self.sim, tuple(self.model.opt.gravity), self.terrain)
         return self._tendon_form
-
-    @property
-    def params(self) -> Constants:
-        """`constants`, by the name of earlier releases."""
-        return self.constants
 
     # ------------------------------------------------------------------ building
     def _build_spec(self, gravity) -> mujoco.MjSpec:

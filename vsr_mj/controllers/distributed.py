@@ -15,7 +15,6 @@ from vsr_mj.morphology import FACE_OFFSETS, face_neighbours
 # normalize: speeds in units of this, accelerations in units of it per control step; the same
 # constant as the gym's `normalize_obs` (vsr_mj.gym.SPEED_SCALE_M_S), so both see alike values.
 SPEED_SCALE_M_S = 0.1
-DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")  # the order of FACE_OFFSETS; d ^ 1 is d's opposite
 
 
 class Distributed(Controller):

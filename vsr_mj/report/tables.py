@@ -199,23 +199,6 @@ def write_table_csv(path: Path, rows: list[Row]) -> Path:
 
 
 # ---------------------------------------------------------------------------- runs.csv
-RUN_COLUMNS = [
-    "run",
-    "morph",
-    "controller",
-    "env",
-    "physics",
-    "sim",
-    "ea",
-    "n_pop",
-    "n_gen",
-    "seed",
-    "status",
-    "fitness_mm",
-    "evaluations",
-    "simulations",
-    "voxels",
-]
 
 
 @functools.cache
