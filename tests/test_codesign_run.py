@@ -8,8 +8,7 @@ import pytest
 from conftest import SMALL, cli, compose_main, evolved_bodies, interrupted_run
 
 from vsr_mj import main, records
-from vsr_mj.codesign import CONTROLLERS
-from vsr_mj.config import ConfigError
+from vsr_mj.config import FITS_ANY_BODY, ConfigError
 from vsr_mj.records import fingerprint
 
 GRID = "morph.grid=[3,1,2]"
@@ -180,7 +179,7 @@ ENVS = ["even", "uneven"]  # the terrain envs are refused (above)
 
 
 @pytest.mark.parametrize("env", ENVS)
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", FITS_ANY_BODY)
 @pytest.mark.parametrize("morph", evolved_bodies())
 def test_every_evolved_body_config_evaluates(morph, controller, env):
     import numpy as np

@@ -8,7 +8,7 @@ from vsr_mj import gl as _gl
 
 _gl.configure()  # before anything imports mujoco: headless EGL by default (vsr_mj/gl.py)
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 __all__ = ["Problem", "Result"]
 
 

@@ -24,8 +24,7 @@ import numpy as np
 from vsr_mj import config
 from vsr_mj.build import Parts, build
 from vsr_mj.controllers import SearchSpace
-
-PENALTY_MM = 1e6  # `Problem.loss` of a diverged individual: worse than any distance a robot walks in 1.4 s
+from vsr_mj.evolution import PENALTY_MM
 
 
 @dataclasses.dataclass

@@ -28,18 +28,23 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
-import re
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 
 from vsr_mj import morphology
-from vsr_mj.config import ConfigError, is_integer
-from vsr_mj.morphology import MAX_EXTENT, MAX_VOXELS, MorphologyError
+from vsr_mj.config import (
+    ConfigError,
+    MorphologyError,
+    check_encoding_name,
+    check_grid,
+    check_min_voxels,
+    check_n_hidden,
+    parse_grid,
+)
 
 TWO_PI = 2.0 * np.pi
-MAX_HIDDEN = 64  # CPPN hidden units; more is almost surely a config mistake
 
 
 class GenomeError(ValueError):
@@ -74,21 +79,10 @@ class Grid:
 
     @classmethod
     def parse(cls, value: Any, *, key: str = "codesign.grid") -> Grid:
-        """A grid from config: `[5, 1, 4]` or the string `"5x1x4"`."""
+        """A grid from config: `[5, 1, 4]` or the string `"5x1x4"` (`config.parse_grid`)."""
         if isinstance(value, Grid):
             return value
-        if isinstance(value, str):
-            parts = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*[xX×]\s*(\d+)\s*", value)
-            if parts is None:
-                raise MorphologyError(f"{key}: expected NXxNYxNZ such as '5x1x4' or a list [nx, ny, nz], got {value!r}")
-            value = [int(p) for p in parts.groups()]
-        try:
-            shape = tuple(value)
-        except TypeError:
-            raise MorphologyError(f"{key}: expected [nx, ny, nz], got {value!r}") from None
-        if len(shape) != 3:
-            raise MorphologyError(f"{key}: expected three cell counts [nx, ny, nz], got {value!r}")
-        return cls(*shape, key=key)
+        return cls(*parse_grid(value, key=key), key=key)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -113,32 +107,6 @@ class Grid:
     def distance(self) -> np.ndarray:
         """(n_cells,) float64 Euclidean distance of each normalised cell from the grid's centre, in [0, sqrt(3)]."""
         return np.linalg.norm(self.normalised(), axis=1)
-
-
-def check_grid(shape: Sequence[Any], *, key: str = "codesign.grid") -> int:
-    """Check a grid's cell counts with Python integers only, before any array is built.
-
-    Returns:
-        The cell count nx ny nz.
-
-    Raises:
-        MorphologyError: naming `key`, for a non-integer or < 1 count, an axis over MAX_EXTENT,
-            more than MAX_VOXELS cells, or fewer than 2 cells.
-    """
-    for axis, n in zip("xyz", shape):
-        if not is_integer(n, integral_float=True):
-            raise MorphologyError(f"{key}: n{axis} must be an integer number of cells, got {n!r}")
-        if n < 1:
-            raise MorphologyError(f"{key}: n{axis} must be >= 1 cell, got {n}")
-        if n > MAX_EXTENT:
-            raise MorphologyError(f"{key}: n{axis} = {int(n)} cells exceeds the bound of {MAX_EXTENT} per axis")
-    nx, ny, nz = (int(n) for n in shape)
-    n_cells = nx * ny * nz
-    if n_cells > MAX_VOXELS:
-        raise MorphologyError(f"{key}: {nx}x{ny}x{nz} = {n_cells} cells; a body filling it would exceed the bound of {MAX_VOXELS} voxels")
-    if n_cells < 2:
-        raise MorphologyError(f"{key}: {nx}x{ny}x{nz} has {n_cells} cell; a body needs at least 2 face-connected voxels")
-    return n_cells
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -220,11 +188,7 @@ class Encoding(abc.ABC):
     def __init__(self, grid: Grid | Sequence[int] | str, *, min_voxels: int = 2, key: str = "codesign"):
         self.key = key
         self.grid = Grid.parse(grid, key=f"{key}.grid")
-        if not is_integer(min_voxels, integral_float=True) or not 2 <= min_voxels <= self.grid.n_cells:
-            raise ConfigError(
-                f"{key}.min_voxels: must be an integer in [2, {self.grid.n_cells}] (2 up to the grid's cells), got {min_voxels!r}"
-            )
-        self.min_voxels = int(min_voxels)
+        self.min_voxels = check_min_voxels(min_voxels, self.grid.n_cells, key)
         self._cells = self.grid.cells()
 
     @property
@@ -361,9 +325,7 @@ class CPPN(Encoding):
 
     def __init__(self, grid, *, n_hidden: int = 8, min_voxels: int = 2, key: str = "codesign"):
         super().__init__(grid, min_voxels=min_voxels, key=key)
-        if not is_integer(n_hidden, integral_float=True) or not 1 <= n_hidden <= MAX_HIDDEN:
-            raise ConfigError(f"{key}.n_hidden: must be an integer in [1, {MAX_HIDDEN}], got {n_hidden!r}")
-        self.n_hidden = int(n_hidden)
+        self.n_hidden = check_n_hidden(n_hidden, key)
         xyz = self.grid.normalised()
         self._inputs = np.column_stack([xyz, self.grid.distance(), np.ones(len(xyz))])  # (n_cells, 5)
 
@@ -393,7 +355,7 @@ class CPPN(Encoding):
         return out[:, 0] > 0.0, out[:, 1], np.tanh(out[:, 2])
 
 
-ENCODINGS: dict[str, type[Encoding]] = {"direct": Direct, "cppn": CPPN}
+CLASSES: dict[str, type[Encoding]] = {"direct": Direct, "cppn": CPPN}  # one per config.ENCODINGS
 
 
 def encoding(name: str, grid: Grid | Sequence[int] | str, *, key: str = "codesign", **params) -> Encoding:
@@ -402,9 +364,8 @@ def encoding(name: str, grid: Grid | Sequence[int] | str, *, key: str = "codesig
     Raises:
         ConfigError: naming `{key}.encoding` for an unknown name, or the key of a bad parameter.
     """
-    cls = ENCODINGS.get(name)
-    if cls is None:
-        raise ConfigError(f"{key}.encoding: unknown encoding {name!r}; known are {', '.join(sorted(ENCODINGS))}")
+    check_encoding_name(name, key)
+    cls = CLASSES[name]
     try:
         return cls(grid, key=key, **params)
     except TypeError as e:

@@ -201,7 +201,7 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
     return Checkpoint(**{k: ck[k] for k in FIELDS if k in ck})
 
 
-MAX_DISTANCE_MM = 1e6  # 1 km: farther than any robot goes in a run (`vsr_mj.api.PENALTY_MM`)
+MAX_DISTANCE_MM = 1e6  # 1 km: farther than any robot goes in a run (`vsr_mj.evolution.PENALTY_MM`)
 
 
 def _differences(a, b, prefix="") -> list[str]:

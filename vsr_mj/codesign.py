@@ -39,9 +39,6 @@ from vsr_mj.evaluator import WORST_FITNESS, Evaluator
 from vsr_mj.group import Group
 from vsr_mj.robot import Robot
 
-CONTROLLERS = ("nonsensing", "distributed")  # the controllers that fit any body
-DEFAULT_GRID = (5, 1, 4)  # side-view bodies like the paper's, up to 20 voxels
-
 
 def is_codesign(cfg) -> bool:
     """Whether a config's body is evolved (its `morph` has an `encoding`)."""
@@ -49,40 +46,17 @@ def is_codesign(cfg) -> bool:
 
 
 def encoding_of(morph, *, key: str = "morph") -> bodies.Encoding:
-    """The encoding a `morph` node with `encoding` names, on its `grid` (default 5x1x4).
+    """The encoding a `morph` node with `encoding` names, on its `grid` (default 5x1x4); its keys
+    are those `config.check_codesign` checks.
 
     Raises:
         ConfigError: naming `morph.<key>` of a bad encoding, grid, min_voxels or n_hidden.
     """
-    name = morph.get("encoding")
     params = {"min_voxels": morph.get("min_voxels", 2)}
     if morph.get("n_hidden") is not None:
-        if name != "cppn":
-            raise config.ConfigError(f"{key}.n_hidden: only the cppn encoding has hidden units; remove it for {name!r}")
         params["n_hidden"] = morph.get("n_hidden")
     grid = morph.get("grid")
-    grid = DEFAULT_GRID if grid is None else list(grid)
-    return bodies.encoding(name, grid, key=key, **params)
-
-
-def check_config(cfg, ground, terrains) -> None:
-    """The co-design part of `config.check_main`: the body's keys, a controller that fits any body, no terrain.
-
-    Raises:
-        ConfigError: naming the key.
-    """
-    m = cfg.morph
-    for k in ("layers", "voxels"):
-        if m.get(k) is not None:
-            raise config.ConfigError(f"morph.{k}: an evolved body (morph.encoding={m.encoding}) has no fixed {k}; remove morph.{k}")
-    if cfg.controller.name not in CONTROLLERS:
-        raise config.ConfigError(
-            f"controller: {cfg.controller.name!r} is for one body; an evolved body (morph.encoding={m.encoding}) "
-            f"takes one of {', '.join(CONTROLLERS)}"
-        )
-    if ground is not None or any(t is not None for t in terrains.values()):
-        raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
-    encoding_of(m)
+    return bodies.encoding(morph.get("encoding"), config.DEFAULT_GRID if grid is None else list(grid), key=key, **params)
 
 
 def fixed_config(cfg, voxels, name: str | None = None):
@@ -121,7 +95,7 @@ class CodesignProblem:
         overrides: Hydra overrides of the world (physics, sim, env, controller, and `morph=direct`
             or `morph=cppn` with its keys for the body's encoding).
         cfg: a composed (or checked) config instead of `overrides`: a run's.
-        encoding: `direct` or `cppn` (`vsr_mj.bodies.ENCODINGS`); grid: its bounding grid, e.g.
+        encoding: `direct` or `cppn` (`vsr_mj.config.ENCODINGS`); grid: its bounding grid, e.g.
             (5, 1, 4) or "5x1x4"; encoding_params: more arguments of the encoding (min_voxels,
             n_hidden). Given any of them, they are the encoding (default direct on 5x1x4);
             given none, the config's `morph` is, where it has an `encoding`.
@@ -151,9 +125,9 @@ class CodesignProblem:
     ):
         checked = config.check_main(cfg if cfg is not None else config.compose(list(overrides)))
         self.config = cfg = checked.cfg
-        if cfg.controller.name not in CONTROLLERS:
+        if cfg.controller.name not in config.FITS_ANY_BODY:
             raise config.ConfigError(
-                f"controller: {cfg.controller.name!r} does not fit any body; co-design takes one of {', '.join(CONTROLLERS)}"
+                f"controller: {cfg.controller.name!r} does not fit any body; co-design takes one of {', '.join(config.FITS_ANY_BODY)}"
             )
         if checked.terrain is not None or checked.terrains:
             raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
@@ -163,7 +137,7 @@ class CodesignProblem:
         if encoding is None and grid is None and encoding_params is None and is_codesign(cfg):
             self.encoding = encoding_of(cfg.morph)  # the run's: morph.encoding, grid, min_voxels, n_hidden
         else:
-            grid = DEFAULT_GRID if grid is None else grid
+            grid = config.DEFAULT_GRID if grid is None else grid
             self.encoding = bodies.encoding(encoding or "direct", grid, key="codesign", **(encoding_params or {}))
         self._checked, self._capacity, self._cache_size = checked, int(capacity), int(cache)
         self.nthread = nthread or checked.sim.nthread or cores.usable_cores()  # as `Evaluator` resolves it

@@ -30,6 +30,10 @@ class ConfigError(ValueError):
     """A config value is impossible; the message names the key, the value and what would be right."""
 
 
+class MorphologyError(ConfigError):
+    """A morphology is impossible; the message names the config key and what is wrong."""
+
+
 MAX_PIXELS = 8192  # the largest render width or height
 
 # The vocabularies of the string keys (`choice` fields); vsr_mj/arena.py maps the `sim` ones to
@@ -47,6 +51,13 @@ MIN_VOXEL_MASS_KG = 1e-9
 MIN_VOXEL_INERTIA = 1e-12
 MAX_VOXEL_MASS_KG = 1e12  # and no more than this (a 10 m voxel of this density is 1e9 kg)
 COLLISION_SHAPES = ("box", "sphere")
+# Bodies: their bounds, and bodies from a genome (`vsr_mj.bodies`, `vsr_mj.codesign`).
+MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
+MAX_EXTENT = 32  # voxels along any axis
+ENCODINGS = ("direct", "cppn")  # morph.encoding
+FITS_ANY_BODY = ("nonsensing", "distributed")  # the controllers an evolved body takes
+DEFAULT_GRID = (5, 1, 4)  # morph.grid when not given: side-view bodies like the paper's, up to 20 voxels
+MAX_HIDDEN = 64  # CPPN hidden units; more is almost surely a config mistake
 INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
 SOLVERS = ("newton", "cg", "pgs")
 CONES = ("pyramidal", "elliptic")
@@ -405,21 +416,31 @@ def ea_suffix(name: str) -> str:
 OmegaConf.register_new_resolver("vsr_mj.ea_suffix", ea_suffix, replace=True)
 
 
+@dataclasses.dataclass
+class ProcessesConf:
+    """`hydra/launcher=processes`, vsr_mj's local launcher (`vsr_mj.launcher`)."""
+
+    _target_: str = "hydra_plugins.vsr_mj_launcher.ProcessLauncher"
+    n_jobs: int = -1  # jobs at a time; <= 0: one per usable core
+    grace_s: float = 60.0  # after SIGTERM, how long a job may take to stop before SIGKILL
+
+
+def check_launcher(n_jobs, grace_s) -> None:
+    """`hydra.launcher.n_jobs` and `grace_s` in range, or a ConfigError naming the key."""
+    if not is_integer(n_jobs) or not -1 <= int(n_jobs) <= 4096:
+        raise ConfigError(f"hydra.launcher.n_jobs: expected an integer from -1 (every core) to 4096, got {n_jobs!r}")
+    if not is_finite_number(grace_s) or not 0 <= grace_s <= 86400:
+        raise ConfigError(f"hydra.launcher.grace_s: expected seconds from 0 to 86400, got {grace_s!r}")
+
+
 def register() -> None:
     """Put the schemas in Hydra's ConfigStore (idempotent)."""
     cs = ConfigStore.instance()
     # Only whole-app schemas: a schema stored inside a group would show up in `group=glob(*)`.
     cs.store(name="export_schema", node=ExportConfig)
     cs.store(name="main_schema", node=MainConfig)
-    # vsr_mj's local launcher, `hydra/launcher=processes`: registered here, not found by Hydra's
-    # plugin scan, which does not see an editable install's packages.
-    from hydra.core.plugins import Plugins
-    from hydra_plugins.vsr_mj_launcher import ProcessLauncher
-
-    from vsr_mj.launcher import ProcessesConf
-
+    # vsr_mj's local launcher's schema; `vsr_mj.launcher.register` makes it launchable.
     cs.store(group="hydra/launcher", name="processes", node=ProcessesConf, provider="vsr_mj")
-    Plugins.instance().register(ProcessLauncher)
 
 
 def to_object(node: Any, schema: type):
@@ -578,6 +599,98 @@ class Checked:
     scenarios: dict[str, list[dict]]
 
 
+def check_grid(shape: Any, *, key: str = "codesign.grid") -> int:
+    """Check a grid's cell counts with Python integers only, before any array is built.
+
+    Returns:
+        The cell count nx ny nz.
+
+    Raises:
+        MorphologyError: naming `key`, for a non-integer or < 1 count, an axis over MAX_EXTENT,
+            more than MAX_VOXELS cells, or fewer than 2 cells.
+    """
+    for axis, n in zip("xyz", shape):
+        if not is_integer(n, integral_float=True):
+            raise MorphologyError(f"{key}: n{axis} must be an integer number of cells, got {n!r}")
+        if n < 1:
+            raise MorphologyError(f"{key}: n{axis} must be >= 1 cell, got {n}")
+        if n > MAX_EXTENT:
+            raise MorphologyError(f"{key}: n{axis} = {int(n)} cells exceeds the bound of {MAX_EXTENT} per axis")
+    nx, ny, nz = (int(n) for n in shape)
+    n_cells = nx * ny * nz
+    if n_cells > MAX_VOXELS:
+        raise MorphologyError(f"{key}: {nx}x{ny}x{nz} = {n_cells} cells; a body filling it would exceed the bound of {MAX_VOXELS} voxels")
+    if n_cells < 2:
+        raise MorphologyError(f"{key}: {nx}x{ny}x{nz} has {n_cells} cell; a body needs at least 2 face-connected voxels")
+    return n_cells
+
+
+def parse_grid(value: Any, *, key: str = "codesign.grid") -> tuple[int, int, int]:
+    """A grid's (nx, ny, nz) from config, `[5, 1, 4]` or the string `"5x1x4"`, checked (`check_grid`)."""
+    if isinstance(value, str):
+        parts = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*[xX×]\s*(\d+)\s*", value)
+        if parts is None:
+            raise MorphologyError(f"{key}: expected NXxNYxNZ such as '5x1x4' or a list [nx, ny, nz], got {value!r}")
+        value = [int(p) for p in parts.groups()]
+    try:
+        shape = tuple(value)
+    except TypeError:
+        raise MorphologyError(f"{key}: expected [nx, ny, nz], got {value!r}") from None
+    if len(shape) != 3:
+        raise MorphologyError(f"{key}: expected three cell counts [nx, ny, nz], got {value!r}")
+    check_grid(shape, key=key)
+    return int(shape[0]), int(shape[1]), int(shape[2])
+
+
+def check_encoding_name(name: Any, key: str) -> None:
+    """`{key}.encoding` one of ENCODINGS, or a ConfigError naming it."""
+    if name not in ENCODINGS:
+        raise ConfigError(f"{key}.encoding: unknown encoding {name!r}; known are {', '.join(sorted(ENCODINGS))}")
+
+
+def check_min_voxels(min_voxels: Any, n_cells: int, key: str) -> int:
+    """`{key}.min_voxels` an integer in [2, n_cells] (the grid's cells), as an int."""
+    if not is_integer(min_voxels, integral_float=True) or not 2 <= min_voxels <= n_cells:
+        raise ConfigError(f"{key}.min_voxels: must be an integer in [2, {n_cells}] (2 up to the grid's cells), got {min_voxels!r}")
+    return int(min_voxels)
+
+
+def check_n_hidden(n_hidden: Any, key: str) -> int:
+    """`{key}.n_hidden` (a CPPN's hidden units) an integer in [1, MAX_HIDDEN], as an int."""
+    if not is_integer(n_hidden, integral_float=True) or not 1 <= n_hidden <= MAX_HIDDEN:
+        raise ConfigError(f"{key}.n_hidden: must be an integer in [1, {MAX_HIDDEN}], got {n_hidden!r}")
+    return int(n_hidden)
+
+
+def check_codesign(cfg: Any, ground: Any, terrains: dict) -> None:
+    """A config whose body comes from a genome (`morph.encoding`): no fixed body keys, a controller
+    that fits any body (FITS_ANY_BODY), no terrain, and an encoding, grid, min_voxels and n_hidden
+    that `vsr_mj.bodies` can build.
+
+    Raises:
+        ConfigError: naming the key.
+    """
+    m = cfg.morph
+    for k in ("layers", "voxels"):
+        if m.get(k) is not None:
+            raise ConfigError(f"morph.{k}: an evolved body (morph.encoding={m.encoding}) has no fixed {k}; remove morph.{k}")
+    if cfg.controller.name not in FITS_ANY_BODY:
+        raise ConfigError(
+            f"controller: {cfg.controller.name!r} is for one body; an evolved body (morph.encoding={m.encoding}) "
+            f"takes one of {', '.join(FITS_ANY_BODY)}"
+        )
+    if ground is not None or any(t is not None for t in terrains.values()):
+        raise ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
+    if m.get("n_hidden") is not None and m.encoding != "cppn":
+        raise ConfigError(f"morph.n_hidden: only the cppn encoding has hidden units; remove it for {m.encoding!r}")
+    check_encoding_name(m.encoding, "morph")
+    nx, ny, nz = parse_grid(DEFAULT_GRID if m.get("grid") is None else list(m.grid), key="morph.grid")
+    n_cells = nx * ny * nz
+    check_min_voxels(m.get("min_voxels", 2), n_cells, "morph")
+    if m.get("n_hidden") is not None:
+        check_n_hidden(m.n_hidden, "morph")
+
+
 def check_main(cfg: Any) -> Checked:
     """Check a composed `MainConfig` before anything is built: every number, name and vocabulary.
 
@@ -609,9 +722,7 @@ def check_main(cfg: Any) -> Checked:
         if _is_number(v) and not is_finite_number(v):
             raise ConfigError(f"controller.params.{k}: must be a finite number, got {v!r}")
     if cfg.morph.get("encoding") is not None:
-        from vsr_mj import codesign  # bodies from a genome: checked here, before anything is built
-
-        codesign.check_config(cfg, ground, terrains)
+        check_codesign(cfg, ground, terrains)  # a body from a genome: checked here, before anything is built
     return Checked(cfg, physics, sim, ground, terrains, scenarios)
 
 

@@ -15,6 +15,8 @@ import numpy as np
 
 from vsr_mj.config import ConfigError
 
+PENALTY_MM = 1e6  # the loss of a diverged individual where a loss must be finite: worse than any distance a robot walks in 1.4 s
+
 
 def pareto_fronts(fitness: np.ndarray, age: np.ndarray) -> np.ndarray:
     """Front index of every individual under dominance on (fitness max, age min).
@@ -175,19 +177,3 @@ def stats(ea, generation: int, pop: Population, best: int, median_of: np.ndarray
         front_size=front_size,
         diverged=diverged,
     )
-
-
-def optimiser(ea, controller, evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
-    """The optimiser `ea.name` names (`afpo`: `AFPO`; `cmaes`: `vsr_mj.cmaes.CMAES`) for a controller.
-
-    Raises:
-        ConfigError: naming the `ea.*` key of an impossible value, or the missing `cma` package.
-    """
-    if ea.get("name", "afpo") == "cmaes":
-        from vsr_mj.cmaes import CMAES  # it imports cma, an optional dependency
-
-        sigma0 = ea.get("sigma0")
-        if sigma0 is None:
-            raise ConfigError("ea.sigma0: ea=cmaes needs an initial step size (conf/ea/cmaes.yaml sets 0.5)")
-        return CMAES(controller.n_params, ea.n_pop, sigma0, controller.search_space(), controller.random, evaluate)
-    return AFPO(controller.n_params, ea.n_pop, ea.p_mut, ea.sigma_mut, controller.bounds(), controller.random, evaluate)

@@ -39,20 +39,12 @@ from omegaconf import OmegaConf, open_dict
 
 from vsr_mj import records, sweep
 from vsr_mj.cli import EXIT_CONFIG, config_flags
+from vsr_mj.config import check_launcher
 from vsr_mj.cores import usable_cores
 
 log = logging.getLogger(__name__)
 
 CORES_ENV = "VSR_MJ_JOB_CORES"  # the cores one job of a `processes` sweep is given
-
-
-@dataclasses.dataclass
-class ProcessesConf:
-    """`hydra/launcher=processes` (registered by `vsr_mj.config.register`)."""
-
-    _target_: str = "hydra_plugins.vsr_mj_launcher.ProcessLauncher"
-    n_jobs: int = -1  # jobs at a time; <= 0: one per usable core
-    grace_s: float = 60.0  # after SIGTERM, how long a job may take to stop before SIGKILL
 
 
 @dataclasses.dataclass
@@ -88,23 +80,20 @@ def _why(job: Job, code: int) -> str:
     return (errors or list(job.tail) or [f"exit {code}"])[-1]
 
 
-def check_settings(n_jobs, grace_s) -> None:
-    """`hydra.launcher.n_jobs` and `grace_s` in range, or a ConfigError naming the key."""
-    import math
+def register() -> None:
+    """Make `hydra/launcher=processes` launchable (its schema is `config.ProcessesConf`, stored by
+    `config.register`): Hydra's plugin scan does not see an editable install's packages."""
+    from hydra.core.plugins import Plugins
+    from hydra_plugins.vsr_mj_launcher import ProcessLauncher
 
-    from vsr_mj.config import ConfigError, is_integer
-
-    if not is_integer(n_jobs) or not -1 <= int(n_jobs) <= 4096:
-        raise ConfigError(f"hydra.launcher.n_jobs: expected an integer from -1 (every core) to 4096, got {n_jobs!r}")
-    if isinstance(grace_s, bool) or not isinstance(grace_s, int | float) or not math.isfinite(grace_s) or not 0 <= grace_s <= 86400:
-        raise ConfigError(f"hydra.launcher.grace_s: expected seconds from 0 to 86400, got {grace_s!r}")
+    Plugins.instance().register(ProcessLauncher)
 
 
 class Processes(Launcher):
     """The launcher (Hydra takes it as `hydra_plugins.vsr_mj_launcher.ProcessLauncher`)."""
 
     def __init__(self, n_jobs: int = -1, grace_s: float = 60.0) -> None:
-        check_settings(n_jobs, grace_s)
+        check_launcher(n_jobs, grace_s)
         self.n_jobs, self.grace_s = int(n_jobs), float(grace_s)
         self.config: Any = None
         self.hydra_context: Any = None

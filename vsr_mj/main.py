@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from vsr_mj import checkpoint, codesign, config, gl, records, render, sweep
+from vsr_mj import checkpoint, codesign, config, gl, launcher, records, render, sweep
 from vsr_mj.build import build
 from vsr_mj.cli import (
     EXIT_CONFIG,
@@ -37,11 +37,12 @@ from vsr_mj.cli import (
 )
 from vsr_mj.config import ConfigError
 from vsr_mj.cores import job_threads
-from vsr_mj.evolution import optimiser
+from vsr_mj.optimisers import optimiser
 from vsr_mj.records import fingerprint
 from vsr_mj.simulation import MUJOCO_WARNINGS
 
 config.register()
+launcher.register()
 log = logging.getLogger("vsr_mj")
 
 # Names that moved (to checkpoint, cores), importable from here for one release; likewise the
@@ -329,6 +330,7 @@ def main() -> None:
         print(f"vsr_mj.main: error: {problem}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG)
     config.register()  # again: a joblib or submitit job in this process re-creates Hydra's plugins without it
+    launcher.register()
     app()
 
 

@@ -21,19 +21,12 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from omegaconf import OmegaConf
 
-from vsr_mj.config import CONF_DIR, ConfigError, is_integer
-
-MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
-MAX_EXTENT = 32  # voxels along any axis
+from vsr_mj.config import CONF_DIR, MAX_EXTENT, MAX_VOXELS, MorphologyError, is_integer
 
 # The six face directions of a cube, as lattice offsets.
 FACE_OFFSETS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.int64)
 
 _CONF_MORPH = CONF_DIR / "morph"
-
-
-class MorphologyError(ConfigError):
-    """A morphology is impossible; the message names the config key and what is wrong."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,7 +31,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-import vsr_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from vsr_mj import gl, records
 from vsr_mj.cli import AGAIN, EXIT_CONFIG, EXIT_FAILED, os_error
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name

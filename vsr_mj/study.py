@@ -29,6 +29,7 @@ import argparse
 import dataclasses
 import difflib
 import hashlib
+import importlib.metadata
 import importlib.resources
 import json
 import os
@@ -202,9 +203,10 @@ def code_version() -> str:
             return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
         pass
-    from vsr_mj import __version__
-
-    return __version__
+    try:
+        return importlib.metadata.version("vsr_mj")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
 
 
 def read_rows(path: Path, columns: list[str]) -> list[dict]:

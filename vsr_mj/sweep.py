@@ -24,7 +24,7 @@ from hydra.experimental.callback import Callback
 
 from vsr_mj import records
 from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
-from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known
+from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known, check_launcher
 
 FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
 FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures
@@ -190,10 +190,8 @@ class SweepCallback(Callback):
         problem = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
         launcher = config.hydra.launcher
         if not problem and "vsr_mj" in str(launcher.get("_target_", "")):
-            from vsr_mj.launcher import check_settings
-
             try:
-                check_settings(launcher.get("n_jobs", -1), launcher.get("grace_s", 60.0))
+                check_launcher(launcher.get("n_jobs", -1), launcher.get("grace_s", 60.0))
             except ConfigError as e:
                 problem = str(e)
         if problem:
