@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from vsr_mj import gl, render
+from vsr_mj import gl, render, replay
 
 
 def main(argv=None) -> None:
@@ -18,7 +18,7 @@ def main(argv=None) -> None:
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--frames", type=int, default=60)
     a = ap.parse_args(argv)
-    rep = render.replay(a.run)
+    rep = replay.replay(a.run)
     fr = render.FrameRenderer(rep, a.width, a.height)
     fr.frame(0)
     ks = [int(k) for k in range(0, len(rep.sides), max(1, len(rep.sides) // a.frames))][: a.frames]

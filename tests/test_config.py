@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import cli, compose_main, group_options
 
-from vsr_mj import config, environment, terrain
+from vsr_mj import config, environment
 from vsr_mj.build import build
 from vsr_mj.cli import EXIT_CONFIG
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
@@ -67,7 +67,6 @@ def test_a_terrain_comes_back_with_every_default_and_integer_keys_as_ints():
     assert type(spec["seed"]) is int and type(spec["height"]) is float
     assert list(spec) == ["type", "height", "wavelength", "seed", "start", "length", "resolution"]
     assert config.check_terrain(None, "env.terrain") is None and config.check_terrain({"type": "flat"}, "k") is None
-    assert terrain.check is config.check_terrain  # the name of earlier releases
 
 
 def test_a_scenario_comes_back_with_every_term_filled_in():
@@ -160,10 +159,10 @@ def test_bad_terrain_parameters_are_clear_errors(tmp_path, override, key):
 
 def test_a_slope_steeper_than_allowed_and_a_missing_key_are_refused():
     with pytest.raises(ConfigError, match="env.terrain.angle: must be <= 60"):
-        terrain.check({"type": "slope", "angle": 75}, "env.terrain")
+        config.check_terrain({"type": "slope", "angle": 75}, "env.terrain")
     with pytest.raises(ConfigError, match="env.terrain.angle: a slope terrain needs it"):
-        terrain.check({"type": "slope"}, "env.terrain")
-    assert terrain.check({"type": "flat"}, "env.terrain") is None
+        config.check_terrain({"type": "slope"}, "env.terrain")
+    assert config.check_terrain({"type": "flat"}, "env.terrain") is None
 
 
 @pytest.mark.parametrize(
@@ -246,20 +245,49 @@ def test_undeclared_keys_are_refused_by_every_entry_point(tmp_path):
     assert own.returncode != 0 and "voxelz" in own.stderr
 
 
-@pytest.mark.parametrize(
-    "kwargs, message",
-    [
-        (dict(overrides="morph=worm"), "overrides: expected a list of overrides such as ['morph=worm'], got a single string"),
-        (dict(overrides=["experiment=smoke"], nthread=-1), "nthread: must be an integer from 1 to 4096"),
-        (dict(overrides=["experiment=smoke"], nthread=2.5), "nthread: must be an integer from 1 to 4096"),
-        (dict(overrides=["experiment=smoke"], batch_size=10**9), "batch_size: must be an integer from 1 to 1000000"),
-    ],
-)
-def test_library_arguments_out_of_range_are_refused_naming_them(kwargs, message):
-    from vsr_mj import Problem
+def _door(name):
+    """Each library class that takes overrides, nthread and a count, as a user calls it."""
+    if name == "Problem":
+        from vsr_mj import Problem
 
-    with pytest.raises(config.ConfigError, match=re.escape(message)):
-        Problem(**kwargs)
+        return Problem, {}, "batch_size"
+    if name == "CodesignProblem":
+        from vsr_mj.codesign import CodesignProblem
+
+        return CodesignProblem, {}, "capacity"
+    from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv
+
+    if name == "VoxelRobotEnv":
+        return VoxelRobotEnv, {}, "action_repeat"
+    return (lambda overrides=(), **kw: VoxelRobotVectorEnv(kw.pop("num_envs", 2), overrides, **kw)), {}, "num_envs"
+
+
+DOORS = ["Problem", "CodesignProblem", "VoxelRobotEnv", "VoxelRobotVectorEnv"]
+
+
+CASES = [
+    (dict(overrides="morph=worm"), "overrides: expected a list of overrides such as ['morph=worm'], got a single string"),
+    (dict(nthread=-1), "nthread: must be an integer from 1 to 4096"),
+    (dict(nthread=2.5), "nthread: must be an integer from 1 to 4096"),
+    (dict(nthread="2"), "nthread: must be an integer from 1 to 4096"),
+    (dict(count=10**9), "{count}: must be an integer from 1 to"),
+    (dict(count=0), "{count}: must be an integer from 1 to"),
+    (dict(count=float("nan")), "{count}: must be an integer from 1 to"),
+]
+
+
+@pytest.mark.parametrize(
+    "door, kwargs, message",
+    [(d, k, m) for d in DOORS for k, m in CASES if not (d == "VoxelRobotEnv" and "nthread" in k)],  # one env: one thread
+)
+def test_library_arguments_out_of_range_are_refused_naming_them(door, kwargs, message):
+    make, base, count = _door(door)
+    kwargs = {**base, **kwargs}
+    kwargs.setdefault("overrides", ["experiment=smoke"] if door != "CodesignProblem" else ["experiment=smoke", "morph=direct"])
+    if "count" in kwargs:
+        kwargs[count] = kwargs.pop("count")
+    with pytest.raises(config.ConfigError, match=re.escape(message.format(count=count))):
+        make(**kwargs)
 
 
 @pytest.mark.parametrize("setting", ["hydra.launcher.grace_s=nan", "hydra.launcher.grace_s=-1", "hydra.launcher.n_jobs=99999999999"])

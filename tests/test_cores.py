@@ -56,9 +56,3 @@ def test_nthread_defaults_to_the_jobs_cores(eight_cores, monkeypatch):
 def test_a_sweep_jobs_share_of_the_cores(eight_cores, monkeypatch, launcher, threads):
     _under(monkeypatch, launcher)
     assert cores.job_threads(UNSET) == threads
-
-
-def test_the_old_names_stay_importable():
-    from vsr_mj import evaluator, main
-
-    assert evaluator.usable_cores is cores.usable_cores and main.default_nthread is cores.job_threads

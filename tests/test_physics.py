@@ -9,7 +9,7 @@ from conftest import at_rest
 
 from vsr_mj import kernels, morphology
 from vsr_mj.config import PhysicsConfig
-from vsr_mj.physics import beam_matrices, bond_matrices, bond_stiffness, constants
+from vsr_mj.physics import beam_matrices, bond_matrices, constants
 from vsr_mj.robot import Robot
 
 S0 = 0.01
@@ -60,12 +60,6 @@ def test_x8_bond_matches_the_beams_stretch_and_cantilever():
     assert cantilever == pytest.approx(4.0 / e_s0)  # L^3 / (3 E I) for a square section
     assert _no_other_couplings(k, e_s0)
     assert np.all(np.diag(k) > 0)  # every relative motion is resisted
-
-
-def test_bond_stiffness_is_bond_matrices_by_its_earlier_name():
-    k, c = bond_matrices(PhysicsConfig(bond_layout="beam13"))
-    assert np.array_equal(bond_stiffness(PhysicsConfig(bond_layout="beam13")), k)
-    assert np.array_equal(bond_stiffness(PhysicsConfig(bond_layout="beam13"), damping=True), c)
 
 
 def _bar_above_the_floor(**physics):

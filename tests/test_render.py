@@ -8,7 +8,7 @@ import pytest
 from conftest import cli, crafted, run_cli, snapshot
 from PIL import Image
 
-from vsr_mj import records, render
+from vsr_mj import records, render, replay
 
 
 @pytest.fixture
@@ -28,7 +28,7 @@ def test_video_has_the_frames_and_size_asked_and_shows_a_moving_robot(run_dir, t
 
 
 def test_the_robot_moves_where_it_is_drawn(run_dir, needs_gl):
-    rep = render.replay(run_dir)
+    rep = replay.replay(run_dir)
     fr = render.FrameRenderer(rep, 160, 120)
     try:
         seg = render.mujoco.Renderer(rep.parts.robot.model, 120, 160)
@@ -52,7 +52,7 @@ def test_the_robot_moves_where_it_is_drawn(run_dir, needs_gl):
 
 
 def test_strip_is_a_png_of_the_asked_size_and_the_run_wrote_its_plot(run_dir, tmp_path, needs_gl):
-    rep = render.replay(run_dir)
+    rep = replay.replay(run_dir)
     strip = render.write_strip(rep, tmp_path / "strip.png", frames=4, width=100, height=80)
     assert Image.open(strip).size == (400, 80) and Image.open(strip).format == "PNG"
     assert (run_dir / "trajectory.png").exists()  # written at the end of the run
@@ -169,7 +169,7 @@ def test_a_video_that_fails_midway_leaves_nothing(finished_run, monkeypatch, nee
     monkeypatch.setattr(render.FrameRenderer, "frame", frame)
     before = snapshot(finished_run)
     with pytest.raises(RuntimeError, match="GPU went away"):
-        render.write_video(render.replay(finished_run), finished_run / "video.mp4", 64, 48, fps=1000)
+        render.write_video(replay.replay(finished_run), finished_run / "video.mp4", 64, 48, fps=1000)
     assert snapshot(finished_run) == before  # no video, no temporary file
 
 

@@ -108,7 +108,7 @@ def test_table2_equals_direct_computation(synthetic):
     b = rows["biped"]
     assert b.cells["sensing"].n == 1 and math.isnan(b.cells["sensing"].sd) and math.isnan(b.p_value)
     cols = [f"{c}_{k}" for c in ("nonsensing", "sensing") for k in ("mean", "sd", "n", "diverged")]
-    assert list(w.flat()) == ["morph", *cols, "p_value"] and w["sensing_n"] == 4  # today's CSV columns
+    assert list(w.flat()) == ["morph", *cols, "p_value"] and w.flat()["sensing_n"] == 4  # the CSV columns
     md = report.table2_markdown(list(rows.values()))
     assert "| biped | 5.5 | 0.7 | 2 (0) | 7.0 | n/a | 1 (0) | n/a |" in md
 
@@ -575,6 +575,12 @@ def test_report_refuses_odd_names_from_records(finished_run, tmp_path):
         ({"status": "great"}, "field status: 'great' is not complete or diverged"),
         ({"fitness_mm": "far"}, "field fitness_mm: 'far' is not a float | None"),
         ({"validation": {"flat": 3.0}}, "field validation.flat: not a {distance_mm, rho} record"),
+        ({"fitness_mm": 1e308}, "field fitness_mm: must be a distance of at most 1e+06 mm or null, got 1e+308"),
+        ({"validation": {"flat": {"distance_mm": -1e300, "rho": 1.0}}}, "field validation.flat.distance_mm: must be a distance"),
+        ({"validation": {"flat": {"distance_mm": 1.0, "rho": "x"}}}, "field validation.flat.rho: must be a ratio or null"),
+        ({"age": -1}, "field age: must be an integer from 0 to 1e+15, got -1"),
+        ({"evaluations": 10**20}, "field evaluations: must be an integer from 0 to 1e+15"),
+        ({"wall_s": -5.0}, "field wall_s: must be seconds from 0 to 1e+15, got -5.0"),
     ],
 )
 def test_a_crafted_result_record_is_listed_not_used(finished_run, tmp_path, change, message):
@@ -584,12 +590,6 @@ def test_a_crafted_result_record_is_listed_not_used(finished_run, tmp_path, chan
     records.write_json(run / records.RESULT, result)
     sw = report.load(tmp_path / "sweep")
     assert not sw.runs and message in sw.problems[0][1] and str(run / records.RESULT) in sw.problems[0][1]
-
-
-def test_todays_names_stay_importable_for_one_release():
-    from vsr_mj.report import flat, outcome, show, split
-
-    assert (flat, outcome, show, split) == (report.flatten, report.measured, report.format_value, report.kept_and_diverged)
 
 
 def test_help_gives_the_two_rules_of_runs_py(capsys):

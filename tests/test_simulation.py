@@ -12,7 +12,7 @@ from conftest import at_rest, built
 from vsr_mj import morphology
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
-from vsr_mj.simulation import MUJOCO_WARNINGS, Simulation, WarningLog
+from vsr_mj.simulation import Simulation, WarningLog
 
 S0 = 0.01
 G = 9.81
@@ -238,6 +238,3 @@ def test_a_warning_that_repeats_is_logged_once_with_a_count(caplog):
     assert len(lines) == 3
     assert lines[0].startswith("MuJoCo: Nan, Inf or huge value in QACC at DOF 0") and lines[1] == "MuJoCo: Too many contacts"
     assert lines[2].startswith("MuJoCo: 499 more warnings like 'Nan, Inf")
-    from vsr_mj import evaluator
-
-    assert (evaluator.WarningLog, evaluator.MUJOCO_WARNINGS) == (WarningLog, MUJOCO_WARNINGS)  # the old names, for one release

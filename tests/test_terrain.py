@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import cli, compose_main
 
-from vsr_mj import morphology, records, terrain
+from vsr_mj import morphology, records, replay, terrain
 from vsr_mj.build import build
 from vsr_mj.config import PhysicsConfig, SimConfig
 from vsr_mj.robot import Robot
@@ -112,12 +112,11 @@ def test_terrain_runs_validate_on_other_terrains_and_their_records_rebuild_the_t
     assert set(val) == {"steps1", "steps2", "flat_ground"}
     fitness = records.Result.read(run / records.RESULT).fitness_mm
     assert len({fitness, *(v["distance_mm"] for v in val.values())}) == 4  # each ground gives its own distance
-    from vsr_mj import render
 
-    rep = render.replay(run)  # best.json rebuilds the evolution terrain
+    rep = replay.replay(run)  # best.json rebuilds the evolution terrain
     assert rep.fitness_mm == fitness
     assert rep.parts.robot.terrain.kind == "steppy"
-    again = render.replay(run, "steps2")
+    again = replay.replay(run, "steps2")
     assert again.fitness_mm == val["steps2"]["distance_mm"]
     assert not np.array_equal(rep.parts.robot_for("steps2").terrain.heights, rep.parts.robot.terrain.heights)
 

@@ -72,14 +72,7 @@ class Problem:
         nthread: int | None = None,
         scenario: str | None = None,
     ):
-        if not config.is_integer(batch_size) or not 1 <= batch_size <= 1_000_000:
-            raise config.ConfigError(f"batch_size: must be an integer from 1 to 1000000, got {batch_size!r}")
-        if nthread is not None and (not config.is_integer(nthread) or not 1 <= nthread <= 4096):
-            raise config.ConfigError(
-                f"nthread: must be an integer from 1 to 4096 (or None: sim.nthread, else the usable cores), got {nthread!r}"
-            )
-        if isinstance(overrides, str | bytes):
-            raise config.ConfigError(f"overrides: expected a list of overrides such as [{str(overrides)!r}], got a single string")
+        config.check_arguments(overrides, nthread, batch_size=(batch_size, 1_000_000))
         self.config = cfg if cfg is not None else config.compose(list(overrides))
         self.parts: Parts = build(self.config, capacity=int(batch_size), nthread=nthread)
         self.validation = list(self.parts.validation)

@@ -105,8 +105,8 @@ class Checkpoint:
         if not (isinstance(fitness, list) and len(fitness) == n_pop):
             raise bad("fitness", f"must be a list of {n_pop} numbers (null: diverged)")
         for i, v in enumerate(fitness):
-            if v is not None and not (is_finite_number(v) and abs(v) <= MAX_DISTANCE_MM):
-                raise bad(f"fitness[{i}]", f"must be a distance of at most {MAX_DISTANCE_MM:g} mm or null, got {v!r}")
+            if v is not None and not (is_finite_number(v) and abs(v) <= records.MAX_DISTANCE_MM):
+                raise bad(f"fitness[{i}]", f"must be a distance of at most {records.MAX_DISTANCE_MM:g} mm or null, got {v!r}")
         if not (isinstance(age, list) and len(age) == n_pop and all(is_integer(a) and 0 <= a <= gen for a in age)):
             raise bad("age", f"must be a list of {n_pop} integers in [0, generation = {gen}]")
         evaluations, simulations = self.evaluations, self.simulations
@@ -199,9 +199,6 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
             f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir"
         )
     return Checkpoint(**{k: ck[k] for k in FIELDS if k in ck})
-
-
-MAX_DISTANCE_MM = 1e6  # 1 km: farther than any robot goes in a run (`vsr_mj.evolution.PENALTY_MM`)
 
 
 def _differences(a, b, prefix="") -> list[str]:

@@ -123,6 +123,7 @@ class CodesignProblem:
         nthread: int | None = 1,
         grouped: bool = True,
     ):
+        config.check_arguments(overrides, nthread, cache=(cache, 100_000), capacity=(capacity, 1_000_000))
         checked = config.check_main(cfg if cfg is not None else config.compose(list(overrides)))
         self.config = cfg = checked.cfg
         if cfg.controller.name not in config.FITS_ANY_BODY:
@@ -131,9 +132,6 @@ class CodesignProblem:
             )
         if checked.terrain is not None or checked.terrains:
             raise config.ConfigError(f"env: {cfg.env.name!r} has a terrain; an evolved body runs on the even or uneven surface")
-        for key, v in (("cache", cache), ("capacity", capacity)):
-            if not config.is_integer(v) or v < 1:
-                raise config.ConfigError(f"{key}: must be an integer >= 1, got {v!r}")
         if encoding is None and grid is None and encoding_params is None and is_codesign(cfg):
             self.encoding = encoding_of(cfg.morph)  # the run's: morph.encoding, grid, min_voxels, n_hidden
         else:

@@ -425,6 +425,23 @@ class ProcessesConf:
     grace_s: float = 60.0  # after SIGTERM, how long a job may take to stop before SIGKILL
 
 
+def check_arguments(overrides: Any = (), nthread: Any = None, **counts: tuple[Any, int]) -> None:
+    """The library's arguments (`Problem`, `CodesignProblem`, the Gymnasium environments): a list
+    of overrides (not one string), `nthread` None or 1 to 4096, each of `counts` (name=(value,
+    most)) an integer from 1 to most.
+
+    Raises:
+        ConfigError: naming the argument and its range.
+    """
+    if isinstance(overrides, str | bytes):
+        raise ConfigError(f"overrides: expected a list of overrides such as [{str(overrides)!r}], got a single string")
+    if nthread is not None and (not is_integer(nthread) or not 1 <= nthread <= 4096):
+        raise ConfigError(f"nthread: must be an integer from 1 to 4096 (or None: sim.nthread, else the usable cores), got {nthread!r}")
+    for key, (v, most) in counts.items():
+        if not is_integer(v) or not 1 <= v <= most:
+            raise ConfigError(f"{key}: must be an integer from 1 to {most}, got {v!r}")
+
+
 def check_launcher(n_jobs, grace_s) -> None:
     """`hydra.launcher.n_jobs` and `grace_s` in range, or a ConfigError naming the key."""
     if not is_integer(n_jobs) or not -1 <= int(n_jobs) <= 4096:

@@ -17,14 +17,12 @@ import numpy as np
 
 from vsr_mj import cores, kernels, rollout
 from vsr_mj.controllers import Controller
-from vsr_mj.cores import usable_cores  # noqa: F401  (moved to vsr_mj.cores; importable here for one release)
 from vsr_mj.robot import Robot
-from vsr_mj.simulation import MUJOCO_WARNINGS, Simulation, WarningLog, route_mujoco_warnings  # noqa: F401  (moved: old names for one release)
+from vsr_mj.simulation import Simulation, route_mujoco_warnings
 
 log = logging.getLogger(__name__)
 
 WORST_FITNESS = -np.inf
-_route_mujoco_warnings = route_mujoco_warnings  # its old name, for one release
 
 
 @dataclasses.dataclass
@@ -69,7 +67,7 @@ class Evaluator:
         self.robot, self.controller = robot, controller
         self.capacity = int(capacity)
         self.n_sim = robot.sim.n_sim
-        nthread = nthread or robot.sim.nthread or usable_cores()
+        nthread = nthread or robot.sim.nthread or cores.usable_cores()
         self.nthread = min(int(nthread), self.capacity)
         self.simulation = Simulation(robot, self.capacity, self.nthread)
         self.batch = self.simulation.batch

@@ -50,7 +50,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from vsr_mj import cores
 from vsr_mj.build import build
-from vsr_mj.config import ConfigError, compose, is_integer
+from vsr_mj.config import ConfigError, check_arguments, compose
 from vsr_mj.cores import usable_cores
 from vsr_mj.render import FrameRenderer
 from vsr_mj.simulation import Simulation, route_mujoco_warnings
@@ -62,11 +62,8 @@ class _World:
     """P copies of one robot's world, each with its own clock, on one Simulation."""
 
     def __init__(self, overrides: Sequence[str], cfg, P: int, action_repeat: int, nthread: int | None, allowed_controllers=None):
-        if isinstance(overrides, str | bytes):
-            raise ConfigError(f"overrides: expected a list of overrides such as [{str(overrides)!r}], got a single string")
+        check_arguments(overrides, nthread, action_repeat=(action_repeat, 1_000_000))
         cfg = cfg if cfg is not None else compose(list(overrides))
-        if not is_integer(action_repeat) or action_repeat < 1:
-            raise ConfigError(f"action_repeat: must be an integer >= 1, got {action_repeat!r}")
         n_sim = int(cfg.sim.n_sim)
         if n_sim % action_repeat:
             raise ConfigError(f"action_repeat: {action_repeat} does not divide sim.n_sim = {n_sim}")
@@ -332,8 +329,7 @@ class VoxelRobotVectorEnv(VectorEnv):
         height=240,
         allowed_controllers=None,
     ):
-        if not is_integer(num_envs) or not 1 <= num_envs <= 1_000_000:
-            raise ConfigError(f"num_envs: must be an integer from 1 to 1000000, got {num_envs!r}")
+        check_arguments(overrides, nthread, num_envs=(num_envs, 1_000_000))
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self.num_envs = int(num_envs)

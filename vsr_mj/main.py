@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from vsr_mj import checkpoint, codesign, config, gl, launcher, records, render, sweep
+from vsr_mj import checkpoint, codesign, config, gl, launcher, plots, records, render, sweep
 from vsr_mj.build import build
 from vsr_mj.cli import (
     EXIT_CONFIG,
@@ -44,11 +44,6 @@ from vsr_mj.simulation import MUJOCO_WARNINGS
 config.register()
 launcher.register()
 log = logging.getLogger("vsr_mj")
-
-# Names that moved (to checkpoint, cores), importable from here for one release; likewise the
-# imported fingerprint, EXIT_DIVERGED, RunDiverged and Progress.
-CHECKPOINT_VERSION = checkpoint.CHECKPOINT_VERSION
-default_nthread = job_threads
 
 
 def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> records.Result:
@@ -275,7 +270,7 @@ def _complete_plot(cfg, out: Path) -> None:
         com = records.read_npz(out / records.TRAJECTORIES).get(f"com_{cfg.env.evolution}")
         if com is not None:
             dt = float(cfg.sim.timestep_s) * int(cfg.sim.substeps)
-            render.write_trajectory_plot(com, dt, plot, title=f"{cfg.morph.name}, {cfg.env.evolution}")
+            plots.write_trajectory_plot(com, dt, plot, title=f"{cfg.morph.name}, {cfg.env.evolution}")
             log.info("%s: drawn (it was missing)", plot)
     except (records.RecordError, OSError) as e:
         log.warning("%s: not drawn (the run's records are complete): %s", plot, e)
@@ -289,7 +284,7 @@ def _render(cfg, out: Path, parts, replay) -> None:
             log.info("rendered %s", ", ".join(str(p) for p in done.values()))
         elif cfg.render.plot and replay.com is not None:
             dt = parts.robot.control_period_s
-            render.write_trajectory_plot(replay.com[0], dt, out / "trajectory.png", title=f"{cfg.morph.name}, {parts.evolution}")
+            plots.write_trajectory_plot(replay.com[0], dt, out / "trajectory.png", title=f"{cfg.morph.name}, {parts.evolution}")
     except (gl.RenderBackendError, ConfigError) as e:
         log.warning("rendering skipped (the run's records are complete): %s", e)
 

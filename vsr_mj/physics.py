@@ -273,11 +273,6 @@ def bond_matrices(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
     return sum(v * unit[f] for f, v in stiff.items()), sum(v * unit[f] for f, v in damp.items())
 
 
-def bond_stiffness(physics: PhysicsConfig, damping: bool = False) -> np.ndarray:
-    """`bond_matrices(physics)`'s stiffness, or with `damping` its damping (the name of earlier releases)."""
-    return bond_matrices(physics)[1 if damping else 0]
-
-
 def beam_coefficients(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
     """The constants of `bond_layout: kernel` (`kernels.beam`): Voxelyze's beam and its damping.
 

@@ -456,6 +456,7 @@ class Best:
     @classmethod
     def read(cls, path: Path) -> Best:
         best = _read_record(cls, path, "a best-individual record")
+        _check_distance(path, "fitness_mm", best.fitness_mm)
         refuse_interpolations(path, best.config, "config")  # it rebuilds the world: values only
         return best
 
@@ -483,10 +484,30 @@ class Result:
         r = _read_record(cls, path, "a result record")
         if r.status not in ("complete", "diverged"):
             raise RecordError(f"{path}: field status: {r.status!r} is not complete or diverged")
+        _check_distance(path, "fitness_mm", r.fitness_mm)
         for k, v in r.validation.items():
             if not isinstance(v, dict) or "distance_mm" not in v:
                 raise RecordError(f"{path}: field validation.{k}: not a {{distance_mm, rho}} record")
+            _check_distance(path, f"validation.{k}.distance_mm", v["distance_mm"])
+            rho = v.get("rho")
+            if rho is not None and (isinstance(rho, bool) or not isinstance(rho, int | float)):
+                raise RecordError(f"{path}: field validation.{k}.rho: must be a ratio or null, got {rho!r}")
+        for k in ("age", "evaluations", "simulations", "diverged"):
+            if not 0 <= getattr(r, k) <= MAX_COUNT:
+                raise RecordError(f"{path}: field {k}: must be an integer from 0 to {MAX_COUNT:g}, got {getattr(r, k)!r}")
+        if not 0 <= r.wall_s <= MAX_COUNT:
+            raise RecordError(f"{path}: field wall_s: must be seconds from 0 to {MAX_COUNT:g}, got {r.wall_s!r}")
         return r
+
+
+MAX_DISTANCE_MM = 1e6  # 1 km: farther than any robot goes in a run; a record's distances are at most this
+MAX_COUNT = 10**15  # counts and seconds in a record: more is a tampered or corrupt file
+
+
+def _check_distance(path: Path, key: str, v) -> None:
+    """A recorded distance: null (diverged) or a number of at most MAX_DISTANCE_MM mm."""
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= MAX_DISTANCE_MM):
+        raise RecordError(f"{path}: field {key}: must be a distance of at most {MAX_DISTANCE_MM:g} mm or null, got {v!r}")
 
 
 _KINDS = {

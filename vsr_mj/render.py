@@ -35,8 +35,8 @@ from vsr_mj import gl, records
 from vsr_mj.cli import AGAIN, EXIT_CONFIG, EXIT_FAILED, os_error
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
 from vsr_mj.cores import usable_cores
-from vsr_mj.plots import trajectory_figure, write_trajectory_plot  # noqa: F401  (trajectory_figure moved there; importable from here for one release)
-from vsr_mj.replay import REPLAY_MEMORY, Replay, last_finite, replay  # noqa: F401  (moved there; importable from here for one release)
+from vsr_mj.plots import write_trajectory_plot
+from vsr_mj.replay import Replay, last_finite, replay
 
 log = logging.getLogger("vsr_mj.render")
 

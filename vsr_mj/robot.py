@@ -30,11 +30,11 @@ import mujoco
 import numpy as np
 
 from vsr_mj import arena, kernels, records
-from vsr_mj.arena import ARENA_XML, DEFAULT_GRAVITY, MODELS_DIR  # noqa: F401  (their home before vsr_mj.arena)
-from vsr_mj.config import BOND_DAMPERS, BOND_LAYOUTS, FLOOR_DEPTHS, FLOORS, PhysicsConfig, SimConfig, to_object  # noqa: F401
+from vsr_mj.arena import DEFAULT_GRAVITY
+from vsr_mj.config import PhysicsConfig, SimConfig, to_object
 from vsr_mj.group import Tables
 from vsr_mj.morphology import Morphology
-from vsr_mj.physics import BondTendon, Constants, beam_coefficients, bond_layout, bond_stiffness, constants, site_offsets  # noqa: F401
+from vsr_mj.physics import beam_coefficients, bond_layout, constants, site_offsets
 
 
 def voxel_name(coord) -> str:

@@ -90,9 +90,6 @@ class Terrain:
         return f"{self.kind} (" + ", ".join(f"{k} {self.spec[k]:g}" for k in keys) + f", from {self.spec['start']:g} sides ahead)"
 
 
-check = check_terrain  # the name of earlier releases
-
-
 def warn_if_out_of_reach(grounds: dict[str, Terrain | None], s0: float, n_sim: int, control_period_s: float) -> bool:
     """Warn, in one line, if the nearest terrain of `grounds` (config key -> terrain, None: flat)
     lies beyond what any robot walks in the simulated time, n_sim x control_period_s: every

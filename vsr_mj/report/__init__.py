@@ -38,9 +38,6 @@ from vsr_mj.report.tables import (
     write_table_csv,
 )
 
-# Today's names of vsr_mj/report.py, importable for one release.
-flat, show, outcome, split = flatten, format_value, measured, kept_and_diverged
-
 __all__ = [
     "ABSENT",
     "CELL",
@@ -67,7 +64,6 @@ __all__ = [
     "env_stem",
     "figure2",
     "fitness_curves",
-    "flat",
     "flatten",
     "fmt",
     "fmt_p",
@@ -78,9 +74,6 @@ __all__ = [
     "load",
     "main",
     "measured",
-    "outcome",
-    "show",
-    "split",
     "split_keys",
     "spread",
     "summary",

@@ -94,10 +94,6 @@ class Row:
             out |= cell.flat(c)
         return out | {"p_value": self.p_value}
 
-    def __getitem__(self, key: str):
-        """A flat column (`row["sensing_n"]`), as the rows of today's dicts, for one release."""
-        return self.flat()[key]
-
 
 def _cells(runs: list, ctrls: list, measure: str, rho: bool) -> tuple[dict, float]:
     """({controller: Cell}, p-value) of `runs` (one row's) in `measure`."""
