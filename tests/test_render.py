@@ -58,6 +58,19 @@ def test_strip_is_a_png_of_the_asked_size_and_the_run_wrote_its_plot(run_dir, tm
     assert (run_dir / "trajectory.png").exists()  # written at the end of the run
 
 
+def test_a_render_never_replaces_the_runs_own_plot(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run, run)
+    own = (run / "trajectory.png").read_bytes()
+    assert render.render_run(run, video=False, strip=False) == {}  # the run's plot stays as the run drew it
+    assert (run / "trajectory.png").read_bytes() == own
+    (run / "trajectory.png").unlink()  # a run without one (render.plot=false) gets it, titled as the run titles it
+    done = render.render_run(run, video=False, strip=False)
+    assert done == {"trajectory": run / "trajectory.png"} and (run / "trajectory.png").read_bytes() == own
+    done = render.render_run(run, scenario="step", video=False, strip=False)  # another scenario's plot is the render's own
+    assert done == {"trajectory": run / "trajectory_step.png"} and (run / "trajectory.png").exists()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("backend, fragment", [("osmesa", "libosmesa6"), ("bogus", "is not a backend MuJoCo knows")])
 def test_an_unavailable_backend_is_a_clear_error(run_dir, tmp_path, backend, fragment):

@@ -9,10 +9,13 @@ one bit for bit) and rendered off-screen (EGL by default, see vsr_mj/gl.py):
   scenarios with tilted gravity, an arrow for the current gravity direction; and a text overlay
   with time, distance travelled and g_x;
 * `strip.png`: a few frames side by side (the paper's Figure 3);
-* `trajectory.png`: the CoM's x and z over time in two panels (the paper's Figure 4).
+* `trajectory.png`: the CoM's x and z over time in two panels (the paper's Figure 4). It is the
+  run's own record (every run draws it at its end, from the same trajectory): a render draws it
+  only where the run folder has none (a run with `render.plot=false`, or the end of a run with
+  `render.video=true`, which renders through here), never replacing it.
 
 For another scenario than the evolution one (`--scenario sin`), the files are suffixed
-`_<scenario>`. Given a folder of runs (a sweep), every finished run under it is rendered, in
+`_<scenario>` (`trajectory_sin.png` is the render's own, redrawn with its video). Given a folder of runs (a sweep), every finished run under it is rendered, in
 parallel processes, skipping those whose video exists (`--force` to redo them).
 """
 
@@ -272,14 +275,19 @@ def render_run(
     strip: bool = True,
     allowed_controllers: Collection[str] = (),
 ) -> dict[str, Path]:
-    """Replay a run's best and write its video, strip and trajectory plot; return the paths."""
+    """Replay a run's best and write its video, strip and, where the run has none (or for another
+    scenario), trajectory plot; return the paths written."""
     check_arguments(width=width, height=height, fps=fps, duration=duration, out=out)
     rep = replay(run_dir, scenario, allowed_controllers)
     paths = outputs(run_dir, rep.scenario, rep.parts.evolution)
     if out is not None:
         paths["video"] = Path(out)
-    title = f"{rep.parts.robot.morph.name}, {rep.scenario}: {rep.fitness_mm:.1f} mm"
-    done = {"trajectory": write_trajectory_plot(rep.com, rep.dt, paths["trajectory"], title=title)}
+    done = {}
+    own = rep.scenario == rep.parts.evolution  # trajectory.png: the run's own record, drawn only where it is missing
+    if not own or not (paths["trajectory"].exists() or paths["trajectory"].is_symlink()):
+        # the title the run itself gives it (vsr_mj.main), and the distance for another scenario's
+        title = f"{rep.parts.robot.morph.name}, {rep.scenario}" + ("" if own else f": {rep.fitness_mm:.1f} mm")
+        done["trajectory"] = write_trajectory_plot(rep.com, rep.dt, paths["trajectory"], title=title)
     if video:
         done["video"] = write_video(rep, paths["video"], width, height, fps, duration)
     if strip:
@@ -314,7 +322,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--duration", type=float, default=None, help="seconds of the evaluation to show (default: all)")
     ap.add_argument("--out", type=Path, default=None, help="video path (one run only)")
-    ap.add_argument("--no-video", action="store_true", help="only the strip and the plot")
+    ap.add_argument("--no-video", action="store_true", help="only the strip (and the plot where the run has none)")
     ap.add_argument("--jobs", type=int, default=None, help="parallel processes for a folder of runs")
     ap.add_argument("--force", action="store_true", help="re-render runs whose video exists")
     ap.add_argument(
