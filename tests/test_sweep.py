@@ -176,3 +176,28 @@ def test_sigterm_to_a_joblib_sweep_leaves_no_worker_behind_and_resume_finishes_i
     res = main("-m", *over, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 0, res.stderr[-2000:]
     assert len(list(sweep_dir.rglob(records.RESULT))) == 3
+
+
+def test_the_processes_launcher_forwards_each_jobs_lines_whole_and_named(capsys):
+    """Parallel jobs' progress and log lines reach the sweep's stderr and stdout one whole line at a time, each `[job N] `."""
+    import sys
+
+    from vsr_mj import launcher
+
+    talk = "import sys\nfor i in range(300): print(f'worm-even-sensing seed {sys.argv[1]} [####....] gen {i}/300', file=sys.stderr)\n"
+    talk += "print('vsr_mj.main: error: seed: must be >= 0, got -1', file=sys.stderr)\nprint(f'summary of seed {sys.argv[1]}')"
+    jobs = [launcher.Job(num, [f"seed={num}"], Path("unused")) for num in (3, 4)]
+    for j in jobs:
+        launcher._start(j, [sys.executable, "-c", talk, str(j.num)], dict(os.environ))
+    for j in jobs:
+        j.process.wait(timeout=60)
+        launcher._join(j)
+    got = capsys.readouterr()
+    err, out = got.err.splitlines(), got.out.splitlines()
+    for j in jobs:
+        mine = [x.removeprefix(f"[job {j.num}] ") for x in err if x.startswith(f"[job {j.num}] ")]
+        want = [f"worm-even-sensing seed {j.num} [####....] gen {i}/300" for i in range(300)]
+        assert mine == [*want, "vsr_mj.main: error: seed: must be >= 0, got -1"]  # whole, in order, none lost
+        assert launcher._why(j, 2) == "seed: must be >= 0, got -1"  # the failure's message: the job's own line
+        assert f"[job {j.num}] summary of seed {j.num}" in out
+    assert len(err) == 2 * 301 and len(out) == 2  # nothing else: no line without its job

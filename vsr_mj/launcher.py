@@ -12,7 +12,9 @@ its own and the launcher only watches them:
   the same command with `resume=true` finishes the rest;
 - two jobs that would write one folder are refused before any starts (exit 2).
 
-A job's stderr goes to the sweep's stderr line by line; its last error line is its failure's
+A job's stderr and stdout go to the sweep's line by line, each line whole and prefixed with its
+job's number, `[job 3] ` (the number of Hydra's `#3 : overrides` line at the sweep's start), so the
+progress and log lines of parallel jobs can be told apart; its last error line is its failure's
 message. Jobs run in single-run mode (`hydra.mode=RUN`, `hydra.run.dir` = the job's sweep folder),
 so a job's records are those of the same run started alone.
 """
@@ -54,7 +56,7 @@ class Job:
     folder: Path
     process: subprocess.Popen | None = None
     tail: collections.deque = dataclasses.field(default_factory=lambda: collections.deque(maxlen=20))
-    reader: threading.Thread | None = None
+    readers: list[threading.Thread] = dataclasses.field(default_factory=list)  # its stderr's and stdout's
 
 
 def _config_args(argv: Sequence[str]) -> list[str]:
@@ -62,13 +64,36 @@ def _config_args(argv: Sequence[str]) -> list[str]:
     return [f"{flag}={value}" for flag, value in config_flags(list(argv))]
 
 
-def _forward(job: Job) -> None:
-    """Copy a job's stderr to ours, line by line, keeping its last lines."""
-    assert job.process is not None and job.process.stderr is not None
-    for line in job.process.stderr:
-        job.tail.append(line.rstrip("\n"))
-        sys.stderr.write(line)
-        sys.stderr.flush()
+_WRITING = threading.Lock()  # one forwarded line at a time: the jobs' readers share our stdout and stderr
+
+
+def _forward(job: Job, stream: str = "stderr") -> None:
+    """Copy a job's `stream` ("stderr" or "stdout") to ours, line by line, each prefixed `[job N] `;
+    of its stderr, keep its last lines (`_why`)."""
+    assert job.process is not None
+    source = getattr(job.process, stream)
+    assert source is not None
+    for line in source:
+        line = line.rstrip("\n")
+        if stream == "stderr":
+            job.tail.append(line)
+        with _WRITING:
+            out = getattr(sys, stream)
+            out.write(f"[job {job.num}] {line}\n")
+            out.flush()
+
+
+def _start(job: Job, cmd: list[str], env: dict) -> None:
+    """Start `job` as `cmd`, its stdout and stderr forwarded by a thread each."""
+    job.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    job.readers = [threading.Thread(target=_forward, args=(job, s), daemon=True) for s in ("stderr", "stdout")]
+    for r in job.readers:
+        r.start()
+
+
+def _join(job: Job) -> None:
+    for r in job.readers:
+        r.join()
 
 
 def _why(job: Job, code: int) -> str:
@@ -151,13 +176,11 @@ class Processes(Launcher):
                 while pending and len(running) < n and not stop:
                     j = pending.popleft()
                     cmd = [*prefix, *j.overrides, "hydra.mode=RUN", f"hydra.run.dir={j.folder}"]
-                    j.process = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
-                    j.reader = threading.Thread(target=_forward, args=(j,), daemon=True)
-                    j.reader.start()
+                    _start(j, cmd, env)
                     running.append(j)
                 for j in list(running):
                     if j.process.poll() is not None:
-                        j.reader.join()
+                        _join(j)
                         codes[j.num] = j.process.returncode
                         running.remove(j)
                         if j.process.returncode:
@@ -188,7 +211,7 @@ class Processes(Launcher):
             except subprocess.TimeoutExpired:
                 j.process.kill()
                 j.process.wait()
-            j.reader.join()
+            _join(j)
             sweep.record_failure(sweep_dir, j.num, j.overrides, j.folder, 128 + sig, f"stopped by {sig.name}")
         for j in pending:
             sweep.record_failure(sweep_dir, j.num, j.overrides, j.folder, 128 + sig, f"not started: the sweep was stopped by {sig.name}")
