@@ -216,6 +216,8 @@ def test_report_on_a_real_smoke_sweep(tmp_path):
         assert (out / name).exists(), name
     md = (out / "report.md").read_text()
     assert "4 complete runs" in md and "| even | worm | nonsensing | 2 |" in md and "| even | worm | sensing | 2 |" in md
+    budget = "`ea.name=afpo ea.n_pop=4 ea.n_gen=2 sim=custom (sim.timestep_s=0.00014, sim.n_sim=200)`: 4 runs."
+    assert f"Budget (each run's config.yaml): {budget}" in md  # experiment=smoke's, as its config.yaml has it
     rows = _csv(out / "runs.csv")  # one per run, each best re-evaluates from its row alone
     assert sorted((r["controller"], r["seed"]) for r in rows) == [
         ("nonsensing", "0"),
@@ -462,6 +464,21 @@ def test_runs_at_two_timesteps_are_not_averaged(tmp_path):
     assert "| even | worm | sensing | 3 | 0 |" in g2 and "| even | worm | sensing | 3 | 1 |" in g1
     assert f"`{tmp_path / 'fast' / 'worm-even-sensing' / 'seed2'}`: fitness (status: diverged) (g1)" in md
     assert "Duplicate seeds" not in md  # the same seeds at two timesteps are different runs
+
+
+def test_report_md_states_the_budget_its_runs_had(tmp_path):
+    paper = {**tables.presets("sim")["paper"], "ea.name": "afpo", "ea.n_pop": 30}
+    for ctrl, seeds in (("sensing", 2), ("nonsensing", 1)):
+        for s in range(seeds):
+            make_run(tmp_path, "worm", ctrl, "even", s, 10.0 + s, config={**paper, "ea.n_gen": 200})
+    report.write_report(tmp_path)
+    md = (tmp_path / "report" / "report.md").read_text()
+    full = "`ea.name=afpo ea.n_pop=30 ea.n_gen=200 sim=paper (sim.timestep_s=0.00014, sim.n_sim=10000)`"
+    assert f"\n\nBudget (each run's config.yaml): {full}: 3 runs.\n\n" in md
+    make_run(tmp_path, "worm", "sensing", "even", 0, 5.0, config={**paper, "ea.n_gen": 50}, sub="short")  # a shorter run: its own group
+    report.write_report(tmp_path)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert f"Budgets (each run's config.yaml): {full}: 3 runs; `{full[1:-1].replace('n_gen=200', 'n_gen=50')}`: 1 run." in md
 
 
 def test_one_group_keeps_todays_file_names(tmp_path):

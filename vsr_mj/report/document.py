@@ -17,10 +17,11 @@ from vsr_mj.cli import AGAIN, EXIT_CONFIG, os_error
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, bodies_figure, figure2
-from vsr_mj.report.runs import SCENARIOS, Sweep, diverged_in, format_value, groups, label, load, order, split_keys
+from vsr_mj.report.runs import ABSENT, SCENARIOS, Sweep, diverged_in, format_value, groups, label, load, order, split_keys
 from vsr_mj.report.tables import (
     env_stem,
     fmt,
+    preset_of,
     runs_table,
     table2,
     table2_markdown,
@@ -54,8 +55,9 @@ seeds) and writes, into --out (default SWEEP_DIR/report):
   body's voxel count, the validation distances (<scenario>_mm), an evolved best body's cells
   (body, a JSON list; where the sweep has one) and its best's theta as a JSON list, enough to
   re-evaluate the best;
-* report.md: all of it together, with the number of runs behind every cell, the runs that
-  were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
+* report.md: all of it together, with the budget its runs had (ea.name, ea.n_pop, ea.n_gen and
+  the sim preset, from each run's config.yaml), the number of runs behind every cell, the runs
+  that were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
 """
 _GROUP_FILES = """With one group the files are those above. With more, report.md has a "Groups" table (the keys that
 split, their values and the runs per group, also in groups.csv) and one section per group g1, g2,
@@ -181,6 +183,24 @@ def _md(x) -> str:
     return str(x).replace("|", "\\|")
 
 
+BUDGET_KEYS = ("ea.name", "ea.n_pop", "ea.n_gen")  # with the sim preset: what a run was given
+
+
+def budget(runs: list) -> str:
+    """report.md's line of the budget the runs had, from their config.yaml: the optimiser, n_pop, n_gen
+    and the sim preset (with its timestep and steps), and how many runs had each, most first."""
+
+    def of(r) -> str:
+        sim = ", ".join(f"{k}={format_value(r.config.get(k, ABSENT))}" for k in ("sim.timestep_s", "sim.n_sim"))
+        return " ".join(f"{k}={format_value(r.config.get(k, ABSENT))}" for k in BUDGET_KEYS) + f" sim={preset_of(r.config, 'sim')} ({sim})"
+
+    counts = Counter(of(r) for r in runs)
+    if not counts:
+        return "Budget: no runs."
+    head = "Budget" if len(counts) == 1 else "Budgets"
+    return f"{head} (each run's config.yaml): " + "; ".join(f"`{b}`: {n} run{'s' * (n != 1)}" for b, n in counts.most_common()) + "."
+
+
 def _markdown(sweep_dir: Path, sweep: Sweep, grouped: list, tables: list[GroupTables], files: dict) -> str:
     runs = [r for g in grouped for r in g.runs]
     dups = [d for g in grouped for d in g.duplicates]
@@ -190,6 +210,8 @@ def _markdown(sweep_dir: Path, sweep: Sweep, grouped: list, tables: list[GroupTa
         "",
         f"{len(runs) - len(div)} complete runs; {len(div)} diverged (finished, left out of the measures they diverged in); "
         f"{len(sweep.problems)} incomplete or failed" + (f"; {len(dups)} duplicate seeds counted once." if dups else "."),
+        "",
+        budget(runs),
         "",
     ]
     many = len(grouped) > 1
