@@ -66,7 +66,7 @@ def test_the_cache_keeps_the_most_recently_used_robots():
         (dict(overrides=["controller=nonsensing", "env=hilly"]), "env: 'hilly' has a terrain"),
         (dict(overrides=["controller=nonsensing", *WORLD], grid=(1, 1, 1)), "codesign"),
         (dict(overrides=["controller=nonsensing", *WORLD], encoding="lsystem"), "lsystem"),
-        (dict(overrides=["controller=nonsensing", *WORLD], cache=0), "cache: must be an integer >= 1"),
+        (dict(overrides=["controller=nonsensing", *WORLD], cache=0), "cache: must be an integer from 1 to 100000, got 0"),
     ],
 )
 def test_bad_arguments_name_what_is_wrong(kwargs, message):

@@ -124,7 +124,7 @@ def test_make_vec_builds_the_batch_env_and_a_terrain_env_feels_its_ground():
     "kwargs, message",
     [
         ({"action_repeat": 3}, "action_repeat: 3 does not divide sim.n_sim = 200"),
-        ({"action_repeat": 0}, "action_repeat: must be an integer >= 1"),
+        ({"action_repeat": 0}, "action_repeat: must be an integer from 1 to 1000000"),
         (
             {"overrides": ["morph=worm", "sim.n_sim=200", "env.terrain.type=volcano"]},
             "env.terrain.type: 'volcano' is not one of flat, hilly, steppy, slope",

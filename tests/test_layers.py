@@ -1,4 +1,4 @@
-"""The package's import contract: the layers below, no circle, configuration at the ground.
+"""The package's import contract: the layers below (one folder each), no circle, configuration at the ground.
 
 Every `import` of a vsr_mj module is read from the source (module-level and inside functions
 alike: a function-local import is a dependency too). A module may import its own layer and the
@@ -15,34 +15,27 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "vsr_mj"
 
-# Bottom to top. Each entry is a module or a package prefix ("vsr_mj.report" covers its modules).
+# Bottom to top: the folders (and the ground and top modules) of the package.
 LAYERS = {
     "ground: the schemas, vocabularies and checks": ["config"],
-    "system: files and records, cores and memory, the GL set-up": ["records", "cores", "gl"],
-    "physics: constants, compiled kernels, the world, the simulation": [
-        "physics",
-        "kernels",
-        "terrain",
-        "environment",
-        "arena",
-        "group",
-        "simulation",
-        "stability",
-    ],
-    "body: morphologies, genomes, the MJCF robot": ["morphology", "bodies", "robot"],
+    "system: files and records, cores and memory, the GL set-up": ["system"],
+    "physics: bond constants, compiled kernels, the world, the simulation": ["physics"],
+    "body: morphologies, genomes, the MJCF robot": ["body"],
     "control: the controllers": ["controllers"],
-    "evaluation: the compiled rollout, batches of robots, a built problem": ["rollout", "evaluator", "build"],
-    "search: the optimisers, co-design and the Problem interface": ["evolution", "cmaes", "optimisers", "codesign", "api"],
-    "runs: command-line plumbing, checkpoints, sweeps, launchers, studies": [
-        "cli",
-        "checkpoint",
-        "sweep",
-        "launcher",
-        "hydra_plugin",
+    "evaluation: the compiled rollout, batches of robots, a built problem": ["evaluation"],
+    "search: the optimisers and co-design": ["search"],
+    "runs: command-line plumbing, checkpoints, sweeps, the launcher": ["runs", "hydra_plugin"],
+    "outputs: replays and plots": ["outputs"],
+    "top: the commands, the library API, the Gymnasium environments, the package": [
+        "main",
+        "api",
+        "gym",
+        "render",
+        "export",
         "study",
+        "report",
+        "",
     ],
-    "outputs: replays, plots, videos, export, reports": ["replay", "plots", "render", "export", "report"],
-    "top: the app, the Gymnasium environments, the package": ["main", "gym", ""],
 }
 
 
@@ -166,3 +159,23 @@ def test_the_contract_sees_a_function_local_circle(tmp_path, monkeypatch, source
     monkeypatch.setattr(sys.modules[__name__], "MODULES", modules)
     graph = {m: [t for t, _ in _imports(m, p)] for m, p in modules.items()}
     assert ("a" in graph["b"]) is circle and graph["a"] == ["b"]
+
+
+def test_the_design_notes_name_every_module():
+    """docs/design.md's code layout names each module where it is (a command package once)."""
+    text = (PACKAGE.parent / "docs" / "design.md").read_text(encoding="utf-8")
+    missing = []
+    for module, path in MODULES.items():
+        if not module:
+            continue
+        rel = path.relative_to(PACKAGE.parent).as_posix()
+        first = path.relative_to(PACKAGE).parts[0]
+        if first in ("controllers", "report", "hydra_plugin"):
+            named = f"`vsr_mj/{first}/`" in text
+        elif path.name == "__init__.py":
+            named = f" {first}/ " in text  # a layer's folder, in the diagram
+        else:
+            named = f"`{rel}`" in text
+        if not named:
+            missing.append(rel)
+    assert missing == []

@@ -115,7 +115,7 @@ BAD_VALUES = [
     ("sim.nthread=0", "sim.nthread: must be >= 1, got 0"),
     ("morph.name=../x", "morph.name: '../x' is not a valid name"),
     ("scenarios.flat=[{type: constant, value: inf}]", "scenarios.flat[0].value: must be a finite number, got inf"),
-    # values the schema took that crashed or exploded (issue 23): ranges that work, costs checked before allocating
+    # values the schema took that crashed or exploded: ranges that work, costs checked before allocating
     ("env.gravity_norm=1e300", "env.gravity_norm: must be <= 1000, got 1e+300"),
     ("physics.side_m=1e-9", "physics.side_m = 1e-09 and physics.density_kg_m3 = 1000000.0 make a voxel of 1e-21 kg"),
     ("physics.density_kg_m3=1e300", "make a voxel of 1e+294 kg"),

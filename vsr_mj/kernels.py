@@ -325,32 +325,56 @@ def floor_before(
     P, n = depth_sides.shape
     for p in range(P):
         for i in range(n):
-            b = body_ids[i]
-            fx, fy, fz = external[p, i, 0], external[p, i, 1], external[p, i, 2]
             pen = 0.5 * depth_sides[p, i] - qpos[p, pos_cols[i, 2]]
-            m = FLOOR_FREE
-            nf = 0.0
-            if pen > 0.0:
-                nf = k_floor * pen
-                fz += nf - c_floor * qvel[p, vel_cols[i, 2]]
-                vx, vy = qvel[p, vel_cols[i, 0]], qvel[p, vel_cols[i, 1]]
-                speed = math.sqrt(vx * vx + vy * vy)
-                if speed == 0.0:
-                    m = FLOOR_AT_REST
-                elif mu_d * nf * dt < mass[i] * speed:
-                    m = FLOOR_SLIDING
-                    fx -= mu_d * nf * vx / speed
-                    fy -= mu_d * nf * vy / speed
-                else:
-                    m = FLOOR_STUCK
-                    qvel[p, vel_cols[i, 0]] = 0.0
-                    qvel[p, vel_cols[i, 1]] = 0.0
-                held[p, i, 0] = qpos[p, pos_cols[i, 0]]
-                held[p, i, 1] = qpos[p, pos_cols[i, 1]]
-            mode[p, i] = m
-            normal[p, i] = nf
-            xfrc[p, b, 0], xfrc[p, b, 1], xfrc[p, b, 2] = fx, fy, fz
+            _contact(qpos, qvel, pos_cols, vel_cols, body_ids, external, mass, k_floor, c_floor, mu_d, dt, mode, normal, held, xfrc,
+                     p, i, pen, 0.0, 0.0, 1.0)  # fmt: skip
     return xfrc
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy", inline="always")
+def _contact(
+    qpos, qvel, pos_cols, vel_cols, body_ids, external, mass, k_floor, c_floor, mu_d, dt, mode, normal, held, xfrc,
+    p, i, pen, nx, ny, nz,
+):  # fmt: skip
+    """The floor rule for voxel i of simulation p, its centre `pen` inside the surface whose unit
+    normal is (nx, ny, nz): the one home of the rule, for the flat floor ((0, 0, 1)) and terrains.
+
+    The normal force k pen - c v.n acts along n; a sliding voxel feels mu_d N against its
+    velocity in the plane unless that would stop it within the step (then its horizontal
+    velocity is zeroed and it is held); a voxel with zero horizontal velocity is at rest
+    (`floor_after` decides whether it sticks). On the flat floor each term is the flat rule's,
+    value for value (a product with a zero normal component adds zero).
+    """
+    fx, fy, fz = external[p, i, 0], external[p, i, 1], external[p, i, 2]
+    m = FLOOR_FREE
+    nf = 0.0
+    if pen > 0.0:
+        nf = k_floor * pen
+        vx, vy, vz = qvel[p, vel_cols[i, 0]], qvel[p, vel_cols[i, 1]], qvel[p, vel_cols[i, 2]]
+        vn = vx * nx + vy * ny + vz * nz
+        f = nf - c_floor * vn
+        fx += f * nx
+        fy += f * ny
+        fz += f * nz
+        tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+        speed = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if vx == 0.0 and vy == 0.0:
+            m = FLOOR_AT_REST
+        elif mu_d * nf * dt < mass[i] * speed:
+            m = FLOOR_SLIDING
+            fx -= mu_d * nf * tx / speed
+            fy -= mu_d * nf * ty / speed
+            fz -= mu_d * nf * tz / speed
+        else:
+            m = FLOOR_STUCK
+            qvel[p, vel_cols[i, 0]] = 0.0
+            qvel[p, vel_cols[i, 1]] = 0.0
+        held[p, i, 0] = qpos[p, pos_cols[i, 0]]
+        held[p, i, 1] = qpos[p, pos_cols[i, 1]]
+    mode[p, i] = m
+    normal[p, i] = nf
+    b = body_ids[i]
+    xfrc[p, b, 0], xfrc[p, b, 1], xfrc[p, b, 2] = fx, fy, fz
 
 
 @_jit
@@ -432,42 +456,14 @@ def floor_before_terrain(
     P, n = depth_sides.shape
     for p in range(P):
         for i in range(n):
-            b = body_ids[i]
-            fx, fy, fz = external[p, i, 0], external[p, i, 1], external[p, i, 2]
             x, y, z = qpos[p, pos_cols[i, 0]], qpos[p, pos_cols[i, 1]], qpos[p, pos_cols[i, 2]]
             h, gx, gy = terrain_at(heights, x0, y0, inv_dx, inv_dy, x, y)
             nz = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
             nx, ny = -gx * nz, -gy * nz
             unit_normal[p, i, 0], unit_normal[p, i, 1], unit_normal[p, i, 2] = nx, ny, nz
             pen = 0.5 * depth_sides[p, i] - (z - h) * nz
-            m = FLOOR_FREE
-            nf = 0.0
-            if pen > 0.0:
-                nf = k_floor * pen
-                vx, vy, vz = qvel[p, vel_cols[i, 0]], qvel[p, vel_cols[i, 1]], qvel[p, vel_cols[i, 2]]
-                vn = vx * nx + vy * ny + vz * nz
-                f = nf - c_floor * vn
-                fx += f * nx
-                fy += f * ny
-                fz += f * nz
-                tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-                speed = math.sqrt(tx * tx + ty * ty + tz * tz)
-                if vx == 0.0 and vy == 0.0:
-                    m = FLOOR_AT_REST
-                elif mu_d * nf * dt < mass[i] * speed:
-                    m = FLOOR_SLIDING
-                    fx -= mu_d * nf * tx / speed
-                    fy -= mu_d * nf * ty / speed
-                    fz -= mu_d * nf * tz / speed
-                else:
-                    m = FLOOR_STUCK
-                    qvel[p, vel_cols[i, 0]] = 0.0
-                    qvel[p, vel_cols[i, 1]] = 0.0
-                held[p, i, 0] = x
-                held[p, i, 1] = y
-            mode[p, i] = m
-            normal[p, i] = nf
-            xfrc[p, b, 0], xfrc[p, b, 1], xfrc[p, b, 2] = fx, fy, fz
+            _contact(qpos, qvel, pos_cols, vel_cols, body_ids, external, mass, k_floor, c_floor, mu_d, dt, mode, normal, held, xfrc,
+                     p, i, pen, nx, ny, nz)  # fmt: skip
     return xfrc
 
 
