@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
 from vsr_mj.report.tables import fmt_p, summary, u_test
 
 FIXED = ("worm", "biped", "tripod")
@@ -110,11 +110,11 @@ def strips(runs_dir: Path, out: Path, frames: int = 6, width: int = 200, height:
 
     from PIL import Image, ImageDraw
 
-    from vsr_mj import records
     from vsr_mj.render import strip_frames
-    from vsr_mj.replay import replay
     from vsr_mj.report.figures import best_runs
     from vsr_mj.report.runs import load
+    from vsr_mj.system import records
+    from vsr_mj.views.replay import replay
 
     best = [r for r in best_runs(load(runs_dir).runs) if r.evolved]
     if not best:

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from vsr_mj import records
-from vsr_mj.build import build
 from vsr_mj.config import compose
+from vsr_mj.evaluation.build import build
+from vsr_mj.system import records
 
 DATA = Path(__file__).resolve().parent / "data" / "evolved_public.csv"
 COLUMNS = ["morph", "controller", "n", "engine_mean_mm", "mj_mean_mm", "median_ratio", "same_sign", "spearman"]

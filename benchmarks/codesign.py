@@ -4,7 +4,7 @@
     python -m benchmarks.codesign --checkpoint RUN/checkpoint.json   # a co-design run's population
     python -m benchmarks.codesign --generations 30                    # and an AFPO run's generations 1..30
 
-The mixed generation is `--pop` random co-design genomes (`vsr_mj.codesign.CodesignProblem`), the
+The mixed generation is `--pop` random co-design genomes (`vsr_mj.search.codesign.CodesignProblem`), the
 generation 0 of a run and its newcomers; or, with `--checkpoint`, the population of a co-design
 run's checkpoint (its encoding, grid and controller read from the run's config.yaml beside it),
 what the run's later generations evaluate. It is evaluated twice: the first call builds one
@@ -37,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
-from vsr_mj.codesign import CodesignProblem
+from vsr_mj.search.codesign import CodesignProblem
+from vsr_mj.system import records
 
 
 def measure(problem: CodesignProblem, genomes: np.ndarray, repeat: int = 1) -> tuple[float, float, int]:
@@ -57,7 +57,7 @@ def measure(problem: CodesignProblem, genomes: np.ndarray, repeat: int = 1) -> t
 
 def evolve(problem: CodesignProblem, generations: int, seed: int, label: str = "") -> tuple[dict, int]:
     """AFPO on `problem` for `generations`: (the row of what generations 1.. simulated, their mean voxels per generation)."""
-    from vsr_mj.evolution import AFPO
+    from vsr_mj.search.evolution import AFPO
 
     spent = {"s": 0.0, "voxel_steps": 0, "bodies": 0, "sizes": 0, "individuals": 0}
 

@@ -23,9 +23,9 @@ import time
 import numpy as np
 from scipy import stats
 
-from vsr_mj.build import build
 from vsr_mj.config import compose
-from vsr_mj.evolution import AFPO
+from vsr_mj.evaluation.build import build
+from vsr_mj.search.evolution import AFPO
 
 
 def evolved(parts, seeds: int, n_pop: int, n_gen: int) -> np.ndarray:

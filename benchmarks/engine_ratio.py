@@ -7,7 +7,7 @@ The same 31 controllers per morphology: the first `random_rest` rows of the refe
 not hold, e.g. `block444`) and 31 random sensing ones.
 vsr_mj evaluates them as one population on one thread at `sim=paper` (10,000 steps of
 0.14 ms), once per form, after a warm-up; the CPU time of `evaluate` over 31 is the time per
-evaluation. The forms: `compiled` (the default: the whole loop in compiled code, `vsr_mj.rollout`),
+evaluation. The forms: `compiled` (the default: the whole loop in compiled code, `vsr_mj.evaluation.rollout`),
 `stepwise` (`sim.compiled=false`: one Batch call per control step), `before` (vsr_mj until
 2026-12-23: `physics=voxelyze_1217`, stepwise), `beam` (the tendon bonds, `physics.bond_layout=beam`). With the engine (a `voxelyzeMain` built from the reference's
 snapshot, outside this repository: `--engine` or `VOXELYZE_BIN`; the reference's harness writes
@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj.build import build
 from vsr_mj.config import compose
+from vsr_mj.evaluation.build import build
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT.parent / "shared" / "voxelyze-reference"  # the engine's harness (with --engine only)

@@ -3,11 +3,11 @@
     python -m benchmarks.evaluate [overrides ...] [--sim paper fast] [--pop 31] [--morph worm ...]
 
 For each morphology and controller: `Evaluator.evaluate` of P random individuals (closed loop,
-every control step, the floor and the damper term of `vsr_mj.simulation` every MuJoCo step), on
+every control step, the floor and the damper term of `vsr_mj.physics.simulation` every MuJoCo step), on
 a Batch with all usable cores, timed --repeat times (the fastest counts: this machine's timings
 vary by 15-50 % run to run). "outside MuJoCo" is the share of that time spent outside
 `Batch.step`: the Python loop, the controllers and the compiled kernels (sensing, controls,
-the floor); "compiled" where the whole evaluation ran in compiled code (`vsr_mj.rollout`, the
+the floor); "compiled" where the whole evaluation ran in compiled code (`vsr_mj.evaluation.rollout`, the
 default for the built-in controllers: no Batch call to time; `sim.compiled=false` measures it). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm),
 evaluations/s, simulated steps/s per core, microseconds per step per voxel (the scaling).
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
@@ -25,9 +25,9 @@ import time
 import mujoco
 import numpy as np
 
-from vsr_mj.build import build
 from vsr_mj.config import compose
-from vsr_mj.cores import usable_cores
+from vsr_mj.evaluation.build import build
+from vsr_mj.system.cores import usable_cores
 
 
 class _TimedBatch:

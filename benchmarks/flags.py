@@ -22,8 +22,8 @@ import mujoco
 import numpy as np
 
 from benchmarks.engine_ratio import nonsensing_theta, reference_rows
-from vsr_mj.build import build
 from vsr_mj.config import compose
+from vsr_mj.evaluation.build import build
 
 DEFAULT_SETS = [
     "SPRING,DAMPER",  # passive joint springs and dampers: the model has none (the bonds are the kernel's)

@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
-from vsr_mj.build import build
 from vsr_mj.config import compose
-from vsr_mj.cores import usable_cores
+from vsr_mj.evaluation.build import build
+from vsr_mj.system.cores import usable_cores
 
 
 def time_env(envs, steps: int, rng) -> float:

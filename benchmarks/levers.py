@@ -1,7 +1,7 @@
 """Per-step cost of MuJoCo's contact and solver options (the lever study of 6ef8228), at `physics.floor=mujoco`.
 
 MuJoCo alone: pure C microseconds per MuJoCo step per simulation, on the tendon bonds (`beam`). Since the default floor is
-vsr_mj's force law (`vsr_mj/simulation.py`), MuJoCo's floor-contact options matter only at
+vsr_mj's force law (`vsr_mj/physics/simulation.py`), MuJoCo's floor-contact options matter only at
 `physics.floor=mujoco`; the physics levers of the parity work are `benchmarks/parity_levers.py`.
 
     python -m benchmarks.levers [--morph worm tripod] [--variant base sphere ...] [--steps 2000]
@@ -22,9 +22,9 @@ import time
 import numpy as np
 from mujoco import batch as mjbatch
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot
 
 VARIANTS = [
     ("base", {}, {}),

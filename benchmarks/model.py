@@ -3,7 +3,7 @@
     python -m benchmarks.model [overrides of the physics config, e.g. bond_layout=x8]
                                [--morph worm biped tripod] [--steps 10000] [--repeat 3]
 
-Every simulation is `vsr_mj.simulation.Simulation` (the floor and the damper term included), on
+Every simulation is `vsr_mj.physics.simulation.Simulation` (the floor and the damper term included), on
 one thread, holding fixed target sides for --steps steps (the sim config's n_sim, 1.4 s); the time
 is one such simulation at the rest side, best of --repeat. The scaling error compares the bonds at
 1.1 and 0.9 s0 with the loaded rest shape.
@@ -16,10 +16,10 @@ import time
 import mujoco
 import numpy as np
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation
+from vsr_mj.physics.simulation import Simulation
 
 
 def settle(robot: Robot, factor: float, sim: Simulation | None = None) -> np.ndarray:

@@ -12,7 +12,7 @@ The physics is the same (the same bodies, geoms, sites and tendon springs); only
 coordinates differ. Printed per morphology:
   * the CoM acceleration of the robot falling freely (no contacts, no global damping): it must
     be g = 9.8 m/s^2 exactly;
-  * the linear stability limit (`vsr_mj.stability`) with euler (free bodies) and with
+  * the linear stability limit (`vsr_mj.physics.stability`) with euler (free bodies) and with
     implicitfast on the one-tree model;
   * µs per step (P = 31, one thread, pure C) under random commands held 5 ms, free-body euler vs
     one-tree implicitfast, and how many of 31 such simulations diverge in 1.4 s at each timestep;
@@ -35,9 +35,10 @@ from mujoco import batch as mjbatch
 
 from benchmarks.levers import jiggle
 from benchmarks.stability import DURATION_S
-from vsr_mj import morphology, stability
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot, voxel_name
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot, voxel_name
+from vsr_mj.physics import stability
 
 
 def one_tree_xml(robot: Robot) -> str:
@@ -91,7 +92,7 @@ def compiled(xml: str, integrator: str, dt: float) -> types.SimpleNamespace:
     if m.nkey == 0:
         spec.add_key(name="rest", qpos=list(m.qpos0))
         m = spec.compile()
-    return types.SimpleNamespace(model=m, rest_key=0)  # what vsr_mj.stability needs of a robot
+    return types.SimpleNamespace(model=m, rest_key=0)  # what vsr_mj.physics.stability needs of a robot
 
 
 def free_fall_acceleration(h) -> float:

@@ -85,7 +85,7 @@ def print_table(cells: list[dict], by: str = "ea", a: str = "afpo", b: str = "cm
 
 def curves(folder: Path) -> dict[tuple[str, str, str], list[list[tuple[int, float]]]]:
     """(morph, controller, ea) -> per run, its (evaluations, best so far mm) per generation, from history.csv."""
-    from vsr_mj import records
+    from vsr_mj.system import records
 
     out: dict = {}
     for hist in sorted(Path(folder).rglob(records.HISTORY)):
@@ -97,7 +97,7 @@ def curves(folder: Path) -> dict[tuple[str, str, str], list[list[tuple[int, floa
 
 def plot(runs: dict, path: Path, by: str = "ea", a: str = "afpo", b: str = "cmaes") -> Path:
     """One panel per morph × the other column: the mean best-so-far of `by` = a and = b (a band: min to max over seeds)."""
-    from vsr_mj.plots import pyplot, save_figure
+    from vsr_mj.views.plots import pyplot, save_figure
 
     plt = pyplot()
     column = {"controller": 1, "ea": 2}

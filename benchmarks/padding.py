@@ -21,8 +21,8 @@ import time
 import mujoco
 import numpy as np
 
-from vsr_mj.codesign import CodesignProblem
-from vsr_mj.evaluator import Evaluator
+from vsr_mj.evaluation.evaluator import Evaluator
+from vsr_mj.search.codesign import CodesignProblem
 
 
 def padded(robot, n_total: int):

@@ -6,7 +6,7 @@
 Every row of a reference CSV (`benchmarks/data/open_loop.csv` by default: distances measured in
 Kriegman's Voxelyze fork, see `benchmarks/data/README.md`) is one non-sensing controller of eq. 1:
 its phases and rest sides, in vsr_mj's voxel order, and its frequency. Each is evaluated with the
-project's own evaluator (`vsr_mj.build`, `controller=nonsensing`, the reference's set-up: gravity
+project's own evaluator (`vsr_mj.evaluation.build`, `controller=nonsensing`, the reference's set-up: gravity
 9.81 m/s^2, amplitude 1 mm) at the composed `sim`/`physics` presets and any overrides, e.g.
 `physics=physical sim=fast`. Printed per morphology x kind: n, median |d| in the reference and
 in vsr_mj (mm), their ratio, the Spearman correlation of the signed distances, the share of rows
@@ -82,7 +82,7 @@ def select(rows: list[dict], morphs=None, kinds=None, limit: int | None = None) 
 
 def evaluate_rows(rows: list[dict], overrides: list[str]) -> np.ndarray:
     """vsr_mj's signed distance (mm) of each row, one Batch per (morph, frequency); NaN if diverged."""
-    from vsr_mj.build import build
+    from vsr_mj.evaluation.build import build
 
     out = np.full(len(rows), np.nan)
     groups: dict[tuple[str, float], list[int]] = {}
@@ -177,7 +177,7 @@ def print_table(summary, freqs, header: str) -> None:
 
 def write_csv(path: Path, summary) -> None:
     """Write the summary atomically (`records.atomic_path`), exactly COLUMNS, one row per morph x kind."""
-    from vsr_mj import records
+    from vsr_mj.system import records
 
     with records.atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")

@@ -90,7 +90,7 @@ def parity_of(overrides, reference, morphs=None, limit=None) -> dict[str, dict[s
 
 def us_per_step(overrides, P: int = 31, nstep: int = 2000, repeat: int = 3) -> float:
     """Microseconds per MuJoCo step per simulation of `Simulation.step`, one thread, tripods."""
-    from vsr_mj.build import build
+    from vsr_mj.evaluation.build import build
 
     b = build(compose([*parity.REFERENCE_OVERRIDES, "morph=tripod", *overrides]), capacity=P, nthread=1)
     sim, r = b.evaluator.simulation, b.robot

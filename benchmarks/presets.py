@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from vsr_mj import records
-from vsr_mj.build import build
 from vsr_mj.config import MainConfig, compose
+from vsr_mj.evaluation.build import build
+from vsr_mj.system import records
 
 
 def replay_at(run_dir: Path, sim: str) -> tuple[dict, float]:

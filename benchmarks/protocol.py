@@ -140,7 +140,7 @@ def print_tables(cells: list[dict], rq1: list[dict]) -> None:
 
 def plot(rows: list[dict], path: Path) -> Path:
     """Each even-surface cell's runs as points, the engine's mean ± sd beside them, one panel per morph."""
-    from vsr_mj.plots import pyplot, save_figure
+    from vsr_mj.views.plots import pyplot, save_figure
 
     plt = pyplot()
 
@@ -173,7 +173,7 @@ def plot(rows: list[dict], path: Path) -> Path:
 def cost(folder: Path, n_gen: int) -> list[dict]:
     """Per morph × env × controller: the runs under `folder` that reached generation `n_gen`, and
     their mean and total wall time to it (s), from their history.csv and config.yaml."""
-    from vsr_mj import records
+    from vsr_mj.system import records
 
     by: dict[tuple, list[float]] = {}
     for hist in sorted(Path(folder).rglob(records.HISTORY)):

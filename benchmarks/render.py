@@ -8,7 +8,9 @@ import sys
 import time
 from pathlib import Path
 
-from vsr_mj import gl, render, replay
+from vsr_mj import render
+from vsr_mj.system import gl
+from vsr_mj.views import replay
 
 
 def main(argv=None) -> None:

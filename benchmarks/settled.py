@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import morphology
-from vsr_mj.build import build
+from vsr_mj.body import morphology
 from vsr_mj.config import compose
+from vsr_mj.evaluation.build import build
 
 DATA = Path(__file__).resolve().parent / "data"
 DEFAULT_ENGINE = DATA / "settled_engine.csv"

@@ -7,7 +7,7 @@ Two measures per morphology:
   * closed loop: random non-sensing and sensing controllers (--pop each, the same seeds at every
     timestep) evaluated for the paper's 1.4 s with `euler` at each timestep in ms (control at every
     step); printed is how many diverged, and the largest timestep at which none did;
-  * linear: `vsr_mj.stability.stable_timestep`, the largest timestep at which the one-step
+  * linear: `vsr_mj.physics.stability.stable_timestep`, the largest timestep at which the one-step
     transition matrix (`mjd_transitionFD`) of the robot floating at rest (contacts off, no
     gravity) has no growing mode, with and without the bonds' tendon damping. "damped" is what
     `euler` integrates (explicit tendon damping); "undamped" is the bonds' stiffness alone, the
@@ -27,10 +27,11 @@ import mujoco
 import numpy as np
 
 from benchmarks.evaluate import VOXELYZE_WORM_MS
-from vsr_mj import morphology, stability
-from vsr_mj.build import build
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig, compose
-from vsr_mj.robot import Robot
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics import stability
 
 DURATION_S = 1.4
 

@@ -30,10 +30,11 @@ import time
 import mujoco
 import numpy as np
 
-from vsr_mj import kernels, morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig
-from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation
+from vsr_mj.physics import kernels
+from vsr_mj.physics.simulation import Simulation
 
 STAGES = ("pos_kinematics", "pos_inertia", "pos_collision", "pos_make", "velocity", "actuation", "constraint", "advance")
 VARIANTS = ("beam", "actuators", "beam13", "x8", "kernel", "no bonds")

@@ -31,10 +31,10 @@ hydra:
   job_logging:
     handlers:
       file:
-        class: vsr_mj.cli.RunLog  # a FileHandler that never writes through a link
+        class: vsr_mj.runs.cli.RunLog  # a FileHandler that never writes through a link
         delay: true       # main.log opens at its first line: a refused run leaves none
   callbacks:
-    vsr_mj_run:           # makes a run's folder, one clear line if it cannot (vsr_mj/cli.py)
-      _target_: vsr_mj.cli.RunCallback
-    vsr_mj_sweep:         # locks the sweep folder; a failing job fails alone (vsr_mj/sweep.py)
-      _target_: vsr_mj.sweep.SweepCallback
+    vsr_mj_run:           # makes a run's folder, one clear line if it cannot (vsr_mj/runs/cli.py)
+      _target_: vsr_mj.runs.cli.RunCallback
+    vsr_mj_sweep:         # locks the sweep folder; a failing job fails alone (vsr_mj/runs/sweep.py)
+      _target_: vsr_mj.runs.sweep.SweepCallback

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import plots, records
 from vsr_mj.gym import VoxelRobotVectorEnv
+from vsr_mj.system import records
+from vsr_mj.views import plots
 
 
 def episode_returns(envs: VoxelRobotVectorEnv, W: np.ndarray, b: np.ndarray) -> np.ndarray:

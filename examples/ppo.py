@@ -25,8 +25,9 @@ import sys
 import time
 from pathlib import Path
 
-from vsr_mj import plots, records
 from vsr_mj.gym import VoxelRobotEnv
+from vsr_mj.system import records
+from vsr_mj.views import plots
 
 
 def make_env(overrides, action_repeat):

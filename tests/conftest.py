@@ -29,9 +29,9 @@ def built(name: str, sim: str = "paper", layout: str = "beam"):
     """A Robot for a built-in morphology at the default physics, a `conf/sim` preset and a bond layout (cached)."""
     from omegaconf import OmegaConf
 
-    from vsr_mj import morphology
+    from vsr_mj.body import morphology
+    from vsr_mj.body.robot import Robot
     from vsr_mj.config import PhysicsConfig, SimConfig
-    from vsr_mj.robot import Robot
 
     preset = OmegaConf.merge(OmegaConf.structured(SimConfig), OmegaConf.load(ROOT / "conf" / "sim" / f"{sim}.yaml"))
     return Robot(morphology.builtin(name), PhysicsConfig(bond_layout=layout), sim=preset)
@@ -40,7 +40,7 @@ def built(name: str, sim: str = "paper", layout: str = "beam"):
 @functools.cache
 def gl_problem() -> str | None:
     """Why off-screen OpenGL does not work in this process (None when it does)."""
-    from vsr_mj import gl
+    from vsr_mj.system import gl
 
     if gl.BACKEND is None:
         return gl.failure_message()
@@ -235,7 +235,7 @@ def uneven_run(tmp_path_factory):
 
 def at_rest(robot, nsim: int = 1):
     """A `Simulation` of `robot` with `nsim` simulations at its rest keyframe."""
-    from vsr_mj.simulation import Simulation
+    from vsr_mj.physics.simulation import Simulation
 
     sim = Simulation(robot, nsim, 1)
     sim.reset(nsim)
@@ -244,7 +244,7 @@ def at_rest(robot, nsim: int = 1):
 
 def crafted(finished_run: Path, folder: Path, **best_changes) -> Path:
     """A copy of `finished_run`'s best, result and config in `folder`/crafted, best.json changed at dotted keys."""
-    from vsr_mj import records
+    from vsr_mj.system import records
 
     run = folder / "crafted"
     run.mkdir(parents=True)

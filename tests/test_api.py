@@ -7,10 +7,10 @@ import pytest
 from conftest import ROOT, SMALL, cli
 
 import vsr_mj
-from vsr_mj import records
 from vsr_mj.api import PENALTY_MM, Problem
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import InvalidParameters
+from vsr_mj.system import records
 
 FAST = ["sim=fast", "sim.n_sim=400"]
 

@@ -1,13 +1,14 @@
-"""vsr_mj/arena.py: MuJoCo's options from the `sim` words, the floor that draws or collides, the terrain in its place."""
+"""vsr_mj/physics/arena.py: MuJoCo's options from the `sim` words, the floor that draws or collides, the terrain in its place."""
 
 from __future__ import annotations
 
 import mujoco
 import pytest
 
-from vsr_mj import arena, config, terrain
+from vsr_mj import config
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.physics import constants
+from vsr_mj.physics import arena, terrain
+from vsr_mj.physics.bonds import constants
 
 ENUMS = {
     "integrator": (config.INTEGRATORS, mujoco.mjtIntegrator),

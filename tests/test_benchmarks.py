@@ -299,9 +299,9 @@ def test_step_cost_kernel_variant_is_the_kernel_robot():
     import numpy as np
 
     from benchmarks import step_cost
-    from vsr_mj import morphology
+    from vsr_mj.body import morphology
+    from vsr_mj.body.robot import Robot
     from vsr_mj.config import PhysicsConfig
-    from vsr_mj.robot import Robot
 
     traj = []
     for name in ("kernel", "no bonds"):
@@ -476,8 +476,8 @@ def test_padding_keeps_a_robots_addresses_and_compares_every_viable_body(capsys)
     import numpy as np
 
     from benchmarks import padding
-    from vsr_mj import morphology
-    from vsr_mj.robot import Robot
+    from vsr_mj.body import morphology
+    from vsr_mj.body.robot import Robot
 
     robot = Robot(morphology.builtin("worm"))
     big = padding.padded(robot, 7)

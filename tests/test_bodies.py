@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vsr_mj import bodies, morphology
-from vsr_mj.bodies import CPPN, Direct, GenomeError, Grid
+from vsr_mj.body import bodies, morphology
+from vsr_mj.body.bodies import CPPN, Direct, GenomeError, Grid
 from vsr_mj.config import ConfigError
 
 GRIDS = ("5x1x4", "4x4x3")

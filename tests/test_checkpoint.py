@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 from conftest import ROOT, SMALL, cli, compose_main, snapshot, start_main, wait_for_generation
 
-from vsr_mj import checkpoint, records
-from vsr_mj.build import build
 from vsr_mj.config import ConfigError
-from vsr_mj.evolution import AFPO
+from vsr_mj.evaluation.build import build
+from vsr_mj.runs import checkpoint
+from vsr_mj.search.evolution import AFPO
+from vsr_mj.system import records
 
 
 def main(*overrides, cwd=None):

@@ -11,9 +11,10 @@ import pytest
 from conftest import SMALL, snapshot
 from conftest import cli as run_module
 
-from vsr_mj import cli, records
 from vsr_mj.config import ConfigError
-from vsr_mj.records import RecordError
+from vsr_mj.runs import cli
+from vsr_mj.system import records
+from vsr_mj.system.records import RecordError
 
 
 def test_the_exit_statuses_are_the_readmes():

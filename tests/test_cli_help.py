@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from conftest import ROOT, SMALL, cli, group_options
 
-from vsr_mj import records, terrain
-from vsr_mj.cli import EXIT_CONFIG, EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED
+from vsr_mj.physics import terrain
+from vsr_mj.runs.cli import EXIT_CONFIG, EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED
+from vsr_mj.system import records
 
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 QUICK_START = README.split("\n## Quick start\n")[1].split("\n## ")[0]
@@ -165,9 +166,9 @@ def hills(start):
 )
 def test_a_terrain_out_of_reach_is_the_simulated_time_against_the_nearest(grounds, n_sim, warned, caplog):
     grounds = {k: None if v is None else hills(v) for k, v in grounds.items()}
-    with caplog.at_level(logging.WARNING, logger="vsr_mj.terrain"):
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.physics.terrain"):
         assert terrain.warn_if_out_of_reach(grounds, 0.01, n_sim, 1.4e-4) is (warned is not None)
-    messages = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.terrain"]
+    messages = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.physics.terrain"]
     assert len(messages) == (warned is not None) and all(m.startswith(f"{warned} (hilly) starts") for m in messages)
 
 

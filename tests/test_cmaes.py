@@ -1,4 +1,4 @@
-"""ea=cmaes (vsr_mj/cmaes.py): AFPO's budget and records, resume bit for bit, a search that works."""
+"""ea=cmaes (vsr_mj/search/cmaes.py): AFPO's budget and records, resume bit for bit, a search that works."""
 
 import json
 
@@ -8,10 +8,12 @@ from conftest import SMALL, cli, compose_main, interrupted_run
 
 pytest.importorskip("cma")
 
-from vsr_mj import checkpoint, main, records  # noqa: E402
-from vsr_mj.cmaes import CMAES  # noqa: E402
+from vsr_mj import main  # noqa: E402
 from vsr_mj.config import ConfigError  # noqa: E402
 from vsr_mj.controllers import SearchSpace  # noqa: E402
+from vsr_mj.runs import checkpoint
+from vsr_mj.search.cmaes import CMAES  # noqa: E402
+from vsr_mj.system import records
 
 TINY = [*SMALL, "ea=cmaes", "ea.n_pop=5", "ea.n_gen=8", "sim.n_sim=300", "render.plot=false"]
 

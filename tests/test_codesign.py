@@ -1,11 +1,11 @@
-"""Co-design genomes (vsr_mj/codesign.py): a body's fitness is a run's, bodies are grouped, cached, refused."""
+"""Co-design genomes (vsr_mj/search/codesign.py): a body's fitness is a run's, bodies are grouped, cached, refused."""
 
 import numpy as np
 import pytest
 
-from vsr_mj.build import build
-from vsr_mj.codesign import CodesignProblem
 from vsr_mj.config import ConfigError, compose
+from vsr_mj.evaluation.build import build
+from vsr_mj.search.codesign import CodesignProblem
 
 WORLD = ["sim=fast", "sim.n_sim=300"]
 
@@ -75,7 +75,7 @@ def test_bad_arguments_name_what_is_wrong(kwargs, message):
 
 
 def test_genomes_of_the_wrong_length_are_refused():
-    from vsr_mj.bodies import GenomeError
+    from vsr_mj.body.bodies import GenomeError
 
     problem = CodesignProblem(["controller=nonsensing", *WORLD], grid=(3, 1, 2))
     with pytest.raises(GenomeError, match=f"expected {problem.n_genes} genes"):
@@ -92,8 +92,8 @@ def test_the_readmes_codesign_example_runs_as_printed():
 
 
 def test_an_encoding_that_never_makes_a_viable_body_is_refused_before_any_evaluation():
-    from vsr_mj.codesign import CodesignProblem
     from vsr_mj.config import ConfigError
+    from vsr_mj.search.codesign import CodesignProblem
 
     with pytest.raises(ConfigError, match=r"morph.min_voxels: none of 256 random bodies in the 5x1x4 grid has 20 connected voxels"):
         CodesignProblem(["morph=direct", "controller=nonsensing", "morph.min_voxels=20"])
@@ -104,8 +104,8 @@ def test_an_encoding_that_never_makes_a_viable_body_is_refused_before_any_evalua
 def test_genes_near_overflow_are_refused_naming_them(encoding):
     import numpy as np
 
-    from vsr_mj.bodies import GenomeError
-    from vsr_mj.codesign import CodesignProblem
+    from vsr_mj.body.bodies import GenomeError
+    from vsr_mj.search.codesign import CodesignProblem
 
     c = CodesignProblem([f"morph={encoding}", "controller=nonsensing", "experiment=smoke"])
     g = np.zeros((2, c.n_params))

@@ -7,9 +7,10 @@ import json
 import pytest
 from conftest import SMALL, cli, compose_main, evolved_bodies, interrupted_run
 
-from vsr_mj import main, records
+from vsr_mj import main
 from vsr_mj.config import FITS_ANY_BODY, ConfigError
-from vsr_mj.records import fingerprint
+from vsr_mj.system import records
+from vsr_mj.system.records import fingerprint
 
 GRID = "morph.grid=[3,1,2]"
 RUN = [*SMALL, GRID, "ea.n_gen=3", "render.plot=false"]
@@ -25,7 +26,7 @@ def codesign_run(request, tmp_path_factory):
 
 
 def test_a_codesign_run_records_its_best_body_as_a_fixed_one_that_replays_bit_for_bit(codesign_run):
-    from vsr_mj.replay import replay
+    from vsr_mj.views.replay import replay
 
     morph, controller, out = codesign_run
     best = records.Best.read(out / records.BEST)
@@ -184,7 +185,7 @@ ENVS = ["even", "uneven"]  # the terrain envs are refused (above)
 def test_every_evolved_body_config_evaluates(morph, controller, env):
     import numpy as np
 
-    from vsr_mj.codesign import CodesignProblem
+    from vsr_mj.search.codesign import CodesignProblem
 
     problem = CodesignProblem(cfg=compose_main([f"morph={morph}", f"controller={controller}", f"env={env}", "sim.n_sim=30"]), capacity=4)
     genomes = problem.random(np.random.default_rng(0), 4)

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from conftest import cli, compose_main, group_options
 
-from vsr_mj import config, environment
-from vsr_mj.build import build
-from vsr_mj.cli import EXIT_CONFIG
+from vsr_mj import config
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics import environment
+from vsr_mj.runs.cli import EXIT_CONFIG
 
 
 # ---------------------------------------------------------------------------- integers
@@ -220,8 +221,8 @@ def test_every_shipped_config_declares_every_key():
 
 @pytest.mark.robustness
 def test_undeclared_keys_are_refused_by_every_entry_point(tmp_path):
-    from vsr_mj.codesign import CodesignProblem
     from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv
+    from vsr_mj.search.codesign import CodesignProblem
 
     with pytest.raises(config.ConfigError, match="morph.gridd: unknown key"):
         CodesignProblem(["morph=direct", "controller=nonsensing", "+morph.gridd=1"])
@@ -252,7 +253,7 @@ def _door(name):
 
         return Problem, {}, "batch_size"
     if name == "CodesignProblem":
-        from vsr_mj.codesign import CodesignProblem
+        from vsr_mj.search.codesign import CodesignProblem
 
         return CodesignProblem, {}, "capacity"
     from vsr_mj.gym import VoxelRobotEnv, VoxelRobotVectorEnv

@@ -5,11 +5,12 @@ import pytest
 from conftest import crafted, gl_problem, run_cli
 from omegaconf import OmegaConf
 
-from vsr_mj import controllers, records
+from vsr_mj import controllers
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import InvalidParameters
 from vsr_mj.controllers.nonsensing import NonSensing
 from vsr_mj.controllers.sensing import Sensing, hidden_units
+from vsr_mj.system import records
 
 COMMON = dict(s0_m=0.01, delta_s_m=0.001, frequency_hz=40.0, control_period_s=1.4e-4)
 

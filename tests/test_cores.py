@@ -3,7 +3,7 @@
 import pytest
 from omegaconf import OmegaConf
 
-from vsr_mj import cores
+from vsr_mj.system import cores
 
 
 @pytest.fixture

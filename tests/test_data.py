@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import compose_main
 
-from vsr_mj.build import build
-from vsr_mj.codesign import fixed_config
+from vsr_mj.evaluation.build import build
+from vsr_mj.search.codesign import fixed_config
 
 DATA = Path(__file__).resolve().parent.parent / "docs" / "data"
 TABLE = DATA / "paper_protocol.csv"

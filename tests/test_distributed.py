@@ -5,10 +5,13 @@ import pytest
 from conftest import BUILTINS, SMALL, cli, compose_main, gl_problem
 from omegaconf import OmegaConf
 
-from vsr_mj import controllers, morphology, records, replay
-from vsr_mj.build import build
+from vsr_mj import controllers
+from vsr_mj.body import morphology
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers.distributed import SPEED_SCALE_M_S, Distributed
+from vsr_mj.evaluation.build import build
+from vsr_mj.system import records
+from vsr_mj.views import replay
 
 COMMON = dict(s0_m=0.01, delta_s_m=0.001, frequency_hz=40.0, control_period_s=1.4e-4)
 STEPS = {(1, 0, 0): 0, (-1, 0, 0): 1, (0, 1, 0): 2, (0, -1, 0): 3, (0, 0, 1): 4, (0, 0, -1): 5}  # the docstring's directions

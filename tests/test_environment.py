@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import compose_main
 
-from vsr_mj import environment
-from vsr_mj.build import build
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics import environment
 
 DT, N_SIM = 1.4e-4, 10_000
 
@@ -64,8 +64,8 @@ def test_tilted_gravity_acts_like_the_model_gravity():
     moved = b.evaluator.evaluate(_held_at_rest(b), b.gravity["tilt"]).fitness_mm[0]
     assert moved > 5.0  # tan(theta) = 9 / 3.9 > friction 1: the robot slides towards +x
 
-    from vsr_mj.evaluator import Evaluator
-    from vsr_mj.robot import Robot
+    from vsr_mj.body.robot import Robot
+    from vsr_mj.evaluation.evaluator import Evaluator
 
     g = b.gravity["tilt"][0]
     tilted = Robot(b.robot.morph, cfg.physics, cfg.sim, gravity=tuple(g))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import compose_main, evolved_bodies, group_options
 
-from vsr_mj.build import build
+from vsr_mj.evaluation.build import build
 
 
 def built_for(controller="sensing", morph="worm", env="even", capacity=31, extra=()):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vsr_mj.config import ConfigError
-from vsr_mj.evolution import AFPO, Population, mutate, pareto_fronts, rank
+from vsr_mj.search.evolution import AFPO, Population, mutate, pareto_fronts, rank
 
 
 def test_pareto_fronts_on_a_hand_made_population():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import built, cli
 
-from vsr_mj.robot import voxel_name
+from vsr_mj.body.robot import voxel_name
 
 
 def test_export_cli_writes_a_loadable_file(tmp_path):

@@ -1,14 +1,15 @@
-"""Bodies of one voxel count on one Batch (vsr_mj/group.py): each simulation runs its own body, bit for bit."""
+"""Bodies of one voxel count on one Batch (vsr_mj/physics/group.py): each simulation runs its own body, bit for bit."""
 
 import numpy as np
 import pytest
 from conftest import compose_main
 
-from vsr_mj import controllers, morphology
-from vsr_mj.build import build
-from vsr_mj.evaluator import Evaluator
-from vsr_mj.group import Group, Tables
-from vsr_mj.robot import Robot
+from vsr_mj import controllers
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
+from vsr_mj.evaluation.build import build
+from vsr_mj.evaluation.evaluator import Evaluator
+from vsr_mj.physics.group import Group, Tables
 
 # Five-voxel bodies with 4, 4, 5 and 4 bonds: a line, an L, a square and a bump, a T.
 SHAPES = {

@@ -10,9 +10,9 @@ gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from vsr_mj import gym as vg  # noqa: E402
-from vsr_mj import kernels  # noqa: E402
-from vsr_mj.build import build  # noqa: E402
 from vsr_mj.config import ConfigError  # noqa: E402
+from vsr_mj.evaluation.build import build  # noqa: E402
+from vsr_mj.physics import kernels  # noqa: E402
 
 SHORT = ["morph=worm", "sim=fast", "sim.n_sim=200"]
 

@@ -25,7 +25,7 @@ LAYERS = {
     "evaluation: the compiled rollout, batches of robots, a built problem": ["evaluation"],
     "search: the optimisers and co-design": ["search"],
     "runs: command-line plumbing, checkpoints, sweeps, the launcher": ["runs", "hydra_plugin"],
-    "outputs: replays and plots": ["outputs"],
+    "views: replays and plots": ["views"],
     "top: the commands, the library API, the Gymnasium environments, the package": [
         "main",
         "api",

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from conftest import SMALL, cli, compose_main, group_options
 
-from vsr_mj import records
 from vsr_mj.config import ConfigError
 from vsr_mj.main import run
+from vsr_mj.system import records
 
 DIVERGING = ["experiment=smoke", "controller=nonsensing", "sim.timestep_s=0.003"]  # every evaluation blows up
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
@@ -51,7 +51,7 @@ def test_a_run_writes_complete_records(tmp_path):
 def test_the_best_replays_from_its_record(tmp_path):
     from omegaconf import OmegaConf
 
-    from vsr_mj.build import build
+    from vsr_mj.evaluation.build import build
 
     assert main(*SMALL, f"hydra.run.dir={tmp_path}").returncode == 0
     best = records.read_json(tmp_path / records.BEST)
@@ -164,8 +164,9 @@ def test_a_run_in_which_everything_diverged_ends_honestly(tmp_path):
 
 
 def test_moved_names_stay_importable_from_main():
-    from vsr_mj import checkpoint, cli, cores
     from vsr_mj import main as m
+    from vsr_mj.runs import checkpoint, cli
+    from vsr_mj.system import cores
 
     assert (m.EXIT_DIVERGED, m.RunDiverged, m.Progress) == (cli.EXIT_DIVERGED, cli.RunDiverged, cli.Progress)
     assert (m.CHECKPOINT_VERSION, m.default_nthread, m.fingerprint) == (

@@ -5,8 +5,8 @@ import pytest
 from conftest import compose_main
 from omegaconf import OmegaConf
 
-from vsr_mj import morphology
-from vsr_mj.morphology import MorphologyError
+from vsr_mj.body import morphology
+from vsr_mj.body.morphology import MorphologyError
 
 
 def coords(m):

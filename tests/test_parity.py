@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from conftest import BOND_FORMS, BUILTINS, ROOT, SIM_PRESETS, compose_main
 
-from vsr_mj import morphology
-from vsr_mj.build import build
+from vsr_mj.body import morphology
+from vsr_mj.evaluation.build import build
 
 DATA = ROOT / "benchmarks" / "data"
 PRESETS = {"voxelyze": DATA / "open_loop.csv", "physical": DATA / "open_loop_damping_on_length.csv"}

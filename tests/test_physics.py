@@ -1,4 +1,4 @@
-"""The bonds and constants of vsr_mj/physics.py: the beam each bond layout realises, and the damping it carries."""
+"""The bonds and constants of vsr_mj/physics/bonds.py: the beam each bond layout realises, and the damping it carries."""
 
 from __future__ import annotations
 
@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from conftest import at_rest
 
-from vsr_mj import kernels, morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig
-from vsr_mj.physics import beam_matrices, bond_matrices, constants
-from vsr_mj.robot import Robot
+from vsr_mj.physics import kernels
+from vsr_mj.physics.bonds import beam_matrices, bond_matrices, constants
 
 S0 = 0.01
 

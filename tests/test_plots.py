@@ -6,7 +6,7 @@ import matplotlib
 import numpy as np
 from PIL import Image
 
-from vsr_mj import plots
+from vsr_mj.views import plots
 
 COM = np.stack([np.linspace(0.0, 0.02, 201), np.zeros(201), 0.005 + 1e-3 * np.sin(np.linspace(0, 6, 201))], axis=1)
 

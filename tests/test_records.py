@@ -12,7 +12,8 @@ import pytest
 from conftest import ROOT, SMALL, cli, compose_main, snapshot, start_main, wait_for_generation
 from omegaconf import OmegaConf
 
-from vsr_mj import records, sweep
+from vsr_mj.runs import sweep
+from vsr_mj.system import records
 
 LONG = ["experiment=smoke", "ea.n_gen=150", "sim.n_sim=400"]  # some seconds: time to collide with it
 

@@ -8,7 +8,9 @@ import pytest
 from conftest import cli, crafted, run_cli, snapshot
 from PIL import Image
 
-from vsr_mj import records, render, replay
+from vsr_mj import render
+from vsr_mj.system import records
+from vsr_mj.views import replay
 
 
 @pytest.fixture

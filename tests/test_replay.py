@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vsr_mj import records, replay
+from vsr_mj.system import records
+from vsr_mj.views import replay
 
 
 @pytest.fixture

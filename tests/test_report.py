@@ -9,10 +9,11 @@ import pytest
 from conftest import cli, crafted
 from scipy import stats
 
-from vsr_mj import records, report
-from vsr_mj.build import build
+from vsr_mj import report
 from vsr_mj.config import compose
+from vsr_mj.evaluation.build import build
 from vsr_mj.report import tables
+from vsr_mj.system import records
 
 
 def make_run(

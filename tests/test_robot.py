@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import BOND_FORMS, BUILTINS, SIM_PRESETS, at_rest, built
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot, voxel_name
 from vsr_mj.config import PhysicsConfig
-from vsr_mj.robot import Robot, voxel_name
-from vsr_mj.simulation import Simulation
+from vsr_mj.physics.simulation import Simulation
 
 S0 = 0.01
 DELTA_S = 0.001

@@ -1,14 +1,16 @@
-"""The compiled evaluation (vsr_mj/rollout.py) against the stepwise one: the same results, bit for bit."""
+"""The compiled evaluation (vsr_mj/evaluation/rollout.py) against the stepwise one: the same results, bit for bit."""
 
 import numpy as np
 import pytest
 from conftest import compose_main
 
-from vsr_mj import controllers, morphology, rollout
-from vsr_mj.build import build
-from vsr_mj.evaluator import Evaluator
-from vsr_mj.group import Group
-from vsr_mj.robot import Robot
+from vsr_mj import controllers
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
+from vsr_mj.evaluation import rollout
+from vsr_mj.evaluation.build import build
+from vsr_mj.evaluation.evaluator import Evaluator
+from vsr_mj.physics.group import Group
 
 
 def _both(overrides, P=6, seed=0, nthread=1, gravity=None):

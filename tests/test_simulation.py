@@ -1,4 +1,4 @@
-"""vsr_mj/simulation.py on the simulation itself: the centre floor, its friction, the strain-rate damper, held sides, the step rule."""
+"""vsr_mj/physics/simulation.py on the simulation itself: the centre floor, its friction, the strain-rate damper, held sides, the step rule."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import at_rest, built
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation, WarningLog
+from vsr_mj.physics.simulation import Simulation, WarningLog
 
 S0 = 0.01
 G = 9.81
@@ -189,7 +189,7 @@ def test_held_sides_step_like_sides_set_again():
 # ---------------------------------------------------------------------------- the step rule the evaluator and the gym share
 
 
-# ---------------------------------------------------------------------------- the step rule it shares with the gym (vsr_mj.simulation)
+# ---------------------------------------------------------------------------- the step rule it shares with the gym (vsr_mj.physics.simulation)
 def test_the_divergence_rule_gives_the_first_reason_among_the_simulations_asked():
     r = built("worm")
     sim = Simulation(r, 4, 1)
@@ -229,7 +229,7 @@ def test_uneven_gravity_is_a_force_at_each_voxel_centre_shared_or_per_simulation
 @pytest.mark.robustness
 def test_a_warning_that_repeats_is_logged_once_with_a_count(caplog):
     w = WarningLog()
-    with caplog.at_level(logging.WARNING, logger="vsr_mj.simulation"):
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.physics.simulation"):
         for step in range(500):
             w(f"Nan, Inf or huge value in QACC at DOF {step % 7}. The simulation is unstable. Time = {step * 1.4e-4:.4f}.")
         w("Too many contacts")

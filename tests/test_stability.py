@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import built, compose_main
 
-from vsr_mj import stability
-from vsr_mj.build import build
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics import stability
 
 
 def _floating_growth(robot, timestep_s: float, seconds: float = 0.8) -> float:
@@ -62,12 +62,12 @@ def test_analysis_does_not_alter_the_robot():
 def test_build_warns_and_the_warning_comes_true(caplog, layout, dt_ms):
     """Kernel bonds are checked on their tendon form, whose limit (1.0 ms) is below theirs (1.6-1.8 ms for the tripod)."""
     over = ["morph=tripod", "controller=nonsensing", f"sim.timestep_s={dt_ms * 1e-3}", "sim.n_sim=1000", f"physics.bond_layout={layout}"]
-    with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.physics.stability"):
         parts = build(compose_main(over), 4)
-    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.stability"]
+    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.physics.stability"]
     assert len(warned) == 1 and f"sim.timestep_s = {dt_ms:g} ms" in warned[0]
     theta = parts.controller.random(np.random.default_rng(0), 4)
-    with caplog.at_level(logging.ERROR, logger="vsr_mj.evaluator"):
+    with caplog.at_level(logging.ERROR, logger="vsr_mj.evaluation.evaluator"):
         assert parts.evaluator.evaluate(theta).diverged.all()
 
 
@@ -79,18 +79,18 @@ def test_build_is_silent_at_the_presets_and_for_other_integrators(caplog):
         ("worm", "sim.integrator=discrete"),
         ("worm", "sim.integrator=rk4"),
     ):
-        with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+        with caplog.at_level(logging.WARNING, logger="vsr_mj.physics.stability"):
             build(compose_main([f"morph={morph}", over]), 2)
-    assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]
+    assert not [r for r in caplog.records if r.name == "vsr_mj.physics.stability"]
 
 
 def test_a_timestep_at_the_edge_of_stability_is_warned_about(caplog):
     """sim=coarse (1 ms) is stable for the tripod (limit 1.02 ms) by too little: warned; the worm's is 1.3 ms."""
-    with caplog.at_level(logging.WARNING, logger="vsr_mj.stability"):
+    with caplog.at_level(logging.WARNING, logger="vsr_mj.physics.stability"):
         build(compose_main(["morph=worm", "sim=coarse"]), 2)
-        assert not [r for r in caplog.records if r.name == "vsr_mj.stability"]
+        assert not [r for r in caplog.records if r.name == "vsr_mj.physics.stability"]
         build(compose_main(["morph=tripod", "sim=coarse"]), 2)
-    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.stability"]
+    warned = [r.getMessage() for r in caplog.records if r.name == "vsr_mj.physics.stability"]
     assert len(warned) == 1 and "sim.timestep_s = 1 ms is within 10 % of this robot's stability limit" in warned[0]
 
 

@@ -126,7 +126,7 @@ def test_the_status_line_says_runs_done_each_runs_generation_and_the_time_left(t
     st._digests = {(j.morph, j.controller, j.env, j.overrides): ("d" * 16, 200) for j in st.jobs}
     done = [dict.fromkeys(study_mod.COLUMNS, "") | {"morph": "worm", "controller": c, "env": "even", "seed": "0", "config": "d" * 16,
             "physics": "f" * 16, "wall_s": "600"} for c in ("nonsensing", "sensing")]  # fmt: skip
-    from vsr_mj import records
+    from vsr_mj.system import records
 
     records.write_csv(st.rows_path, study_mod.COLUMNS, done)
     running_job = st.jobs[2]  # seed 1, non-sensing: 50 of 200 generations in 150 s

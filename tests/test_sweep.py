@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 from conftest import SMALL, cli, start_main, wait_for_generation
 
-from vsr_mj import records, sweep
+from vsr_mj.runs import sweep
+from vsr_mj.system import records
 
 COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, records.RESULT, records.TRAJECTORIES}
 
@@ -182,7 +183,7 @@ def test_the_processes_launcher_forwards_each_jobs_lines_whole_and_named(capsys)
     """Parallel jobs' progress and log lines reach the sweep's stderr and stdout one whole line at a time, each `[job N] `."""
     import sys
 
-    from vsr_mj import launcher
+    from vsr_mj.runs import launcher
 
     talk = "import sys\nfor i in range(300): print(f'worm-even-sensing seed {sys.argv[1]} [####....] gen {i}/300', file=sys.stderr)\n"
     talk += "print('vsr_mj.main: error: seed: must be >= 0, got -1', file=sys.stderr)\nprint(f'summary of seed {sys.argv[1]}')"

@@ -1,4 +1,4 @@
-"""Terrain (vsr_mj/terrain.py): what robots do on it, its reproducibility, its drawing, its errors."""
+"""Terrain (vsr_mj/physics/terrain.py): what robots do on it, its reproducibility, its drawing, its errors."""
 
 import json
 
@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 from conftest import cli, compose_main
 
-from vsr_mj import morphology, records, replay, terrain
-from vsr_mj.build import build
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics import terrain
+from vsr_mj.physics.simulation import Simulation
+from vsr_mj.system import records
+from vsr_mj.views import replay
 
 S0 = 0.01
 # A worm gait that walks +x on flat ground: the best hill-climbed row of the reference

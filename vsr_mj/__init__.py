@@ -4,9 +4,9 @@ The library API is `vsr_mj.Problem` (vsr_mj/api.py): from Hydra overrides to the
 any batch of controller parameters.
 """
 
-from vsr_mj import gl as _gl
+from vsr_mj.system import gl as _gl
 
-_gl.configure()  # before anything imports mujoco: headless EGL by default (vsr_mj/gl.py)
+_gl.configure()  # before anything imports mujoco: headless EGL by default (vsr_mj/system/gl.py)
 
 __version__ = "0.2.0"
 __all__ = ["Problem", "Result"]

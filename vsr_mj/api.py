@@ -22,9 +22,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from vsr_mj import config
-from vsr_mj.build import Parts, build
 from vsr_mj.controllers import SearchSpace
-from vsr_mj.evolution import PENALTY_MM
+from vsr_mj.evaluation.build import Parts, build
+from vsr_mj.search.evolution import PENALTY_MM
 
 
 @dataclasses.dataclass
@@ -58,7 +58,7 @@ class Problem:
         ConfigError: a bad override or value, naming the key (as a run would).
 
     Attributes:
-        config: the composed config; parts: the built `vsr_mj.build.Parts` (robot, controller).
+        config: the composed config; parts: the built `vsr_mj.evaluation.build.Parts` (robot, controller).
         n_params: |theta|; space: its `SearchSpace`; lower, upper, scale: the space's arrays.
         validation: the environment's validation cases.
     """

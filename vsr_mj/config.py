@@ -36,7 +36,7 @@ class MorphologyError(ConfigError):
 
 MAX_PIXELS = 8192  # the largest render width or height
 
-# The vocabularies of the string keys (`choice` fields); vsr_mj/arena.py maps the `sim` ones to
+# The vocabularies of the string keys (`choice` fields); vsr_mj/physics/arena.py maps the `sim` ones to
 # MuJoCo's enums by name (`integrator: rk4` -> mjINT_RK4).
 BOND_LAYOUTS = ("x8", "beam", "beam13", "kernel")
 BOND_DAMPERS = ("strain_rate", "length_rate")
@@ -51,7 +51,7 @@ MIN_VOXEL_MASS_KG = 1e-9
 MIN_VOXEL_INERTIA = 1e-12
 MAX_VOXEL_MASS_KG = 1e12  # and no more than this (a 10 m voxel of this density is 1e9 kg)
 COLLISION_SHAPES = ("box", "sphere")
-# Bodies: their bounds, and bodies from a genome (`vsr_mj.bodies`, `vsr_mj.codesign`).
+# Bodies: their bounds, and bodies from a genome (`vsr_mj.body.bodies`, `vsr_mj.search.codesign`).
 MAX_VOXELS = 512  # a robot bigger than this is almost surely a config mistake
 MAX_EXTENT = 32  # voxels along any axis
 ENCODINGS = ("direct", "cppn")  # morph.encoding
@@ -211,8 +211,8 @@ def check_known(cfg: Any, schema: type, prefix: str = "") -> None:
 @dataclasses.dataclass
 class MorphConfig:
     """A morphology: exactly one of `layers` (ASCII side views) or `voxels` (coordinates); or,
-    with `encoding`, a body evolved with its controller (`vsr_mj.codesign`, conf/morph/direct.yaml
-    and cppn.yaml): `encoding` direct or cppn (`vsr_mj.bodies`), inside the bounding `grid`
+    with `encoding`, a body evolved with its controller (`vsr_mj.search.codesign`, conf/morph/direct.yaml
+    and cppn.yaml): `encoding` direct or cppn (`vsr_mj.body.bodies`), inside the bounding `grid`
     [nx, ny, nz] cells, at least `min_voxels` voxels, `n_hidden` the CPPN's hidden units (null: 8)."""
 
     name: str = MISSING
@@ -228,7 +228,7 @@ class MorphConfig:
 class PhysicsConfig:
     """Material, bond and floor parameters (defaults: the `voxelyze` preset, the paper's engine).
 
-    How each value enters the model: `vsr_mj/physics.py` (bonds, constants), `vsr_mj/arena.py`
+    How each value enters the model: `vsr_mj/physics/bonds.py` (bonds, constants), `vsr_mj/physics/arena.py`
     (MuJoCo's options and floor) and `kernels.floor_before` (the centre floor). An instance is
     checked when it is made: a `PhysicsConfig` always holds possible values.
     """
@@ -241,7 +241,7 @@ class PhysicsConfig:
     # mode, computed by a compiled kernel each step (`kernels.beam`; MJCF export writes its `beam`
     # tendons); or MuJoCo tendon springs: `beam` (17, the same beam in all four modes, bending
     # 95 %), `beam13` (the beam without its edge tendons) or `x8` (8 face diagonals).
-    # vsr_mj/physics.py derives each.
+    # vsr_mj/physics/bonds.py derives each.
     bond_layout: str = choice("kernel", BOND_LAYOUTS)
     # Voxelyze's convention: a bond's axial damper is zeta * sqrt(m E s0) (224 N s/m by default).
     link_damping_ratio: float = num(1.0, ge=0)
@@ -316,7 +316,7 @@ class SimConfig:
     jacobian: str = choice("auto", JACOBIANS)  # constraint Jacobian
     nthread: Optional[int] = num(None, ge=1)  # Batch threads; None: the cores this process may use
     # Evaluations of the built-in controllers on kernel bonds run whole in compiled code, MuJoCo's
-    # step called from it (`vsr_mj.rollout`); false: one Batch call per control step (the same
+    # step called from it (`vsr_mj.evaluation.rollout`); false: one Batch call per control step (the same
     # results, bit for bit; it reports a MuJoCo error per simulation where compiled code cannot).
     compiled: bool = True
 
@@ -344,7 +344,7 @@ class EnvConfig:
     evolution: str = MISSING  # a key of `scenarios`
     validation: List[str] = dataclasses.field(default_factory=list)  # keys of `scenarios` or of `terrains`
     gravity_norm: float = num(9.8, gt=0, le=1000.0)  # m/s^2 (up to 100 g; 1e4 still steps, 1e300 overflows)
-    # The ground of evolution (vsr_mj/terrain.py): a mapping with a `type` (flat, hilly, steppy,
+    # The ground of evolution (vsr_mj/physics/terrain.py): a mapping with a `type` (flat, hilly, steppy,
     # slope) and its parameters in voxel sides; `flat` (or null) is the paper's floor.
     terrain: Optional[Dict[str, Any]] = dataclasses.field(default_factory=lambda: {"type": "flat"})
     # Validation terrains by name: a `validation` entry naming one replays the best on it, in the
@@ -355,7 +355,7 @@ class EnvConfig:
 @dataclasses.dataclass
 class EAConfig:
     """The optimiser: Algorithm 1 (`afpo`, age-fitness Pareto, mutation only; defaults are the
-    paper's Table 1) or CMA-ES (`cmaes`, vsr_mj/cmaes.py) on the same budget: n_pop + n_gen
+    paper's Table 1) or CMA-ES (`cmaes`, vsr_mj/search/cmaes.py) on the same budget: n_pop + n_gen
     (n_pop + 1) evaluations either way."""
 
     name: str = choice("afpo", EA_NAMES)
@@ -387,7 +387,7 @@ class MainConfig:
     controller: ControllerConfig = MISSING
     env: EnvConfig = MISSING
     ea: EAConfig = MISSING
-    scenarios: Dict[str, Any] = MISSING  # name -> list of gravity terms (vsr_mj/environment.py)
+    scenarios: Dict[str, Any] = MISSING  # name -> list of gravity terms (vsr_mj/physics/environment.py)
     seed: int = num(0, ge=0)  # numpy seeds are non-negative
     resume: bool = False  # continue from the run folder's checkpoint
     quiet: bool = False  # no progress bar (batch jobs)
@@ -418,7 +418,7 @@ OmegaConf.register_new_resolver("vsr_mj.ea_suffix", ea_suffix, replace=True)
 
 @dataclasses.dataclass
 class ProcessesConf:
-    """`hydra/launcher=processes`, vsr_mj's local launcher (`vsr_mj.launcher`)."""
+    """`hydra/launcher=processes`, vsr_mj's local launcher (`vsr_mj.runs.launcher`)."""
 
     _target_: str = "hydra_plugins.vsr_mj_launcher.ProcessLauncher"
     n_jobs: int = -1  # jobs at a time; <= 0: one per usable core
@@ -456,7 +456,7 @@ def register() -> None:
     # Only whole-app schemas: a schema stored inside a group would show up in `group=glob(*)`.
     cs.store(name="export_schema", node=ExportConfig)
     cs.store(name="main_schema", node=MainConfig)
-    # vsr_mj's local launcher's schema; `vsr_mj.launcher.register` makes it launchable.
+    # vsr_mj's local launcher's schema; `vsr_mj.runs.launcher.register` makes it launchable.
     cs.store(group="hydra/launcher", name="processes", node=ProcessesConf, provider="vsr_mj")
 
 
@@ -551,7 +551,7 @@ class Tagged:
         return out
 
 
-# The ground (vsr_mj/terrain.py): lengths in voxel sides.
+# The ground (vsr_mj/physics/terrain.py): lengths in voxel sides.
 TERRAIN = Tagged(
     noun="terrain",
     kinds={
@@ -568,7 +568,7 @@ TERRAIN = Tagged(
     none="flat",
 )
 
-# The terms of a gravity scenario (vsr_mj/environment.py): times in fractions of the evaluation.
+# The terms of a gravity scenario (vsr_mj/physics/environment.py): times in fractions of the evaluation.
 GRAVITY_TERM = Tagged(
     noun="term",
     kinds={
@@ -682,7 +682,7 @@ def check_n_hidden(n_hidden: Any, key: str) -> int:
 def check_codesign(cfg: Any, ground: Any, terrains: dict) -> None:
     """A config whose body comes from a genome (`morph.encoding`): no fixed body keys, a controller
     that fits any body (FITS_ANY_BODY), no terrain, and an encoding, grid, min_voxels and n_hidden
-    that `vsr_mj.bodies` can build.
+    that `vsr_mj.body.bodies` can build.
 
     Raises:
         ConfigError: naming the key.

@@ -9,7 +9,7 @@ Any Hydra override of the `morph`, `physics` and `sim` groups applies. The file 
 tendon form (for the default `bond_layout=kernel`, whose beam MuJoCo alone cannot compute, the
 `beam` tendons: the same beam, bending 95 %), springs at their rest lengths (the controls: vsr_mj sets each tendon's `springlength`
 every control step; the file has no actuators). What the file cannot
-hold is `vsr_mj.simulation`'s part of the physics: at the default `physics.floor=centre` the
+hold is `vsr_mj.physics.simulation`'s part of the physics: at the default `physics.floor=centre` the
 floor is vsr_mj's force law, so in a bare MuJoCo the robot falls through it (export with
 `physics.floor=mujoco` for a file that stands on MuJoCo's own floor contact), and the
 `strain_rate` damper's rest-rate term lives in the controls.
@@ -22,8 +22,9 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from vsr_mj import config, morphology
-from vsr_mj.cli import user_errors
+from vsr_mj import config
+from vsr_mj.body import morphology
+from vsr_mj.runs.cli import user_errors
 
 config.register()
 
@@ -31,15 +32,15 @@ config.register()
 def export(cfg: DictConfig) -> Path:
     """Build the robot of a composed export config and write its MJCF; return the path.
 
-    With `run=DIR`, the robot is that run's best body (an evolved body too, `vsr_mj.codesign`)
+    With `run=DIR`, the robot is that run's best body (an evolved body too, `vsr_mj.search.codesign`)
     in the physics and sim it was evolved in, read from DIR/best.json.
     """
-    from vsr_mj.robot import Robot
+    from vsr_mj.body.robot import Robot
 
     physics, sim = config.check_export(cfg)
     morph_cfg, name = cfg.morph, cfg.morph.name
     if cfg.run is not None:
-        from vsr_mj.replay import best_config
+        from vsr_mj.views.replay import best_config
 
         _, run_cfg = best_config(Path(cfg.run))
         physics, sim = config.to_object(run_cfg.physics, config.PhysicsConfig), config.to_object(run_cfg.sim, config.SimConfig)

@@ -9,7 +9,7 @@
 
 The world is the one `python -m vsr_mj.main` composes from the same Hydra overrides (morph,
 physics, sim, env: its evolution scenario's gravity and its terrain), stepped by the evaluator's
-`vsr_mj.simulation.Simulation`, so a policy meets the same physics as an evolved controller.
+`vsr_mj.physics.simulation.Simulation`, so a policy meets the same physics as an evolved controller.
 
 - Observation (3n + 1,), float32 by default (`observation_dtype`): the sensing controller's
   inputs (eq. 3), voxel by voxel (side m, speed m/s, acceleration m/s^2 of voxel 0, then voxel
@@ -48,12 +48,12 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from vsr_mj import cores
-from vsr_mj.build import build
 from vsr_mj.config import ConfigError, check_arguments, compose
-from vsr_mj.cores import usable_cores
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics.simulation import Simulation, route_mujoco_warnings
 from vsr_mj.render import FrameRenderer
-from vsr_mj.simulation import Simulation, route_mujoco_warnings
+from vsr_mj.system import cores
+from vsr_mj.system.cores import usable_cores
 
 ENV_ID = "vsr_mj/VoxelRobot-v0"
 
@@ -71,7 +71,7 @@ class _World:
         nthread = min(nthread or cfg.sim.nthread or usable_cores(), P)
         parts = build(cfg, capacity=None, allowed_controllers=allowed_controllers)  # the world only: the gym steps its own Simulation
         self.cfg, self.robot, self.P = cfg, parts.robot, P
-        m = self.robot.model  # before P copies are allocated (the Batch's check, `vsr_mj.build`)
+        m = self.robot.model  # before P copies are allocated (the Batch's check, `vsr_mj.evaluation.build`)
         cores.check_memory(P * 8 * 16 * (m.nq + m.nv + m.nbody), f"{P:,} copies of this {self.robot.n}-voxel robot", "lower num_envs")
         self.sim = Simulation(self.robot, P, nthread)
         self.sensor = self.robot.sensor(P)
@@ -219,8 +219,8 @@ def _spaces(world: _World, normalized: bool, dtype) -> tuple[Observations, space
 
 
 def _run_config(run_dir):
-    """The world of a run's best (`vsr_mj.replay.best_config`): its body (an evolved one as fixed voxels), physics, sim, env."""
-    from vsr_mj.replay import best_config
+    """The world of a run's best (`vsr_mj.views.replay.best_config`): its body (an evolved one as fixed voxels), physics, sim, env."""
+    from vsr_mj.views.replay import best_config
 
     return best_config(run_dir)[1]
 

@@ -20,9 +20,12 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from vsr_mj import checkpoint, codesign, config, gl, launcher, plots, records, render, sweep
-from vsr_mj.build import build
-from vsr_mj.cli import (
+from vsr_mj import config, render
+from vsr_mj.config import ConfigError
+from vsr_mj.evaluation.build import build
+from vsr_mj.physics.simulation import MUJOCO_WARNINGS
+from vsr_mj.runs import checkpoint, launcher, sweep
+from vsr_mj.runs.cli import (
     EXIT_CONFIG,
     EXIT_DIVERGED,
     EXIT_FAILED,
@@ -35,11 +38,12 @@ from vsr_mj.cli import (
     shown_config_problem,
     user_errors,
 )
-from vsr_mj.config import ConfigError
-from vsr_mj.cores import job_threads
-from vsr_mj.optimisers import optimiser
-from vsr_mj.records import fingerprint
-from vsr_mj.simulation import MUJOCO_WARNINGS
+from vsr_mj.search import codesign
+from vsr_mj.search.optimisers import optimiser
+from vsr_mj.system import gl, records
+from vsr_mj.system.cores import job_threads
+from vsr_mj.system.records import fingerprint
+from vsr_mj.views import plots
 
 config.register()
 launcher.register()

@@ -2,7 +2,7 @@
 
 The best individual of a finished run is replayed from its record (`best.json` rebuilds the
 robot, controller and scenario; the replay is deterministic, so its trajectory is the recorded
-one bit for bit) and rendered off-screen (EGL by default, see vsr_mj/gl.py):
+one bit for bit) and rendered off-screen (EGL by default, see vsr_mj/system/gl.py):
 
 * `video.mp4` (H.264): a side camera that follows the centre of mass; a floor of 1 cm checks;
   voxels coloured by their commanded side (red expanded, blue contracted, grey at rest); for
@@ -34,12 +34,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from vsr_mj import gl, records
-from vsr_mj.cli import AGAIN, EXIT_CONFIG, EXIT_FAILED, os_error
 from vsr_mj.config import MAX_PIXELS, ConfigError, check_name
-from vsr_mj.cores import usable_cores
-from vsr_mj.plots import write_trajectory_plot
-from vsr_mj.replay import Replay, last_finite, replay
+from vsr_mj.runs.cli import AGAIN, EXIT_CONFIG, EXIT_FAILED, os_error
+from vsr_mj.system import gl, records
+from vsr_mj.system.cores import usable_cores
+from vsr_mj.views.plots import write_trajectory_plot
+from vsr_mj.views.replay import Replay, last_finite, replay
 
 log = logging.getLogger("vsr_mj.render")
 
@@ -81,7 +81,7 @@ class FrameRenderer:
         """A renderer of `robot`'s live states (the gym's): no replay, so `draw` only.
 
         Args:
-            robot: a `vsr_mj.robot.Robot`; its model's colours are changed by `draw`.
+            robot: a `vsr_mj.body.robot.Robot`; its model's colours are changed by `draw`.
             width, height: the frame size (px).
             s0: the rest side (m); delta: the side change (m) of full colour (`controller.delta_s_m`).
         """

@@ -41,9 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
-from vsr_mj.cli import duration
 from vsr_mj.config import ConfigError
+from vsr_mj.runs.cli import duration
+from vsr_mj.system import records
 
 KEY = ("morph", "controller", "env", "seed", "config")
 COLUMNS = [
@@ -177,8 +177,8 @@ def physics_fingerprint(overrides=()) -> str:
     """
     from omegaconf import OmegaConf
 
-    from vsr_mj.build import build
     from vsr_mj.config import compose
+    from vsr_mj.evaluation.build import build
 
     h = hashlib.sha256()
     for morph in ("worm", "biped", "tripod"):
@@ -418,7 +418,7 @@ def main(argv=None) -> int:
     ap.add_argument("--status", action="store_true", help="say what the data holds and lacks, and stop")
     ap.add_argument("--commit", action="store_true", help="git-commit the data files after every finished run")
     args = ap.parse_args(argv)
-    from vsr_mj import cores
+    from vsr_mj.system import cores
 
     try:
         spec = read_spec(args.study)

@@ -1,4 +1,4 @@
-# Smooth random hills (vsr_mj/terrain.py), 2 voxel sides ahead of the robot on the even surface's
+# Smooth random hills (vsr_mj/physics/terrain.py), 2 voxel sides ahead of the robot on the even surface's
 # gravity: evolved on one seed of hills, validated on three others (rho as for the scenarios).
 # Combine with a gravity scenario: env=hilly env.evolution=uneven.
 name: hilly

@@ -1,5 +1,5 @@
 # A plane rising along +x at `angle` degrees (negative: downhill), from 2 voxel sides ahead of the
-# robot (vsr_mj/terrain.py); validated downhill and on flat ground.
+# robot (vsr_mj/physics/terrain.py); validated downhill and on flat ground.
 name: slope
 evolution: flat
 terrain: {type: slope, angle: 5, start: 2, length: 150}

@@ -1,5 +1,5 @@
 # @package _global_
-# Bodies and brains evolved together (vsr_mj/codesign.py) on the even surface: the
+# Bodies and brains evolved together (vsr_mj/search/codesign.py) on the even surface: the
 # direct and CPPN encodings in a 5x1x4 grid x the non-sensing and the distributed sensing
 # controller x 5 seeds = 20 runs, each at the budget of the fixed-body runs it is compared with
 # (n_pop 30, n_gen 100: 3,130 evaluations), at the paper's timestep (sim=paper, as every preset

@@ -1,4 +1,4 @@
-# A body evolved with its controller (vsr_mj/codesign.py), CPPN encoding (vsr_mj/bodies.py): a
+# A body evolved with its controller (vsr_mj/search/codesign.py), CPPN encoding (vsr_mj/body/bodies.py): a
 # fixed network of each cell's (x, y, z, distance from the centre) gives its presence, phase and
 # rest-side offset; 8 hidden units are 67 genes for any grid. Only the largest face-connected
 # part is kept; fewer than min_voxels voxels: the worst fitness, unsimulated. Takes

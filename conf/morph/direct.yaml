@@ -1,4 +1,4 @@
-# A body evolved with its controller (vsr_mj/codesign.py), direct encoding (vsr_mj/bodies.py):
+# A body evolved with its controller (vsr_mj/search/codesign.py), direct encoding (vsr_mj/body/bodies.py):
 # per cell of the grid a presence, a phase and a rest-side offset gene (3 x 20 = 60 genes).
 # Only the largest face-connected part is kept; fewer than min_voxels voxels: the worst fitness,
 # unsimulated. Takes controller=nonsensing (phases and offsets from the body) or distributed.

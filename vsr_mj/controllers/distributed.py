@@ -7,10 +7,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vsr_mj import kernels
+from vsr_mj.body.morphology import FACE_OFFSETS, face_neighbours
 from vsr_mj.config import ConfigError, is_integer
 from vsr_mj.controllers import Controller, Policy, network_space, split_layers
-from vsr_mj.morphology import FACE_OFFSETS, face_neighbours
+from vsr_mj.physics import kernels
 
 # normalize: speeds in units of this, accelerations in units of it per control step; the same
 # constant as the gym's `normalize_obs` (vsr_mj.gym.SPEED_SCALE_M_S), so both see alike values.

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from vsr_mj import kernels
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import Controller, Policy, SearchSpace
+from vsr_mj.physics import kernels
 
 
 class NonSensing(Controller):

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from vsr_mj import kernels
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import Controller, Policy, network_space, split_layers
+from vsr_mj.physics import kernels
 
 
 def hidden_units(n_voxels: int, ratio: float = 0.65) -> int:

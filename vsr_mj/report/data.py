@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
 from vsr_mj.config import ConfigError
 from vsr_mj.report.behaviour import behaviour_panels, descriptor
 from vsr_mj.report.figures import behaviour_figure, figure2
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, Run, order
 from vsr_mj.report.tables import fmt_p, summary, table2, table3, u_test
+from vsr_mj.system import records
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 REFERENCE = "paper_reference.csv"
@@ -122,8 +122,8 @@ def runs_of(rows: list[dict], curves: list[dict]) -> list[Run]:
 def resimulate(runs: list[Run], overrides=()) -> list[str]:
     """Each best again from its θ, in its evolution scenario and each validation scenario: the CoM
     trajectories into `run.trajectories` (`com_<scenario>`); the runs whose distances did not come back bit for bit."""
-    from vsr_mj.build import build
     from vsr_mj.config import compose
+    from vsr_mj.evaluation.build import build
 
     cells: dict = {}
     for r in runs:

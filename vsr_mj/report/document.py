@@ -12,8 +12,6 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
-from vsr_mj import records
-from vsr_mj.cli import AGAIN, EXIT_CONFIG, os_error
 from vsr_mj.report import runs as rules
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, bodies_figure, figure2
@@ -31,6 +29,8 @@ from vsr_mj.report.tables import (
     write_rows_csv,
     write_table_csv,
 )
+from vsr_mj.runs.cli import AGAIN, EXIT_CONFIG, os_error
+from vsr_mj.system import records
 
 _FILES = """`python -m vsr_mj.report SWEEP_DIR [--out DIR]`: the paper's tables and figures from run records.
 

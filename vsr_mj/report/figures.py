@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import plots
 from vsr_mj.report.behaviour import Panel
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, kept_and_diverged, order
+from vsr_mj.views import plots
 
 COLOURS = {"sensing": "tab:red", "nonsensing": "tab:blue"}
 DPI = 110

@@ -37,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
 from vsr_mj.config import check_name  # names from records go into tables: no odd characters
+from vsr_mj.system import records
 
 CONTROLLERS = ("nonsensing", "sensing")  # column order, as in the paper; others follow
 MORPHS = ("worm", "biped", "tripod")
@@ -67,7 +67,7 @@ class Run:
     evaluations: int | None = None  # result.json's: the budget the run spent (the paper's count)
     simulations: int | None = None  # of those, how many were simulated (AFPO's unchanged children are not)
     voxels: list | None = None  # best.json's body: its voxel cells (an evolved body's decoding)
-    evolved: bool = False  # the body was evolved with the controller (`vsr_mj.codesign`)
+    evolved: bool = False  # the body was evolved with the controller (`vsr_mj.search.codesign`)
 
     @property
     def n_voxels(self) -> int | None:

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from vsr_mj import records
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, flatten, kept_and_diverged, measured, order
+from vsr_mj.system import records
 
 
 # ---------------------------------------------------------------------------- statistics

@@ -1,5 +1,5 @@
 # `python -m vsr_mj.main --help` (Hydra's hydra/help, selected in conf/config.yaml): what the app
-# does, the common commands, the exit statuses (vsr_mj/cli.py, EXIT_*) and where the reference is,
+# does, the common commands, the exit statuses (vsr_mj/runs/cli.py, EXIT_*) and where the reference is,
 # then the config groups. `--hydra-help` stays Hydra's. In `template`, `$APP_CONFIG_GROUPS` is
 # filled in by Hydra (string.Template: a literal dollar sign would be written `$$`).
 app_name: python -m vsr_mj.main

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from vsr_mj import records
 from vsr_mj.config import ConfigError, is_finite_number, is_integer
 from vsr_mj.controllers import Controller
-from vsr_mj.evolution import Population
+from vsr_mj.search.evolution import Population
+from vsr_mj.system import records
 
 CHECKPOINT_VERSION = 1
 
@@ -30,7 +30,7 @@ class Checkpoint:
         age: (n_pop,) ages (generations).
         evaluations, simulations: the EA's counts so far.
         history: one row per generation 0..generation, history.csv's columns.
-        optimiser: what else the optimiser needs to go on (`ea=cmaes`: `vsr_mj.cmaes.CMAES.state`);
+        optimiser: what else the optimiser needs to go on (`ea=cmaes`: `vsr_mj.search.cmaes.CMAES.state`);
             absent for AFPO, whose state is the population and the generator.
     """
 

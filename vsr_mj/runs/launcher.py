@@ -1,11 +1,11 @@
 """`hydra/launcher=processes`: a local sweep, each job a `python -m vsr_mj.main` process of its own.
 
 Up to `n_jobs` jobs run at a time (default: one per usable core), each given its share of the
-cores (`VSR_MJ_JOB_CORES`, read by `vsr_mj.cores.job_threads`). Because a job is a process of
+cores (`VSR_MJ_JOB_CORES`, read by `vsr_mj.system.cores.job_threads`). Because a job is a process of
 its own and the launcher only watches them:
 
 - a job that is killed (`kill -9`, the OOM killer) or fails fails alone: the others run on, the
-  queued ones start, and the sweep ends with `failed_jobs.json` and exit 1 (`vsr_mj.sweep`);
+  queued ones start, and the sweep ends with `failed_jobs.json` and exit 1 (`vsr_mj.runs.sweep`);
 - SIGTERM or SIGINT to the sweep (Slurm's `scancel` and time limit, Ctrl-C) stops it: every
   running job is sent SIGTERM (and SIGKILL after `grace_s`), no queued job starts, the stopped
   and unstarted jobs are listed in `failed_jobs.json`, and the sweep exits 128 + the signal;
@@ -39,10 +39,11 @@ from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrid
 from hydra.plugins.launcher import Launcher
 from omegaconf import OmegaConf, open_dict
 
-from vsr_mj import records, sweep
-from vsr_mj.cli import EXIT_CONFIG, config_flags
 from vsr_mj.config import check_launcher
-from vsr_mj.cores import usable_cores
+from vsr_mj.runs import sweep
+from vsr_mj.runs.cli import EXIT_CONFIG, config_flags
+from vsr_mj.system import records
+from vsr_mj.system.cores import usable_cores
 
 log = logging.getLogger(__name__)
 

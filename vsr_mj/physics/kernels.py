@@ -60,7 +60,7 @@ def controls(sides, tendon_i, tendon_j, lateral2, out):
 def sensed_sides(qpos, cols_i, cols_j, n_bonds, incident, inv_degree, body, out):
     """Each voxel's side: mean centre distance to its face neighbours.
 
-    The body tables are stacked for T bodies of one layout (`vsr_mj.group.Tables`), simulation
+    The body tables are stacked for T bodies of one layout (`vsr_mj.physics.group.Tables`), simulation
     p running body[p] (T = 1 and body = 0 for one robot).
 
     Args:

@@ -1,4 +1,4 @@
-"""The optimiser a config's `ea` names: Algorithm 1 (AFPO, `vsr_mj.evolution`) or CMA-ES (`vsr_mj.cmaes`)."""
+"""The optimiser a config's `ea` names: Algorithm 1 (AFPO, `vsr_mj.search.evolution`) or CMA-ES (`vsr_mj.search.cmaes`)."""
 
 from __future__ import annotations
 
@@ -7,17 +7,17 @@ from collections.abc import Callable
 import numpy as np
 
 from vsr_mj.config import ConfigError
-from vsr_mj.evolution import AFPO
+from vsr_mj.search.evolution import AFPO
 
 
 def optimiser(ea, controller, evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
-    """The optimiser `ea.name` names (`afpo`: `AFPO`; `cmaes`: `vsr_mj.cmaes.CMAES`) for a controller.
+    """The optimiser `ea.name` names (`afpo`: `AFPO`; `cmaes`: `vsr_mj.search.cmaes.CMAES`) for a controller.
 
     Raises:
         ConfigError: naming the `ea.*` key of an impossible value, or the missing `cma` package.
     """
     if ea.get("name", "afpo") == "cmaes":
-        from vsr_mj.cmaes import CMAES  # it imports cma, an optional dependency
+        from vsr_mj.search.cmaes import CMAES  # it imports cma, an optional dependency
 
         sigma0 = ea.get("sigma0")
         if sigma0 is None:

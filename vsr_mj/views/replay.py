@@ -10,10 +10,10 @@ import numpy as np
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from vsr_mj import records
-from vsr_mj.build import build
 from vsr_mj.config import ConfigError, MainConfig, check_name
 from vsr_mj.controllers import InvalidParameters
+from vsr_mj.evaluation.build import build
+from vsr_mj.system import records
 
 REPLAY_MEMORY = 8 * 2**30  # bytes a replay may record (positions of every step)
 

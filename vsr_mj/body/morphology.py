@@ -206,7 +206,7 @@ def from_config(cfg) -> Morphology:
     """Build a morphology from a `morph` config node (keys name, layers, voxels).
 
     Exactly one of `layers` and `voxels` must be given. A node with `encoding` (an evolved body)
-    has no voxels until its genome is decoded: `vsr_mj.codesign` builds it; this refuses it.
+    has no voxels until its genome is decoded: `vsr_mj.search.codesign` builds it; this refuses it.
     """
     name = cfg.get("name") or "custom"
     if cfg.get("encoding") is not None:

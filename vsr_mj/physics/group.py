@@ -8,7 +8,7 @@ neighbours) reads the body's tables per simulation: `Tables` stacks them for T b
 `body[p]` says which one simulation p runs. One robot is the case T = 1, body = 0, so a body
 evaluated in a group computes what it computes alone, bit for bit (tests/test_group.py).
 
-This is how `vsr_mj.codesign` evaluates a generation of different bodies: one Batch per voxel
+This is how `vsr_mj.search.codesign` evaluates a generation of different bodies: one Batch per voxel
 count rather than one per body (`Evaluator.evaluate(..., group=, bodies=)`).
 """
 
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vsr_mj import kernels
+from vsr_mj.physics import kernels
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -48,7 +48,7 @@ class Tables:
 
     @classmethod
     def of(cls, robots: Sequence) -> Tables:
-        """The tables of `robots` (`vsr_mj.robot.Robot`s of one voxel count), in that order."""
+        """The tables of `robots` (`vsr_mj.body.robot.Robot`s of one voxel count), in that order."""
         T, n = len(robots), robots[0].n
         nb = max(len(r.bonds) for r in robots)
         nc = max(r.n_controls for r in robots)
@@ -89,7 +89,7 @@ class Group:
     """Robots of one layout, to be simulated on one Batch: their models and stacked `Tables`.
 
     Args:
-        robots: `vsr_mj.robot.Robot`s with the same number of voxels, physics and sim, kernel
+        robots: `vsr_mj.body.robot.Robot`s with the same number of voxels, physics and sim, kernel
             bonds (`physics.bond_layout: kernel`) and no terrain.
 
     Raises:

@@ -1,6 +1,6 @@
 """Bodies and brains from one genome: the evaluation of a population of different bodies.
 
-A co-design genome is one real vector: the body genes of an encoding (`vsr_mj.bodies`: `direct`
+A co-design genome is one real vector: the body genes of an encoding (`vsr_mj.body.bodies`: `direct`
 or `cppn`, inside a grid), then the controller's genes. With `controller=nonsensing` there are
 none: each voxel's rest side s0 + offset delta_s and phase come from the body's decoding. With
 `controller=distributed` they are its one network's weights, the same for every body. So
@@ -10,7 +10,7 @@ Algorithm 1's mutation and bounds apply to the whole vector unchanged.
 (`bodies.Body.viable`) the worst fitness without simulating it, builds a robot once per distinct
 body (`Body.key`; a cache keeps the `cache` most recently used), and simulates all the bodies of
 one voxel count together, on one Batch: robots of n voxels share MuJoCo's data layout, so each
-simulation runs its own body's model and tables (`vsr_mj.group`), and each individual gets what
+simulation runs its own body's model and tables (`vsr_mj.physics.group`), and each individual gets what
 it would get alone on its body's robot, bit for bit. So a generation costs one Batch per voxel
 count present, not one per body (`benchmarks.codesign`); `grouped=False` gives the latter.
 Fitness is the evaluator's: the CoM's displacement along +x (mm) in the evolution scenario of
@@ -33,11 +33,14 @@ from collections.abc import Sequence
 import numpy as np
 from omegaconf import OmegaConf
 
-from vsr_mj import bodies, config, controllers, cores, environment, morphology
+from vsr_mj import config, controllers
+from vsr_mj.body import bodies, morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.controllers import InvalidParameters, SearchSpace
-from vsr_mj.evaluator import WORST_FITNESS, Evaluator
-from vsr_mj.group import Group
-from vsr_mj.robot import Robot
+from vsr_mj.evaluation.evaluator import WORST_FITNESS, Evaluator
+from vsr_mj.physics import environment
+from vsr_mj.physics.group import Group
+from vsr_mj.system import cores
 
 
 def is_codesign(cfg) -> bool:
@@ -63,7 +66,7 @@ def fixed_config(cfg, voxels, name: str | None = None):
     """`cfg` with its evolved body replaced by the fixed one of `voxels` ((n, 3) cells, e.g.
     `Body.voxels`, or a runs table's `body` column): what best.json records.
 
-    The result builds with `vsr_mj.build.build` like any morphology of one's own (the
+    The result builds with `vsr_mj.evaluation.build.build` like any morphology of one's own (the
     morphology keeps the run's `morph.name`).
     """
     d = OmegaConf.to_container(cfg, resolve=True)

@@ -38,7 +38,7 @@ def job_threads(cfg) -> int:
     slurm = os.environ.get("SLURM_CPUS_PER_TASK")
     if slurm and slurm.isdigit():
         return max(1, min(int(slurm), cores))
-    share = os.environ.get("VSR_MJ_JOB_CORES")  # a job of `hydra/launcher=processes` (vsr_mj.launcher)
+    share = os.environ.get("VSR_MJ_JOB_CORES")  # a job of `hydra/launcher=processes` (vsr_mj.runs.launcher)
     if share and share.isdigit() and int(share) >= 1:
         return min(int(share), cores)
     try:

@@ -62,7 +62,7 @@ VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "sim.compil
 # that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
 # grouped) with it. `physics.command_acts` came on 2026-12-17 (`same_step` is the earlier order),
 # `ea.name` and `ea.sigma0` with `ea=cmaes` the same day (AFPO, no sigma0), and `morph`'s keys of
-# an evolved body with `vsr_mj.codesign` after them (a fixed body has none).
+# an evolved body with `vsr_mj.search.codesign` after them (a fixed body has none).
 LEGACY = {
     "physics.command_acts": "same_step",
     "ea.name": "afpo",
@@ -443,7 +443,7 @@ class Best:
     seed: int
     evolution_scenario: str
     config: dict  # the resolved config (without `resume`): rebuilds robot, controller, scenario
-    # An evolved body's genome and decoding (`vsr_mj.codesign.CodesignProblem.record`); absent for
+    # An evolved body's genome and decoding (`vsr_mj.search.codesign.CodesignProblem.record`); absent for
     # a fixed body. `morph` and `config` then hold the decoded body as fixed voxels.
     body: dict | None = None
 

@@ -1,9 +1,9 @@
 """Bodies from a genome inside a bounding grid: a direct and a CPPN encoding, on arrays. Knows no MuJoCo.
 
 A genome is one real vector (`n_genes`,), so Algorithm 1's mutation and clipping to `bounds()`
-apply unchanged (vsr_mj/evolution.py); populations of genomes are (P, n_genes). Decoding gives a
+apply unchanged (vsr_mj/search/evolution.py); populations of genomes are (P, n_genes). Decoding gives a
 `Body`: the voxel cells, shifted so that their minimum corner is the origin and sorted by
-(x, y, z) exactly as `vsr_mj.morphology` orders them, and per voxel an actuation for a
+(x, y, z) exactly as `vsr_mj.body.morphology` orders them, and per voxel an actuation for a
 non-sensing controller: a phase in [0, 2 pi) (rad) and a rest-side offset in [-1, 1] (a fraction
 of `delta_s` around `s0`).
 
@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from vsr_mj import morphology
+from vsr_mj.body import morphology
 from vsr_mj.config import (
     ConfigError,
     MorphologyError,

@@ -14,7 +14,7 @@ import numpy as np
 from hydra.experimental.callback import Callback
 
 from vsr_mj.config import ConfigError
-from vsr_mj.records import RecordError
+from vsr_mj.system.records import RecordError
 
 # The exit statuses of the four commands (README, "Exit status").
 EXIT_FAILED = 1  # a sweep with a failed job, or a bug (with its traceback); Hydra's composition errors exit 1 too

@@ -5,8 +5,8 @@ the whole closed loop to `run`, a numba function that calls MuJoCo's `mj_step` i
 its C address) on one persistent `MjData` per simulation: every control step the senses, the
 controller, the clip, the update order, the bonds' drive, uneven gravity, and every MuJoCo step
 the beam, the floor rule and `mj_step`, for n_sim control steps, with nothing returned to the
-interpreter until the end. It calls the same kernels (`vsr_mj.kernels`) in the same order as the
-stepping of `vsr_mj.simulation.Simulation` (the reference path, which the gym and custom
+interpreter until the end. It calls the same kernels (`vsr_mj.physics.kernels`) in the same order as the
+stepping of `vsr_mj.physics.simulation.Simulation` (the reference path, which the gym and custom
 controllers use), so both give the same result bit for bit (tests/test_rollout.py). Each
 simulation runs alone from start to end (its arithmetic never depends on the others), so the
 simulations are shared among threads in any way with the same results.
@@ -26,7 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from vsr_mj.kernels import DEPTH_COMMANDED, DEPTH_MEASURED, DEPTH_REST, MLP, SINES, run  # noqa: F401  (the loop itself)
+from vsr_mj.physics.kernels import DEPTH_COMMANDED, DEPTH_MEASURED, DEPTH_REST, MLP, SINES, run  # noqa: F401  (the loop itself)
 
 
 def _mujoco_library() -> ctypes.CDLL:
@@ -34,7 +34,7 @@ def _mujoco_library() -> ctypes.CDLL:
     folder = Path(mujoco.__file__).parent
     found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")) + sorted(folder.glob("mujoco*.dll"))
     if not found:
-        raise ImportError(f"vsr_mj.rollout: no MuJoCo library in {folder}")
+        raise ImportError(f"vsr_mj.evaluation.rollout: no MuJoCo library in {folder}")
     return ctypes.CDLL(str(found[0]))
 
 
@@ -97,7 +97,7 @@ def _warning_offset() -> int:
                 break
             _WARNING_OFFSET.append(at)
             return at
-    raise ImportError("vsr_mj.rollout: mjData's warning counters were not found; set sim.compiled=false")
+    raise ImportError("vsr_mj.evaluation.rollout: mjData's warning counters were not found; set sim.compiled=false")
 
 
 def supported(evaluator) -> str | None:

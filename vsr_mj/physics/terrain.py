@@ -21,7 +21,7 @@ then lifted to stand on it), and `length` along x (voxel sides, default 150). Th
 is drawn from `numpy.random.default_rng(seed)`: a seed gives the same terrain, bit for bit.
 
 How the robot feels it (`kernels.floor_before_terrain`, `kernels.floor_after_terrain`): the floor
-rule of `vsr_mj.simulation` at each voxel's centre, with the height and normal of the surface
+rule of `vsr_mj.physics.simulation` at each voxel's centre, with the height and normal of the surface
 under it (bilinear in the grid): the centre's distance from the local tangent plane replaces its
 height above z = 0, the normal force acts along the normal, friction in the tangent plane. A
 voxel feels only what is under its centre, so it sinks up to half a side into the side of a step
@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from vsr_mj import kernels
 from vsr_mj.config import TERRAIN, ConfigError, check_terrain
+from vsr_mj.physics import kernels
 
 BEHIND_SIDES = 10  # the grid starts this far behind the robot's back face
 HALF_WIDTH_SIDES = 20  # and spans this far to either side of its axis

@@ -22,9 +22,9 @@ from typing import Any
 
 from hydra.experimental.callback import Callback
 
-from vsr_mj import records
-from vsr_mj.cli import EXIT_CONFIG, EXIT_FAILED
 from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known, check_launcher
+from vsr_mj.runs.cli import EXIT_CONFIG, EXIT_FAILED
+from vsr_mj.system import records
 
 FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
 FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures

@@ -2,7 +2,7 @@
 
 Each voxel is one body with a free joint, a box (or sphere) geom of side s0 and mass rho s0^3;
 each bond is `physics.bond_layout`'s tendons between sites on its two voxels, springs whose rest
-lengths are the controls (the bonds' derivation: `vsr_mj.physics`; the model has no actuators).
+lengths are the controls (the bonds' derivation: `vsr_mj.physics.bonds`; the model has no actuators).
 The floor is `kernels.floor_before`'s force law (`physics.floor: centre`), so the floor geom only
 draws, or MuJoCo's contact (`floor: mujoco`). The integrator's choice: docs/design.md, "Integrator".
 
@@ -29,12 +29,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from vsr_mj import arena, kernels, records
-from vsr_mj.arena import DEFAULT_GRAVITY
+from vsr_mj.body.morphology import Morphology
 from vsr_mj.config import PhysicsConfig, SimConfig, to_object
-from vsr_mj.group import Tables
-from vsr_mj.morphology import Morphology
-from vsr_mj.physics import beam_coefficients, bond_layout, constants, site_offsets
+from vsr_mj.physics import arena, kernels
+from vsr_mj.physics.arena import DEFAULT_GRAVITY
+from vsr_mj.physics.bonds import beam_coefficients, bond_layout, constants, site_offsets
+from vsr_mj.physics.group import Tables
+from vsr_mj.system import records
 
 
 def voxel_name(coord) -> str:
@@ -83,7 +84,7 @@ class VoxelIndex:
         dof_adr = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in ids])
         pos_cols = qpos_adr[:, None] + np.arange(3)
         n, nb = robot.morph.n, len(bonds)
-        # Per voxel, its incident bonds (the per-step maps are loops in vsr_mj/kernels.py, in an
+        # Per voxel, its incident bonds (the per-step maps are loops in vsr_mj/physics/kernels.py, in an
         # order that does not depend on the batch).
         incident = [np.flatnonzero((bonds[:, 0] == i) | (bonds[:, 1] == i)) for i in range(n)]
         padded = np.full((n, max(len(x) for x in incident)), nb)
@@ -122,7 +123,7 @@ class Robot:
         terrain=None,
     ):
         self.morph = morph
-        self.terrain = terrain  # a vsr_mj.terrain.Terrain, or None for the flat floor
+        self.terrain = terrain  # a vsr_mj.physics.terrain.Terrain, or None for the flat floor
         # The one conversion: a PhysicsConfig or SimConfig is checked when it is made.
         self.physics = to_object(physics if physics is not None else PhysicsConfig(), PhysicsConfig)
         self.sim = to_object(sim if sim is not None else SimConfig(), SimConfig)
@@ -315,7 +316,7 @@ class VoxelSensor:
 
     The acceleration is the change of the centre's velocity since the previous read divided by
     the control period; it is 0 at the first read after `reset`. It reads the robot's body, or
-    after `use` each simulation's body of a `vsr_mj.group.Group`.
+    after `use` each simulation's body of a `vsr_mj.physics.group.Group`.
     """
 
     def __init__(self, robot: Robot, nsim: int, period_s: float):

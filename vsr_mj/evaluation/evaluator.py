@@ -5,7 +5,7 @@ Every control step: read senses (state after step k-1) -> controller -> target s
 over the n_sim control steps, in mm. A simulation that diverges (`Simulation.diverged`: a
 MuJoCo error or warning at a step, a non-finite state at the end) gets fitness -inf and a flag,
 stops being stepped, and never disturbs the others. Stepping, the floor, the damper term and
-uneven gravity are `vsr_mj.simulation`'s.
+uneven gravity are `vsr_mj.physics.simulation`'s.
 """
 
 from __future__ import annotations
@@ -15,10 +15,12 @@ import logging
 
 import numpy as np
 
-from vsr_mj import cores, kernels, rollout
+from vsr_mj.body.robot import Robot
 from vsr_mj.controllers import Controller
-from vsr_mj.robot import Robot
-from vsr_mj.simulation import Simulation, route_mujoco_warnings
+from vsr_mj.evaluation import rollout
+from vsr_mj.physics import kernels
+from vsr_mj.physics.simulation import Simulation, route_mujoco_warnings
+from vsr_mj.system import cores
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +77,7 @@ class Evaluator:
         self._lo, self._hi = controller.side_limits()
         self._sensor = robot.sensor(self.capacity)
         self.n_diverged = 0  # over this evaluator's life, for the run log
-        # The whole loop compiled (`vsr_mj.rollout`) where it can be; recordings take the stepwise path.
+        # The whole loop compiled (`vsr_mj.evaluation.rollout`) where it can be; recordings take the stepwise path.
         self.compiled_why_not = rollout.supported(self) if robot.sim.compiled else "sim.compiled is false"
         self._runner = rollout.Runner(self) if self.compiled_why_not is None else None
 
@@ -91,7 +93,7 @@ class Evaluator:
     ) -> Evaluation:
         """Simulate individuals `theta` for n_sim control steps.
 
-        With a `group` (`vsr_mj.group.Group` of robots of this robot's layout: as many voxels,
+        With a `group` (`vsr_mj.physics.group.Group` of robots of this robot's layout: as many voxels,
         kernel bonds, flat ground), individual p runs on robot `bodies[p]` of it, all on this
         evaluator's one Batch; each gets what it would get on its own robot's evaluator, bit
         for bit.

@@ -4,7 +4,7 @@ Each voxel is one rigid body of side s0 and mass rho s0^3 (1 kg by default). Eac
 face-adjacent voxels (a *bond*) is Voxelyze's Euler-Bernoulli beam: by default (`bond_layout:
 kernel`) the beam itself, computed each step by a compiled kernel; or its tendon form, spatial
 tendons between sites on the two voxels, each a spring whose rest length is the control
-(`vsr_mj.robot` builds them, `vsr_mj.simulation` sets the rest lengths; MJCF export writes them).
+(`vsr_mj.body.robot` builds them, `vsr_mj.physics.simulation` sets the rest lengths; MJCF export writes them).
 The sites sit at the 4 lateral corners (+-h, +-h) of each voxel's cross-section normal to the bond
 axis (and, for the axis tendon, at the centres).
 

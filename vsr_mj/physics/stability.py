@@ -39,7 +39,7 @@ def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = Tr
     """Largest |eigenvalue| of the step map of `robot` floating at rest.
 
     Args:
-        robot: a `vsr_mj.robot.Robot` (anything with its `model` and `rest_key`).
+        robot: a `vsr_mj.body.robot.Robot` (anything with its `model` and `rest_key`).
         timestep_s: the MuJoCo timestep to analyse (default: the robot's).
         damped: False zeroes the tendon damping (the bonds' stiffness alone).
     """

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsr_mj import records
+from vsr_mj.system import records
 
 
 def pyplot():

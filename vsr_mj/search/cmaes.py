@@ -9,7 +9,7 @@ individuals. So a run of either optimiser makes n_pop + n_gen (n_pop + 1) evalua
 
 The population the records hold (checkpoint.json, the best) is an archive: the n_pop best
 individuals evaluated so far, each with its age (generations since it was evaluated). A
-diverged individual's loss is `vsr_mj.evolution.PENALTY_MM` (cma takes no infinities); its fitness
+diverged individual's loss is `vsr_mj.search.evolution.PENALTY_MM` (cma takes no infinities); its fitness
 stays -inf.
 
 Resume, bit for bit: cma's own state is not written (it would take pickling). cma draws its
@@ -28,7 +28,7 @@ import numpy as np
 
 from vsr_mj.config import ConfigError
 from vsr_mj.controllers import SearchSpace
-from vsr_mj.evolution import PENALTY_MM, GenerationStats, Population, stats
+from vsr_mj.search.evolution import PENALTY_MM, GenerationStats, Population, stats
 
 
 def _cma():

@@ -7,10 +7,13 @@ from collections.abc import Collection
 
 import numpy as np
 
-from vsr_mj import controllers, cores, environment, morphology, stability, terrain
+from vsr_mj import controllers
+from vsr_mj.body import morphology
+from vsr_mj.body.robot import Robot
 from vsr_mj.config import Checked, check_main
-from vsr_mj.evaluator import Evaluator
-from vsr_mj.robot import Robot
+from vsr_mj.evaluation.evaluator import Evaluator
+from vsr_mj.physics import environment, stability, terrain
+from vsr_mj.system import cores
 
 
 @dataclasses.dataclass
@@ -21,7 +24,7 @@ class Parts:
         evaluator: the evolution's, None where `build` was asked for the world only.
         gravity: case name -> (n_sim, 3) schedule, for the evolution scenario and every
             validation case of the environment (a validation terrain: the evolution's schedule).
-        terrain: case name -> its ground (`vsr_mj.terrain.Terrain`, None: flat): the
+        terrain: case name -> its ground (`vsr_mj.physics.terrain.Terrain`, None: flat): the
             evolution's `env.terrain` for scenarios, its own for `env.terrains` entries.
     """
 
@@ -60,8 +63,8 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
         allowed_controllers: None for a config of the user's own; for one read from a record,
             the custom controller classes the user allowed (`controllers.resolve`).
 
-    Warns (`vsr_mj.stability`) if the timestep is above the robot's linear stability limit, and
-    (`vsr_mj.terrain`, with an evaluator) if the simulated time is too short to reach the terrain.
+    Warns (`vsr_mj.physics.stability`) if the timestep is above the robot's linear stability limit, and
+    (`vsr_mj.physics.terrain`, with an evaluator) if the simulated time is too short to reach the terrain.
 
     Raises:
         ConfigError: naming the key of any impossible value.

@@ -8,8 +8,8 @@ from pathlib import Path
 import mujoco
 
 from vsr_mj.config import PhysicsConfig, SimConfig
-from vsr_mj.physics import Constants
-from vsr_mj.terrain import Terrain
+from vsr_mj.physics.bonds import Constants
+from vsr_mj.physics.terrain import Terrain
 
 MODELS_DIR = Path(str(importlib.resources.files("vsr_mj.models")))  # models/ in a checkout
 ARENA_XML = MODELS_DIR / "arena.xml"
@@ -45,7 +45,7 @@ def spec(
     floor = s.geom("floor")
     floor.friction = [physics.friction, 0.005, 0.0001]
     floor.solref = list(constants.contact_solref)
-    if physics.floor == "centre":  # vsr_mj.simulation applies the floor's force; the geom only draws
+    if physics.floor == "centre":  # vsr_mj.physics.simulation applies the floor's force; the geom only draws
         floor.contype = floor.conaffinity = 0
     if terrain is not None:
         _add_terrain(s, floor, terrain, physics.side_m, physics.floor == "centre")

@@ -1,0 +1,1 @@
+"""Bodies: morphologies, bodies from a genome, the MJCF robot."""

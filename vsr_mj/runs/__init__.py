@@ -1,0 +1,1 @@
+"""Runs: command-line plumbing, checkpoints, sweeps and the `processes` launcher."""

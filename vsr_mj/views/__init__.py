@@ -1,0 +1,1 @@
+"""What runs leave behind, seen again: the replay of a best, trajectory plots."""
