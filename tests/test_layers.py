@@ -8,6 +8,7 @@ A new module must be given a layer here. `from vsr_mj import x` counts as an imp
 """
 
 import ast
+import subprocess
 import sys
 from pathlib import Path
 
@@ -179,3 +180,14 @@ def test_the_design_notes_name_every_module():
         if not named:
             missing.append(rel)
     assert missing == []
+
+
+def test_no_dead_code():
+    """vulture finds nothing unused at high confidence (what an interface requires: tests/vulture_allow.py)."""
+    res = subprocess.run(
+        [sys.executable, "-m", "vulture", "vsr_mj", "tests/vulture_allow.py", "--min-confidence", "80"],
+        cwd=PACKAGE.parent,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr

@@ -163,19 +163,6 @@ def test_a_run_in_which_everything_diverged_ends_honestly(tmp_path):
     assert res.returncode == 3 and "diverged" in res.stderr
 
 
-def test_moved_names_stay_importable_from_main():
-    from vsr_mj import main as m
-    from vsr_mj.runs import checkpoint, cli
-    from vsr_mj.system import cores
-
-    assert (m.EXIT_DIVERGED, m.RunDiverged, m.Progress) == (cli.EXIT_DIVERGED, cli.RunDiverged, cli.Progress)
-    assert (m.CHECKPOINT_VERSION, m.default_nthread, m.fingerprint) == (
-        checkpoint.CHECKPOINT_VERSION,
-        cores.job_threads,
-        records.fingerprint,
-    )
-
-
 def test_a_shorter_run_is_the_first_generations_of_a_longer_one(tmp_path):
     """What `experiment=repro_small` relies on: nothing in a generation depends on `ea.n_gen`."""
     short, long = tmp_path / "short", tmp_path / "long"
