@@ -9,7 +9,7 @@ from vsr_mj.body import morphology
 from vsr_mj.body.robot import Robot
 from vsr_mj.evaluation.build import build
 from vsr_mj.evaluation.evaluator import Evaluator
-from vsr_mj.physics.group import Group, Tables
+from vsr_mj.physics.group import BodyGroup, Tables
 
 # Five-voxel bodies with 4, 4, 5 and 4 bonds: a line, an L, a square and a bump, a T.
 SHAPES = {
@@ -42,7 +42,7 @@ def test_bodies_on_one_batch_get_what_each_gets_alone_bit_for_bit(controller, ex
     bodies = np.array([2, 0, 3, 1, 2, 0, 1, 3], dtype=np.int64)  # two individuals per body, shuffled
     theta = made[0].random(rng, len(bodies))
     ev = Evaluator(robots[1], made[1], len(bodies), 1)  # built on the L: any body of 5 voxels serves
-    together = ev.evaluate(theta, group=Group(robots), bodies=bodies).fitness_mm
+    together = ev.evaluate(theta, group=BodyGroup(robots), bodies=bodies).fitness_mm
     alone = [Evaluator(robots[t], made[t], 1, 1).evaluate(theta[p : p + 1]).fitness_mm[0] for p, t in enumerate(bodies)]
     assert np.isfinite(together).all() and len(set(together.tolist())) == len(bodies)
     np.testing.assert_array_equal(together, alone)
@@ -70,15 +70,15 @@ def test_robots_that_cannot_share_a_batch_are_refused_saying_why():
     cfg, robots, made = parts("nonsensing")
     four = Robot(morphology.from_voxels(SHAPES["line"][:4], name="four"), robots[0].physics, robots[0].sim)
     with pytest.raises(ValueError, match="'four' cannot share a Batch with 'line': 4 voxels, not 5"):
-        Group([robots[0], four])
+        BodyGroup([robots[0], four])
     beam = build(compose_main(["controller=nonsensing", "physics.bond_layout=beam", "morph=worm"]), 1, 1).evaluator.robot
     with pytest.raises(ValueError, match="only kernel bonds"):
-        Group([beam])
+        BodyGroup([beam])
     ev = Evaluator(robots[0], made[0], 2, 1)
     with pytest.raises(ValueError, match="4 voxels, not 5"):
-        ev.evaluate(made[0].random(np.random.default_rng(1), 1), group=Group([four]), bodies=[0])
+        ev.evaluate(made[0].random(np.random.default_rng(1), 1), group=BodyGroup([four]), bodies=[0])
     with pytest.raises(ValueError, match="bodies: expected 2 indices into a group of 4 robots"):
-        ev.evaluate(made[0].random(np.random.default_rng(1), 2), group=Group(robots), bodies=[0, 4])
+        ev.evaluate(made[0].random(np.random.default_rng(1), 2), group=BodyGroup(robots), bodies=[0, 4])
 
 
 def test_a_controller_that_reads_its_body_without_bind_group_cannot_drive_a_group():

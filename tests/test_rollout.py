@@ -10,7 +10,7 @@ from vsr_mj.body.robot import Robot
 from vsr_mj.evaluation import rollout
 from vsr_mj.evaluation.build import build
 from vsr_mj.evaluation.evaluator import Evaluator
-from vsr_mj.physics.group import Group
+from vsr_mj.physics.group import BodyGroup
 
 
 def _both(overrides, P=6, seed=0, nthread=1, gravity=None):
@@ -77,7 +77,7 @@ def test_a_group_of_bodies_compiled_is_the_stepwise_result():
         ev = Evaluator(robots[0], ctrl, len(bodies), 1)
         if not compiled:
             ev._runner = None
-        got.append(ev.evaluate(theta, group=Group(robots), bodies=bodies).fitness_mm)
+        got.append(ev.evaluate(theta, group=BodyGroup(robots), bodies=bodies).fitness_mm)
     np.testing.assert_array_equal(got[0], got[1])
     assert len(set(got[0].tolist())) == len(bodies)
 

@@ -22,7 +22,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from vsr_mj import config, render
 from vsr_mj.config import ConfigError
-from vsr_mj.evaluation.build import build
 from vsr_mj.physics.simulation import MUJOCO_WARNINGS
 from vsr_mj.runs import checkpoint, launcher, sweep
 from vsr_mj.runs.cli import (
@@ -38,8 +37,8 @@ from vsr_mj.runs.cli import (
     shown_config_problem,
     user_errors,
 )
-from vsr_mj.search import codesign
 from vsr_mj.search.optimisers import optimiser
+from vsr_mj.search.problems import search
 from vsr_mj.system import gl, records
 from vsr_mj.system.cores import job_threads
 from vsr_mj.system.records import fingerprint
@@ -101,24 +100,9 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
             "move them, or choose another hydra.run.dir"
         )
     nthread = job_threads(cfg)
-    if codesign.is_codesign(cfg):  # bodies and brains: the genome space is the problem's
-        parts = ctrl = codesign.CodesignProblem(cfg=checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
-
-        def evaluate(genomes):
-            r = ctrl.evaluate(genomes)
-            return r.fitness_mm, r.diverged
-
-    else:
-        parts = build(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)
-        ctrl, evaluator = parts.controller, parts.evaluator
-        g_evo = parts.gravity[parts.evolution]
-
-        def evaluate(theta):
-            ev = evaluator.evaluate(theta, g_evo)
-            return ev.fitness_mm, ev.diverged
-
-    restored = ck.restore(ck_path, cfg, ctrl) if ck is not None else None
-    ea = optimiser(cfg.ea, ctrl, evaluate)  # refuses what the optimiser cannot take (ea=cmaes ea.sigma0=null)
+    problem = search(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)  # a controller, or a body and its controller
+    restored = ck.restore(ck_path, cfg, problem) if ck is not None else None
+    ea = optimiser(cfg.ea, problem, problem.fitness)  # refuses what the optimiser cannot take (ea=cmaes ea.sigma0=null)
     for name, text in extra.items():  # everything checked: the first write
         records.write_text(out / name, text)
 
@@ -133,9 +117,9 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
             "%s: %s, %s, |theta| = %d, %d Batch threads, into %s",
             label,
             cfg.ea.name,
-            ctrl.describe(),
-            ctrl.n_params,
-            ctrl.nthread if parts is ctrl else parts.evaluator.nthread,
+            problem.describe(),
+            problem.n_params,
+            problem.nthread,
             out,
         )
         t0 = time.perf_counter()
@@ -160,7 +144,7 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         left = elapsed / (gen - start_gen + 1) * (cfg.ea.n_gen - gen)
         progress.update(gen, stats.best_fitness_mm, rate, left)
     try:
-        return _replay_and_record(cfg, out, parts, ea, pop, rng, history, label)
+        return _replay_and_record(cfg, out, problem, ea, pop, rng, history, label)
     finally:
         MUJOCO_WARNINGS.flush()
 
@@ -171,7 +155,7 @@ def _write_generation(out: Path, ck: checkpoint.Checkpoint) -> None:
     ck.write(out / records.CHECKPOINT)
 
 
-def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records.Result:
+def _replay_and_record(cfg, out, problem, ea, pop, rng, history, label) -> records.Result:
     """Replay the best on the evolution scenario and every validation case; write the records; render.
 
     Writes trajectories.npz, validation.json, best.json, then result.json (last: a folder with it
@@ -182,14 +166,8 @@ def _replay_and_record(cfg, out, parts, ea, pop, rng, history, label) -> records
     """
     fp = fingerprint(cfg)  # the run's (an evolved body's config is replaced by the best body's below)
     b = ea.best(pop, rng)
-    theta = pop.theta[b : b + 1]
     fitness, age = float(pop.fitness[b]), int(pop.age[b])
-    body = None
-    if isinstance(parts, codesign.CodesignProblem):  # the best genome as a fixed body and its controller's theta
-        decoded, theta, fixed = parts.best(pop.theta[b])
-        body = parts.record(decoded, pop.theta[b])
-        cfg = OmegaConf.merge(fixed, {"resume": cfg.resume})
-        parts = build(cfg, capacity=1, nthread=1)
+    cfg, parts, theta, body = problem.fixed(pop.theta[b], cfg)  # an evolved body: its fixed body, config and theta
     ev = parts.evaluator
     trajectories, validation = {}, {}
     replay = ev.evaluate(theta, parts.gravity[parts.evolution], record_com=cfg.record_trajectories)

@@ -316,7 +316,7 @@ class VoxelSensor:
 
     The acceleration is the change of the centre's velocity since the previous read divided by
     the control period; it is 0 at the first read after `reset`. It reads the robot's body, or
-    after `use` each simulation's body of a `vsr_mj.physics.group.Group`.
+    after `use` each simulation's body of a `vsr_mj.physics.group.BodyGroup`.
     """
 
     def __init__(self, robot: Robot, nsim: int, period_s: float):
@@ -328,7 +328,7 @@ class VoxelSensor:
         self.tables, self.body = robot.tables, np.zeros(nsim, dtype=np.int64)
 
     def use(self, tables: Tables, body: np.ndarray) -> None:
-        """Read simulation p as body body[p] of `tables` (a `Group`'s) from now on, until `use(robot.tables, zeros)`."""
+        """Read simulation p as body body[p] of `tables` (a `BodyGroup`'s) from now on, until `use(robot.tables, zeros)`."""
         self.tables = tables
         self.body[: len(body)] = body
 

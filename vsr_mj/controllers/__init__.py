@@ -150,7 +150,7 @@ class Controller:
 
     def bind_group(self, theta: np.ndarray, tables, body: np.ndarray) -> Policy:
         """A policy for `theta` (P, n_params) where individual p drives body body[p] of a
-        `vsr_mj.physics.group.Group` (its `tables`), all of this controller's n voxels.
+        `vsr_mj.physics.group.BodyGroup` (its `tables`), all of this controller's n voxels.
 
         A controller that does not read the body (`needs_body` false) is the same on any of
         them: `bind`. One that does overrides this (the distributed one reads each body's

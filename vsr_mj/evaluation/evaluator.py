@@ -93,7 +93,7 @@ class Evaluator:
     ) -> Evaluation:
         """Simulate individuals `theta` for n_sim control steps.
 
-        With a `group` (`vsr_mj.physics.group.Group` of robots of this robot's layout: as many voxels,
+        With a `group` (`vsr_mj.physics.group.BodyGroup` of robots of this robot's layout: as many voxels,
         kernel bonds, flat ground), individual p runs on robot `bodies[p]` of it, all on this
         evaluator's one Batch; each gets what it would get on its own robot's evaluator, bit
         for bit.

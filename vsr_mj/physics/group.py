@@ -85,7 +85,7 @@ class Tables:
         return kernels.sensed_sides(qpos, self.cols_i, self.cols_j, self.n_bonds, self.incident, self.inv_degree, body, out)
 
 
-class Group:
+class BodyGroup:
     """Robots of one layout, to be simulated on one Batch: their models and stacked `Tables`.
 
     Args:
@@ -99,12 +99,12 @@ class Group:
     def __init__(self, robots: Sequence):
         robots = list(robots)
         if not robots:
-            raise ValueError("Group: no robots")
+            raise ValueError("BodyGroup: no robots")
         r0 = robots[0]
         for r in robots:
             why = layout_mismatch(r0, r)
             if why:
-                raise ValueError(f"Group: {r.morph.name!r} cannot share a Batch with {r0.morph.name!r}: {why}")
+                raise ValueError(f"BodyGroup: {r.morph.name!r} cannot share a Batch with {r0.morph.name!r}: {why}")
         self.robots = robots
         self.n = r0.n
         self.models = [r.model for r in robots]

@@ -26,7 +26,7 @@ the gym, the tests, the benchmarks) steps it through this class, so the physics 
 everywhere, and so is what counts as diverged (`Simulation.diverged`); the evaluator's compiled
 loop (`vsr_mj.evaluation.rollout`) runs these same steps, kernel by kernel in this order, with no Python
 between them, and leaves its end state in this class's rows. Its simulations run its
-robot, or, after `reset(P, group, bodies)`, each its own body of a `vsr_mj.physics.group.Group` of
+robot, or, after `reset(P, group, bodies)`, each its own body of a `vsr_mj.physics.group.BodyGroup` of
 robots of that robot's layout (the kernels read each simulation's body tables).
 """
 
@@ -164,14 +164,14 @@ class Simulation:
         self._vel_cols = np.ascontiguousarray(robot.index.vel_cols)
         self._P = 0
         # The body tables the kernels read and each simulation's body in them: the robot's
-        # (T = 1, body 0), or a `vsr_mj.physics.group.Group`'s after `reset(P, group, bodies)`.
+        # (T = 1, body 0), or a `vsr_mj.physics.group.BodyGroup`'s after `reset(P, group, bodies)`.
         self.tables, self.body = robot.tables, np.zeros(self.nsim, dtype=np.int64)
         self._grouped = False
 
     def reset(self, P: int, group=None, bodies: np.ndarray | None = None) -> None:
         """Put simulations 0..P-1 at the robot's rest keyframe (every voxel commanded s0).
 
-        With a `vsr_mj.physics.group.Group` of robots of this robot's layout, simulation p runs
+        With a `vsr_mj.physics.group.BodyGroup` of robots of this robot's layout, simulation p runs
         robot `bodies[p]` of it (its model, via `Batch.set_models`, and its body tables) until
         the next `reset`; without, every simulation runs this robot.
 

@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 
 from vsr_mj.config import ConfigError, is_finite_number, is_integer
-from vsr_mj.controllers import Controller
 from vsr_mj.search.evolution import Population
 from vsr_mj.system import records
 
@@ -70,13 +69,13 @@ class Checkpoint:
             del fields["optimiser"]  # AFPO's checkpoints as before
         return records.write_json(path, fields)
 
-    def restore(self, path: Path, cfg, controller: Controller) -> tuple[np.random.Generator, Population, list[dict]]:
+    def restore(self, path: Path, cfg, controller) -> tuple[np.random.Generator, Population, list[dict]]:
         """(rng, population, history) from this checkpoint, every field checked against the config.
 
         Args:
             path: the file it was read from (for the messages).
             cfg: the run's config (`ea.n_pop`, `ea.n_gen`).
-            controller: the run's controller (|theta| and its bounds).
+            controller: what the run searches (`vsr_mj.search.problems`: |theta| and its bounds).
 
         Raises:
             ConfigError: naming the file and the field that is of the wrong shape or impossible.

@@ -37,9 +37,10 @@ from vsr_mj import config, controllers
 from vsr_mj.body import bodies, morphology
 from vsr_mj.body.robot import Robot
 from vsr_mj.controllers import InvalidParameters, SearchSpace
+from vsr_mj.evaluation.build import build
 from vsr_mj.evaluation.evaluator import WORST_FITNESS, Evaluator
 from vsr_mj.physics import environment
-from vsr_mj.physics.group import Group
+from vsr_mj.physics.group import BodyGroup
 from vsr_mj.system import cores
 
 
@@ -75,7 +76,7 @@ def fixed_config(cfg, voxels, name: str | None = None):
 
 
 @dataclasses.dataclass
-class Result:
+class CodesignResult:
     """What `CodesignProblem.evaluate` says of P genomes.
 
     Attributes:
@@ -289,7 +290,19 @@ class CodesignProblem:
             "offset": body.offset.tolist(),
         }
 
-    def evaluate(self, genomes: np.ndarray) -> Result:
+    def fitness(self, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(fitness_mm, diverged) of `genomes`: what the optimiser maximises (`vsr_mj.search.problems`)."""
+        r = self.evaluate(genomes)
+        return r.fitness_mm, r.diverged
+
+    def fixed(self, genome: np.ndarray, cfg):
+        """The best genome as a fixed experiment: (its config, its `Parts`, its controller's theta
+        (1, n), the record of its body) (`vsr_mj.search.problems`)."""
+        body, theta, fixed = self.best(genome)
+        cfg = OmegaConf.merge(fixed, {"resume": cfg.resume})
+        return cfg, build(cfg, capacity=1, nthread=1), theta, self.record(body, genome)
+
+    def evaluate(self, genomes: np.ndarray) -> CodesignResult:
         """Decode, group by body, simulate each group on its robot's Batch (module docstring)."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         if genomes.shape[1] != self.n_genes:
@@ -311,7 +324,7 @@ class CodesignProblem:
         for keys in batches.values():
             ids = [i for key in keys for i in groups[key]]
             which = np.array([t for t, key in enumerate(keys) for _ in groups[key]], dtype=np.int64)
-            group = Group([robots[key] for key in keys]) if self.grouped else None
+            group = BodyGroup([robots[key] for key in keys]) if self.grouped else None
             first = robots[keys[0]]
             theta = np.array([self.theta(decoded[i], genomes[i]) for i in ids])
             for start in range(0, len(ids), self._capacity):
@@ -321,4 +334,4 @@ class CodesignProblem:
                 ev = Evaluator(first, self.controller_for(first), len(sel), self.nthread)
                 got = ev.evaluate(theta[part], self.gravity, group=group, bodies=which[part] if group else None)
                 fitness[sel], diverged[sel] = got.fitness_mm, got.diverged
-        return Result(fitness, diverged, viable, decoded, misses)
+        return CodesignResult(fitness, diverged, viable, decoded, misses)
