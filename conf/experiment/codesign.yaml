@@ -6,7 +6,7 @@
 # with sensing results): about 4.5 core-hours on this project's 2-core machine, two jobs at a
 # time; `resume=true` continues it. With sim=fast (the fixed bodies' comparison runs; not for
 # sensing results) it took 80 core-minutes, 2.6-5.3 minutes a run, 43 minutes for all 20.
-# Results: docs/data/codesign.csv (sim=fast), the README's "Bodies and brains" section.
+# Results: docs/data/codesign.csv (sim=fast), docs/results.md, "Evolved bodies against the fixed ones".
 #   python -m vsr_mj.main experiment=codesign [sim=fast] [resume=true]
 #   python -m vsr_mj.report multirun/codesign
 defaults:

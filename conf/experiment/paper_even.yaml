@@ -6,7 +6,7 @@
 # two at a time on a 2-core machine): see docs/reproduction.md, "Cost per run"; about 3-10 minutes per run,
 # worm cheapest, sensing tripods dearest: 180 runs are about 18-20 core-hours (35-40 minutes of one
 # core per seed of the 6 cells). On Slurm: hydra/launcher=submitit_slurm hydra.launcher.cpus_per_task=1
-# hydra.launcher.timeout_min=30 (README, "Slurm").
+# hydra.launcher.timeout_min=120 (README, "Sweeps, locally and on Slurm").
 defaults:
   - override /env: even
 

@@ -1,9 +1,9 @@
 # @package _global_
 # Both of the paper's experiments at a budget for one 2-core machine, at the paper's timestep
 # (sim=paper, dt 0.14 ms): 3 morphologies x 2 controllers x 2 environments x 5 seeds = 60 runs,
-# the paper's n_pop 30 and 120 of its 200 generations, two jobs at a time, about 2 hours on 2
-# cores (estimated from the study's measured times: docs/reproduction.md, "experiment=repro_small",
-# regenerated from docs/data by python -m vsr_mj.report.data). A run is the first 120 generations
+# the paper's n_pop 30 and 120 of its 200 generations, two jobs at a time; its time on 2 cores is
+# estimated from the study's measured times in docs/reproduction.md, "experiment=repro_small"
+# (regenerated from docs/data by python -m vsr_mj.report.data). A run is the first 120 generations
 # of the paper's run with the same seed (nothing in a generation depends on n_gen), so its table is
 # read from the study's curves too.
 # Then:
