@@ -14,7 +14,7 @@ snapshot, outside this repository: `--engine` or `VOXELYZE_BIN`; the reference's
 its input files), each non-sensing controller is one engine process, file I/O included, CPU time
 of this process and the child. The stock engine has no sensing controller: a sensing cell is
 compared with the engine's open-loop time times its closed loop's measured cost over it
-(`SENSING_COST`, ../shared/voxelyze-reference/README.md, "Speed of the engine"). Everything
+(`SENSING_COST`, the ratio the paper's engine's reference runs measured: benchmarks/README.md). Everything
 runs pinned to the first usable core, the forms and the engine interleaved round by round; the
 median over rounds counts. Printed: ms per evaluation, and each form's ratio to the engine.
 """

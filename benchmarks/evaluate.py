@@ -8,7 +8,7 @@ a Batch with all usable cores, timed --repeat times (the fastest counts: this ma
 vary by 15-50 % run to run). "outside MuJoCo" is the share of that time spent outside
 `Batch.step`: the Python loop, the controllers and the compiled kernels (sensing, controls,
 the floor); "compiled" where the whole evaluation ran in compiled code (`vsr_mj.evaluation.rollout`, the
-default for the built-in controllers: no Batch call to time; `sim.compiled=false` measures it). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm),
+default for the built-in controllers: no Batch call to time; `sim.compiled=false` measures it). Reported: ms per evaluation per core (and against Voxelyze's 12 ms for the worm: its simulation alone; side by side with its process start and files, 16 ms, the figure benchmarks/README.md compares with),
 evaluations/s, simulated steps/s per core, microseconds per step per voxel (the scaling).
 Then, per morphology, where the time of one MuJoCo step goes (MuJoCo's data.timer).
 

@@ -6,7 +6,7 @@
 Reads a runs table (the report's `runs.csv`; the committed one is docs/data/paper_protocol.csv,
 one row per run with its best's θ) and prints, per env × physics × sim × morph × controller, the
 runs' n and mean ± sd fitness (mm); where the engine ran the same cell (even surface, worm,
-biped and tripod, n_pop 30, n_gen 200, dt 0.14 ms: ../shared/voxelyze-reference/README.md, "Closed loop")
+biped and tripod, n_pop 30, n_gen 200, dt 0.14 ms: docs/data/paper_reference.csv, with its sources)
 also the engine's mean ± sd over its 10 seeds, the ratio of means vsr_mj / engine and the
 two-sided Mann-Whitney U p-value of vsr_mj's runs against the engine's 5 public seeds
 (benchmarks/data/evolved_public.csv, the only per-seed values the reference gives). Then RQ1 per
@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = ROOT / "docs" / "data" / "paper_protocol.csv"
 PUBLIC = Path(__file__).resolve().parent / "data" / "evolved_public.csv"
 # The engine's own protocol over 10 seeds (mean, sd in mm), and its RQ1 U-test p (sensing against
-# non-sensing): ../shared/voxelyze-reference/README.md, "Closed loop".
+# non-sensing), as docs/data/paper_reference.csv holds them.
 ENGINE = {
     ("worm", "nonsensing"): (220.0, 0.9),
     ("worm", "sensing"): (174.6, 38.5),

@@ -14,7 +14,7 @@ Writes `curve.csv` (steps, distance mm, seconds), `curve.png` and the policy (`p
 `vecnormalize.json`: SB3's own zip and the statistics as JSON, nothing pickled).
 
 Patience: PPO looks like failure for its first 50k steps (a policy that stands still); on the
-worm it walks from about 150k on. The measured curve is in the README ("Learning controllers").
+worm it walks from about 125k on. The measured curve is in docs/results.md ("Learning curves: PPO and CEM").
 """
 
 from __future__ import annotations
