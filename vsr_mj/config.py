@@ -15,7 +15,7 @@ import re
 import typing
 from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, cast
 
 from hydra import compose as hydra_compose
 from hydra import initialize_config_module
@@ -471,7 +471,7 @@ def to_object(node: Any, schema: type):
             raise ConfigError(str(e).splitlines()[0]) from None
         if isinstance(obj, schema):
             return obj
-        return schema(**obj)
+        return schema(**cast(dict, obj))  # not a structured `schema`: a DictConfig converts to a dict
     if isinstance(node, dict):
         return schema(**node)
     raise TypeError(f"expected a {schema.__name__} or a config node, got {type(node).__name__}")
@@ -592,7 +592,8 @@ def check_scenario(terms: Any, key: str) -> list[dict]:
         terms = OmegaConf.to_container(terms, resolve=True)
     if isinstance(terms, (str, bytes)) or not isinstance(terms, Sequence):
         raise ConfigError(f"{key}: a scenario is a list of terms, got {terms!r}")
-    return [GRAVITY_TERM.check(t, f"{key}[{i}]") for i, t in enumerate(terms)]
+    # GRAVITY_TERM has no `none` type, so check() never returns None here.
+    return [cast(dict, GRAVITY_TERM.check(t, f"{key}[{i}]")) for i, t in enumerate(terms)]
 
 
 # ---------------------------------------------------------------- the door

@@ -13,6 +13,7 @@ import logging
 import sys
 import time
 from pathlib import Path
+from typing import cast
 
 import hydra
 import numpy as np
@@ -128,6 +129,7 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         _write_generation(out, checkpoint.Checkpoint.now(fp, 0, rng, pop, history, ea))
         wall_before, start_gen = history[-1]["wall_s"], 1
     else:
+        assert restored is not None  # restored from ck, which is not None here
         rng, pop, history = restored
         ea.evaluations, ea.simulations = ck.evaluations, ck.simulations
         wall_before, start_gen = history[-1]["wall_s"], ck.generation + 1
@@ -237,7 +239,7 @@ def _replay_and_record(cfg, out, problem, ea, pop, rng, history, label) -> recor
 
 def recorded_config(cfg: DictConfig) -> dict:
     """The resolved config as the run records hold it: without `resume`, how it was started."""
-    d = OmegaConf.to_container(cfg, resolve=True)
+    d = cast(dict, OmegaConf.to_container(cfg, resolve=True))  # a DictConfig's container is a dict
     d.pop("resume", None)
     return d
 

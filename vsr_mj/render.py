@@ -87,7 +87,7 @@ class FrameRenderer:
         """
         fr = cls.__new__(cls)
         fr._set_up(gl.require(), robot, width, height, s0, delta)
-        fr.rep = None
+        fr.rep = None  # type: ignore[assignment]  # a live renderer has no replay: only frame() reads it, never called on one
         return fr
 
     def _set_up(self, backend: str, robot, width: int, height: int, s0: float, delta: float) -> None:
@@ -161,7 +161,7 @@ class FrameRenderer:
                 lines.append(f"terrain: {self.terrain.describe()}")
         im = Image.fromarray(img)
         draw = ImageDraw.Draw(im)
-        y = 6
+        y: float = 6
         for line in lines:
             box = draw.textbbox((8, y), line)
             draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))

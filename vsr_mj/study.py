@@ -38,6 +38,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -184,10 +185,15 @@ def physics_fingerprint(overrides=()) -> str:
     for morph in ("worm", "biped", "tripod"):
         cfg = compose([*overrides, f"morph={morph}", "controller=nonsensing", "env=even"])
         if morph == "worm":
-            sim = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=True).items() if k not in ("n_sim", "nthread", "compiled")}
+            sim = {
+                k: v
+                for k, v in cast(dict, OmegaConf.to_container(cfg.sim, resolve=True)).items()
+                if k not in ("n_sim", "nthread", "compiled")
+            }
             h.update(json.dumps({"physics": OmegaConf.to_container(cfg.physics, resolve=True), "sim": sim}, sort_keys=True).encode())
         cfg.sim.n_sim = PROBE_STEPS
         parts = build(cfg, 4, 1)
+        assert parts.evaluator is not None  # capacity 4: built with one
         theta = parts.controller.random(np.random.default_rng(0), 4)
         h.update(np.ascontiguousarray(parts.evaluator.evaluate(theta).fitness_mm).tobytes())
     return h.hexdigest()[:16]

@@ -29,7 +29,7 @@ import abc
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -257,7 +257,12 @@ class Encoding(abc.ABC):
         arrays = (voxels, ph, np.clip(offset[kept], -1.0, 1.0))
         for a in arrays:
             a.flags.writeable = False
-        return Body(*arrays, origin=tuple(int(c) for c in origin), dropped=int(dropped), viable=len(kept) >= self.min_voxels)
+        return Body(
+            *arrays,
+            origin=cast("tuple[int, int, int]", tuple(int(c) for c in origin)),
+            dropped=int(dropped),
+            viable=len(kept) >= self.min_voxels,
+        )
 
 
 class Direct(Encoding):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable, Sequence
+from typing import cast
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -49,11 +50,11 @@ class Morphology:
     @property
     def extent(self) -> tuple[int, int, int]:
         """Voxels along x, y and z."""
-        return tuple(int(e) for e in self.voxels.max(axis=0) + 1)
+        return cast("tuple[int, int, int]", tuple(int(e) for e in self.voxels.max(axis=0) + 1))  # voxels are (n, 3)
 
     def index(self) -> dict[tuple[int, int, int], int]:
         """Map from lattice coordinate to voxel index."""
-        return {tuple(int(c) for c in v): i for i, v in enumerate(self.voxels)}
+        return {cast("tuple[int, int, int]", tuple(int(c) for c in v)): i for i, v in enumerate(self.voxels)}
 
     def bonds(self) -> np.ndarray:
         """Face-adjacent voxel pairs.
@@ -67,7 +68,7 @@ class Morphology:
             for axis in range(3):
                 nb = list(int(c) for c in v)
                 nb[axis] += 1
-                j = where.get(tuple(nb))
+                j = where.get(cast("tuple[int, int, int]", tuple(nb)))
                 if j is not None:
                     rows.append((i, j, axis))
         return np.array(rows, dtype=np.int64).reshape(-1, 3)
@@ -155,7 +156,7 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
         MorphologyError: naming `key`, if the set is empty, has duplicates, non-integer or
             malformed entries, is not face-connected, or exceeds the size bound.
     """
-    rows = []
+    rows: list[tuple[int, int, int]] = []
     for k, v in enumerate(voxels):
         try:
             t = tuple(v)
@@ -163,7 +164,7 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
             raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple, got {v!r}") from None
         if len(t) != 3 or not all(is_integer(c, integral_float=True) for c in t):
             raise MorphologyError(f"{key}[{k}]: expected an [x, y, z] triple of integers, got {v!r}")
-        rows.append(tuple(int(c) for c in t))
+        rows.append(cast("tuple[int, int, int]", tuple(int(c) for c in t)))  # len(t) == 3, checked above
     if not rows:
         raise MorphologyError(f"{key}: the morphology has no voxels")
     seen: dict[tuple[int, int, int], int] = {}

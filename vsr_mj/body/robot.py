@@ -33,7 +33,7 @@ from vsr_mj.body.morphology import Morphology
 from vsr_mj.config import PhysicsConfig, SimConfig, to_object
 from vsr_mj.physics import arena, kernels
 from vsr_mj.physics.arena import DEFAULT_GRAVITY
-from vsr_mj.physics.bonds import beam_coefficients, bond_layout, constants, site_offsets
+from vsr_mj.physics.bonds import BondTendon, beam_coefficients, bond_layout, constants, site_offsets
 from vsr_mj.physics.group import Tables
 from vsr_mj.system import records
 
@@ -130,6 +130,7 @@ class Robot:
         self.constants = constants(self.physics)
         self.s0 = self.physics.side_m
         self.kernel = self.physics.bond_layout == "kernel"  # bonds by `kernels.beam`, no tendons
+        self.bond_tendons: list[BondTendon]
         if self.kernel:
             self.site_offset_m, self.bond_tendons = 0.0, []
             self.beam_k, self.beam_c = beam_coefficients(self.physics)
@@ -146,7 +147,7 @@ class Robot:
         self.index = VoxelIndex.of(self)
         self.body_ids, self.qpos_adr, self.dof_adr = self.index.body_ids, self.index.qpos_adr, self.index.dof_adr
         self.rest_key = self.index.rest_key
-        self._tendon_form = None
+        self._tendon_form: Robot | None = None
         self.tables = Tables.of([self])  # what the per-step kernels read of this body (T = 1, body 0)
 
     @property
@@ -172,7 +173,7 @@ class Robot:
         origin = -0.5 * (ext - 1) * s0  # centre the robot over x = 0, y = 0
         mass = p.voxel_mass_kg
         inertia = mass * s0**2 / 6.0  # a solid cube about its centre
-        used_axes = [set() for _ in range(self.morph.n)]
+        used_axes: list[set[int]] = [set() for _ in range(self.morph.n)]
         for i, j, axis in self.bonds:
             used_axes[i].add(int(axis))
             used_axes[j].add(int(axis))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 from collections.abc import Collection, Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -43,7 +43,7 @@ class SearchSpace:
     def contains(self, theta: np.ndarray) -> np.ndarray:
         """(P,) bool: which rows of (P, n_params) `theta` lie in the box."""
         theta = np.atleast_2d(theta)
-        return ((theta >= self.lower) & (theta <= self.upper)).all(axis=1)
+        return cast(np.ndarray, ((theta >= self.lower) & (theta <= self.upper)).all(axis=1))  # axis=: an array
 
 
 WEIGHT_BOX = 10.0  # the networks' search box: weights and biases on [-10, 10] x init_range (the engine's evolved ones reach 5.1)
@@ -205,7 +205,7 @@ BUILTIN = {
 }
 
 
-def resolve(path: str, allowed: Collection[str] | None = None) -> type:
+def resolve(path: str, allowed: Collection[str] | None = None) -> type[Controller]:
     """The Controller subclass that `path` ("package.module.Class") names.
 
     Args:

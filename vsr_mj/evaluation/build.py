@@ -84,7 +84,7 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
     names = [env.evolution, *[v for v in env.validation if v != env.evolution]]
     n_sim = robot.sim.n_sim
     grounds = {name: ground for name in names}
-    gravity = {}
+    gravity: dict[str, np.ndarray] = {}
     for name in names:
         if name in checked.terrains and name != env.evolution:  # a validation terrain, in the evolution's gravity
             grounds[name] = ground_of(checked.terrains[name], f"env.terrains.{name}")

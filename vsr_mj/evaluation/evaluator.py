@@ -146,6 +146,7 @@ class Evaluator:
         step_ids = None  # None: all P, without an id list per call
         compiled = rollout.policy_args(policy) if self._runner is not None and com is None and rec is None else None
         if compiled is not None:  # the same steps as the loop below, compiled
+            assert self._runner is not None  # compiled is None without a runner
             models = self._runner.models(P) if group is None else [group.models[b] for b in sim.body[:P]]
             stopped = self._runner.evaluate(P, dg, compiled, models)
             warned = stopped < self.n_sim

@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 
@@ -270,7 +271,9 @@ def bond_matrices(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:
     for t in tendons:  # a family's tendons share one value
         stiff[t.family], damp[t.family] = t.stiffness_n_m, t.damping_n_s_m
     unit = {f: _family_stiffness(f, h, physics.side_m) for f in stiff}
-    return sum(v * unit[f] for f, v in stiff.items()), sum(v * unit[f] for f, v in damp.items())
+    stiffness = cast(np.ndarray, sum(v * unit[f] for f, v in stiff.items()))  # sum() of arrays: an array
+    damping = cast(np.ndarray, sum(v * unit[f] for f, v in damp.items()))
+    return stiffness, damping
 
 
 def beam_coefficients(physics: PhysicsConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,7 @@ schedule means the same at any timestep.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -63,7 +63,7 @@ def gravity_schedule(terms: Sequence[Mapping[str, Any]], n_sim: int, norm: float
 
 
 def scenario(
-    scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8, terrains: Mapping[str, Any] = (), checked: bool = False
+    scenarios: Mapping[str, Any], name: str, n_sim: int, norm: float = 9.8, terrains: Collection[str] = (), checked: bool = False
 ) -> np.ndarray:
     """Look up scenario `name` in the `scenarios` config and return its (n_sim, 3) schedule.
 

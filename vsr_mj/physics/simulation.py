@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import re
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -53,7 +54,7 @@ class WarningLog:
     repeats each kind had since and starts counting anew.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.counts: dict[str, int] = {}
         self.first: dict[str, str] = {}
 
@@ -372,7 +373,7 @@ class Simulation:
         mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
         self._depth_sides_P = self._depth_sides[:P]  # what a command writes, the floor rule reads
         others = self._force[:P] if self.kernel else self.external[:P]  # what the floor rule adds to
-        self._before_args = (
+        self._before_args: tuple[Any, ...] = (  # the terrain's arguments may follow
             q, v, *cols, r.body_ids, self._depth_sides_P, others, self._mass,
             self._floor_k, self._floor_c, self._mu_d, self.timestep_s, mode, normal, held, self._xfrc[:P],
         )  # fmt: skip

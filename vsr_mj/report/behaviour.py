@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +32,7 @@ def embed(descriptors: np.ndarray, seed: int = 0) -> np.ndarray:
     if len(d) <= 1:
         return np.zeros((len(d), 2))
     params = inspect.signature(MDS).parameters
-    kw = dict(n_components=2, random_state=seed, n_init=4, max_iter=300)
+    kw: dict[str, Any] = dict(n_components=2, random_state=seed, n_init=4, max_iter=300)
     if "metric_mds" in params:  # scikit-learn >= 1.8 names metric MDS so
         kw.update(metric_mds=True, init="random")
     else:
@@ -38,7 +40,7 @@ def embed(descriptors: np.ndarray, seed: int = 0) -> np.ndarray:
     return MDS(**kw).fit_transform(d)
 
 
-def spread(descriptors: np.ndarray, labels: list) -> dict:
+def spread(descriptors: np.ndarray, labels: Sequence[str] | np.ndarray) -> dict:
     """Mean pairwise distance within each label's cloud, and the distance between cloud centres.
 
     Args:
@@ -102,7 +104,7 @@ def behaviour_panels(runs: list, env: str, measures_of) -> list[Panel]:
     for morph in order({r.morph for r in sel}, MORPHS):
         mine = [r for r in sel if r.morph == morph]
         for m in measures_of(sel):
-            key = (lambda r: f"com_{r.evolution}") if m == "fitness" else (lambda r, m=m: f"com_{m}")
+            key: Callable[..., str] = (lambda r: f"com_{r.evolution}") if m == "fitness" else (lambda r, m=m: f"com_{m}")
             if not any(key(r) in r.trajectories for r in mine):
                 continue
             ctrls = order({r.controller for r in mine}, CONTROLLERS)

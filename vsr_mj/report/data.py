@@ -29,7 +29,9 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -135,6 +137,7 @@ def resimulate(runs: list[Run], overrides=()) -> list[str]:
         theta = np.array([r.theta for r in mine], dtype=np.float64)
         for scenario in [parts.evolution, *parts.validation]:
             got = parts.evaluator_for(scenario).evaluate(theta, parts.gravity[scenario], record_com=True)
+            assert got.com is not None  # recorded, as asked
             for i, r in enumerate(mine):
                 r.trajectories[f"com_{scenario}"] = got.com[i]
                 want = r.fitness if scenario == parts.evolution else r.validation.get(scenario, math.nan)
@@ -144,7 +147,7 @@ def resimulate(runs: list[Run], overrides=()) -> list[str]:
     return wrong
 
 
-def loo_accuracy(desc: np.ndarray, labels: list) -> float:
+def loo_accuracy(desc: np.ndarray, labels: Sequence[str] | np.ndarray) -> float:
     """Leave-one-out 1-nearest-neighbour accuracy of `labels` from the (N, D) descriptors (nan below 2 per label)."""
     labels = np.asarray(labels)
     if len(labels) < 4 or min(np.sum(labels == c) for c in set(labels.tolist())) < 2 or len(set(labels.tolist())) < 2:
@@ -188,7 +191,7 @@ def _ms(mean: float, sd: float, digits: int = 1) -> str:
     return f"{mean:.{digits}f} ± {sd:.{digits}f}" if np.isfinite(sd) else f"{mean:.{digits}f}"
 
 
-def _ref(ref: list[dict], source: str, env: str, measure: str, morph: str, controller: str) -> dict | None:
+def _ref(ref: list[dict], source: str, env: str, measure: str | None, morph: str, controller: str) -> dict | None:
     for r in ref:
         if (
             r["source"].startswith(source)
@@ -401,7 +404,7 @@ def generate(data: Path, study: str, physics: str | None, images: Path, override
         p.unlink()  # PNGs only in the docs
     n_cells = {(r.env, r.morph, r.controller) for r in runs}
     core_h = sum(float(r["wall_s"]) for r in rows) / 3600
-    costs = {}
+    costs: dict[tuple[str, str, str], list[float]] = {}
     for r in rows:
         costs.setdefault((r["env"], r["morph"], r["controller"]), []).append(float(r["wall_s"]))
     rq1_text, rq1_rows = rq1(runs, ref)
@@ -506,8 +509,8 @@ def repro_small(runs: list[Run], rows: list[dict]) -> tuple[str, float]:
             vals = {}
             for c in CONTROLLERS:
                 mine = [r for r in runs if (r.env, r.morph, r.controller) == (env, morph, c) and r.seed < SMALL["seeds"] and r.history]
-                mine = [r for r in mine if len(r.history) > SMALL["n_gen"]]
-                vals[c] = [r.history[SMALL["n_gen"]]["best_fitness_mm"] for r in mine]
+                mine = [r for r in mine if len(cast(list, r.history)) > SMALL["n_gen"]]  # r.history set: kept above
+                vals[c] = [cast(list, r.history)[SMALL["n_gen"]]["best_fitness_mm"] for r in mine]
                 cost += [wall[env, morph, c, r.seed] * SMALL["n_gen"] / 200 for r in mine]
             if any(vals.values()):
                 cells += 1

@@ -121,7 +121,8 @@ def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], S
 
 def _write_files(sweep_dir: Path, sweep: Sweep, out: Path) -> dict[str, Path]:
     """Every file of the report of `sweep` into `out`; {file name: path}, report.md last."""
-    files, tables = {}, []
+    files: dict[str, Path] = {}
+    tables: list[GroupTables] = []
     grouped = groups(sweep.runs)
     for g in grouped:
         suffix = f"_{g.name}" if len(grouped) > 1 else ""
@@ -168,8 +169,8 @@ def _write_group(runs: list, out: Path, suffix: str, files: dict) -> GroupTables
             files[p.name] = p
     behaviour_rows = []
     for env, panels in panels_of.items():
-        for p in panels:
-            behaviour_rows.append({"env": env, "morph": p.morph, "scenario": p.scenario, "measure": p.measure, **p.spread})
+        for panel in panels:  # not `p`, the figures' paths above
+            behaviour_rows.append({"env": env, "morph": panel.morph, "scenario": panel.scenario, "measure": panel.measure, **panel.spread})
     head = ("env", "morph", "scenario", "measure")
     cols = sorted({k for r in behaviour_rows for k in r}, key=lambda k: (head.index(k) if k in head else len(head), k))
     # non-finite: empty

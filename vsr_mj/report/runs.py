@@ -34,6 +34,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -146,7 +147,7 @@ def load(folder: Path) -> Sweep:
 
 def flatten(d: dict, prefix: str = "") -> dict:
     """A nested dict as {dotted key: leaf}; lists and empty dicts are leaves."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in d.items():
         if isinstance(v, dict) and v:
             out |= flatten(v, f"{prefix}{k}.")
@@ -178,7 +179,7 @@ def split_keys(runs: list) -> tuple[list[str], dict[str, list]]:
                 keys.append(k)
             continue
         scope = (lambda r: (r.env, r.morph, r.controller)) if top == "controller" else (lambda r: (r.env, r.morph))
-        values = {}
+        values: dict[tuple[str, ...], set[str]] = {}
         for r in runs:
             values.setdefault(scope(r), set()).add(_key_of(r.config.get(k, ABSENT)))
         if mixed := ["/".join(c) for c, v in values.items() if len(v) > 1]:
@@ -190,7 +191,8 @@ def split_keys(runs: list) -> tuple[list[str], dict[str, list]]:
 def dedupe(runs: list) -> tuple[list, list]:
     """(kept, duplicates) of the runs of one group: the first run (path order) per cell and seed, and
     (kept run, other run) for every other run with the same cell and seed."""
-    first, kept, dups = {}, [], []
+    first: dict[tuple, Run] = {}
+    kept, dups = [], []
     for r in runs:
         cell = (r.env, r.morph, r.controller, r.seed)
         if cell in first:
@@ -205,7 +207,7 @@ def groups(runs: list) -> list[Group]:
     """`runs` in groups (the rule of the module docstring), in path order of their first run; one
     empty group when there are no runs."""
     keys, _ = split_keys(runs)
-    by = {}
+    by: dict[tuple[str, ...], list[Run]] = {}
     for r in sorted(runs, key=lambda r: r.path):
         by.setdefault(tuple(_key_of(r.config.get(k, ABSENT)) for k in keys), []).append(r)
     out = []
@@ -238,7 +240,8 @@ def measured(run: Run, measure: str = "fitness") -> float | None:
 
 def kept_and_diverged(runs: list, measure: str = "fitness") -> tuple[list, list]:
     """(kept, diverged): the runs with a finite `measure` and those left out of it; runs without it in neither."""
-    kept, diverged = [], []
+    kept: list[Run] = []
+    diverged: list[Run] = []
     for r in runs:
         v = measured(r, measure)
         if v is not None:

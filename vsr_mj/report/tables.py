@@ -6,8 +6,10 @@ import dataclasses
 import functools
 import json
 import math
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -146,7 +148,7 @@ _N = ("n (diverged)", lambda cell: f"{cell.n} ({cell.diverged})")
 _RHO = ("rho", lambda cell: "" if cell.rho is None else fmt(cell.rho, 2))
 
 
-def _table_markdown(rows: list[Row], fields: list[tuple[str, object]], empty: str) -> str:
+def _table_markdown(rows: list[Row], fields: list[tuple[str, Callable[[Any], str]]], empty: str) -> str:
     """A Markdown table: the rows' key columns, then per controller the `fields` (label, text(cell)), then p."""
     if not rows:
         return f"_{empty}_\n"

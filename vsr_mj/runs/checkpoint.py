@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -52,7 +52,7 @@ class Checkpoint:
             CHECKPOINT_VERSION,
             fingerprint,
             generation,
-            rng.bit_generator.state,
+            cast(dict, rng.bit_generator.state),  # a dict (typed Mapping); the field's type is read back as "dict"
             pop.theta,
             pop.fitness,
             pop.age,

@@ -8,7 +8,7 @@ import logging
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from hydra.experimental.callback import Callback
@@ -26,7 +26,7 @@ _FULL = "the disk is full (or the quota is used up): free some space, then {agai
 RESUME = "run the same command with resume=true"  # what a run or sweep does after a full disk
 AGAIN = "run the same command again"  # render, report, export: they have no resume
 _DENIED = "vsr_mj cannot write there: choose another folder (hydra.run.dir, hydra.sweep.dir, --out) or change its permissions"
-OS_HINTS = {  # what to do about an operating-system error, by errno
+OS_HINTS: dict[int | None, str] = {  # what to do about an operating-system error, by errno (None: none)
     errno.ENOSPC: _FULL,
     errno.EDQUOT: _FULL,
     errno.EACCES: _DENIED,
@@ -105,7 +105,7 @@ def user_errors(prog: str, interrupted: str = "interrupted (Ctrl-C)"):
         raise SystemExit(EXIT_INTERRUPTED) from None
 
 
-def _caused_by_interrupt(e: BaseException) -> bool:
+def _caused_by_interrupt(e: BaseException | None) -> bool:
     seen = set()
     while e is not None and id(e) not in seen:
         if isinstance(e, KeyboardInterrupt):
@@ -277,6 +277,6 @@ def _with_searchpath(overrides: list[str], path: str) -> list[str]:
     for i, o in enumerate(overrides):
         parsed = parser.parse_override(o)
         if parsed.get_key_element() == "hydra.searchpath" and isinstance(parsed.value(), list):
-            rest = [str(p) for p in parsed.value()]
+            rest = [str(p) for p in cast(list, parsed.value())]  # a list: checked just above
             return [*overrides[:i], f"hydra.searchpath=[{','.join(map(quoted, [path, *rest]))}]", *overrides[i + 1 :]]
     return [*overrides, f"hydra.searchpath=[{quoted(path)}]"]

@@ -171,7 +171,8 @@ class Processes(Launcher):
             log.info("\t#%d : %s", j.num, " ".join(filter_overrides(j.overrides)))
         stop: list[int] = []
         handlers = {s: signal.signal(s, lambda signum, frame: stop.append(signum)) for s in (signal.SIGTERM, signal.SIGINT)}
-        pending, running, codes = collections.deque(jobs), [], {}
+        running: list[Job] = []  # started jobs: each has its process
+        pending, codes = collections.deque(jobs), {}
         try:
             while (pending or running) and not stop:
                 while pending and len(running) < n and not stop:
@@ -180,6 +181,7 @@ class Processes(Launcher):
                     _start(j, cmd, env)
                     running.append(j)
                 for j in list(running):
+                    assert j.process is not None  # started
                     if j.process.poll() is not None:
                         _join(j)
                         codes[j.num] = j.process.returncode
@@ -204,9 +206,11 @@ class Processes(Launcher):
     def _stop(self, sweep_dir: Path, running: list[Job], pending: collections.deque, codes: dict, sig: signal.Signals) -> None:
         """SIGTERM to every running job (SIGKILL after `grace_s`); list what did not finish; exit 128 + sig."""
         for j in running:
+            assert j.process is not None  # started
             j.process.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + self.grace_s
         for j in running:
+            assert j.process is not None  # started
             try:
                 j.process.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

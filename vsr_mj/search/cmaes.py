@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
+from typing import Any, cast
 
 import numpy as np
 
@@ -67,7 +68,7 @@ class CMAES:
         self.space, self.random, self.evaluate = space, random, evaluate
         self.evaluations = self.simulations = 0
         self.state: dict = {}  # checkpoint.json's `optimiser`
-        self._es = None
+        self._es: Any = None  # the cma.CMAEvolutionStrategy (cma has no type information)
         self._last = None  # the last generation's sample (genotype units)
 
     # theta = scale * y: cma works on y, where every parameter's typical step is 1
@@ -126,7 +127,7 @@ class CMAES:
         nxt = Population(all_theta[keep], all_fit[keep], all_age[keep])
         return nxt, self._stats(generation, nxt, fitness, int(np.sum(diverged)))
 
-    def best(self, pop: Population, rng: np.random.Generator) -> int:
+    def best(self, pop: Population, rng: np.random.Generator | None) -> int:
         """The archive's fittest (its first: the archive is sorted)."""
         return int(np.argsort(-pop.fitness, kind="stable")[0])
 
@@ -173,7 +174,7 @@ class CMAES:
         for row in L:
             y = np.array(es.ask())
             es.tell(list(y), row.tolist())
-        if generation and _digest(y, es) != state["last"]:
+        if generation and _digest(cast(np.ndarray, y), es) != state["last"]:  # generation > 0: L has rows, y is set
             mine = importlib.metadata.version("cma")
             raise bad(f"replaying it does not give the recorded sample (written with cma {state['cma']}, this is cma {mine})")
         self._es, self.state = es, {**state, "losses": L.tolist(), "y0": y0.tolist()}

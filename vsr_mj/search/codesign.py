@@ -29,6 +29,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -70,7 +71,7 @@ def fixed_config(cfg, voxels, name: str | None = None):
     The result builds with `vsr_mj.evaluation.build.build` like any morphology of one's own (the
     morphology keeps the run's `morph.name`).
     """
-    d = OmegaConf.to_container(cfg, resolve=True)
+    d = cast(dict, OmegaConf.to_container(cfg, resolve=True))  # a DictConfig's container is a dict
     d["morph"] = {"name": name or cfg.morph.name, "voxels": np.asarray(voxels, dtype=np.int64).tolist()}
     return OmegaConf.merge(OmegaConf.structured(config.MainConfig), d)
 

@@ -13,10 +13,13 @@ and its controller's together), and `vsr_mj.main` runs either the same way. Both
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from vsr_mj.config import Checked
 from vsr_mj.evaluation.build import Parts, build
+from vsr_mj.evaluation.evaluator import Evaluator
 from vsr_mj.search.codesign import CodesignProblem, is_codesign
 
 
@@ -45,10 +48,10 @@ class ControllerSearch:
 
     @property
     def nthread(self) -> int:
-        return self.parts.evaluator.nthread
+        return cast(Evaluator, self.parts.evaluator).nthread  # search() builds the parts with one
 
     def fitness(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ev = self.parts.evaluator.evaluate(theta, self._gravity)
+        ev = cast(Evaluator, self.parts.evaluator).evaluate(theta, self._gravity)
         return ev.fitness_mm, ev.diverged
 
     def fixed(self, theta: np.ndarray, cfg):

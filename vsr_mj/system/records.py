@@ -26,7 +26,7 @@ import stat
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -82,7 +82,7 @@ def fingerprint(config: dict | DictConfig, drop: tuple[str, ...] = ()) -> dict:
         drop: more dotted keys to leave out.
     """
     if isinstance(config, DictConfig):
-        config = OmegaConf.to_container(config, resolve=True)
+        config = cast(dict, OmegaConf.to_container(config, resolve=True))
     d = json.loads(json.dumps(config))  # a deep copy
     legacy = []
     for key, value in LEGACY.items():
@@ -286,7 +286,7 @@ def refuse_interpolations(path: Path, obj: Any, where: str = "") -> None:
 _FAST = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where PyYAML has it: a large record in bounded time
 
 
-class _RecordLoader(_FAST):
+class _RecordLoader(_FAST):  # type: ignore[misc, valid-type]  # a base picked at run time (C or Python loader)
     """YAML read as OmegaConf reads it (its float forms, no timestamps, duplicate keys refused),
     into plain values: no OmegaConf node per entry (a 100,000-entry list took seconds each way)."""
 
@@ -386,7 +386,7 @@ def read_history(path: Path) -> list[dict]:
 def write_npz(path: Path, **arrays: np.ndarray) -> Path:
     """Plain numeric arrays in an .npz (no object arrays, so no pickles)."""
     buf = io.BytesIO()
-    clean = {}
+    clean: dict[str, Any] = {}  # Any: np.savez's stubs would match an ndarray to its allow_pickle keyword
     for k, v in arrays.items():
         v = np.asarray(v)
         if v.dtype == object:
@@ -510,7 +510,7 @@ def _check_distance(path: Path, key: str, v) -> None:
         raise RecordError(f"{path}: field {key}: must be a distance of at most {MAX_DISTANCE_MM:g} mm or null, got {v!r}")
 
 
-_KINDS = {
+_KINDS: dict[str, type | tuple[type, ...]] = {
     "str": str,
     "int": int,
     "float | None": (int, float, type(None)),

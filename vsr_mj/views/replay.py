@@ -12,7 +12,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from vsr_mj.config import ConfigError, MainConfig, check_name
 from vsr_mj.controllers import InvalidParameters
-from vsr_mj.evaluation.build import build
+from vsr_mj.evaluation.build import Parts, build
 from vsr_mj.system import records
 
 REPLAY_MEMORY = 8 * 2**30  # bytes a replay may record (positions of every step)
@@ -36,7 +36,7 @@ class Replay:
 
     run_dir: Path
     scenario: str
-    parts: object
+    parts: Parts
     fitness_mm: float
     com: np.ndarray
     qpos: np.ndarray
@@ -103,6 +103,7 @@ def replay(run_dir: Path, scenario: str | None = None, allowed_controllers: Coll
         raise ConfigError(f"--scenario: {scenario!r} is not a scenario of this run ({', '.join(parts.gravity)})")
     g = parts.gravity[scenario]
     ev = parts.evaluator_for(scenario).evaluate(theta, g, record_com=True, record_voxels=True)
+    assert ev.com is not None and ev.voxels is not None  # both recorded, as asked
     dt = parts.robot.control_period_s
     return Replay(run_dir, scenario, parts, float(ev.fitness_mm[0]), ev.com[0], ev.voxels["qpos"][0], ev.voxels["sides"][0], g, dt)
 
