@@ -191,3 +191,9 @@ def test_no_dead_code():
         text=True,
     )
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_types_check():
+    """mypy finds no type error in the package (its settings: pyproject.toml's [tool.mypy])."""
+    res = subprocess.run([sys.executable, "-m", "mypy", "vsr_mj"], cwd=PACKAGE.parent, capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
