@@ -22,11 +22,11 @@ k g g^T to the bond's 6x6 stiffness, g = (n, r x n), r its site on the far voxel
 - `bond_layout: beam13`: the `beam` without its edge tendons (13 per bond): the face and space
   diagonals and the axis tendon solve stretch, shear and torsion exactly at the offset h
   (0.54 s0) where the axis tendon keeps 0.05 E s0; bending is then 87 % of `beam`'s (83 % of the
-  beam's), which no h fixes with these families (its speed and parity: benchmarks/README.md,
-  "Physics levers").
+  beam's), which no h fixes with these families (its speed and parity:
+  docs/benchmarks-history.md, "Physics levers").
 - `bond_layout: x8`: h = s0/2, the 8 face diagonals alone at 45 degrees, k = E s0/4 each:
   stretch and the cantilever compliance (tip deflection under a tip load) exactly, shear 50 %,
-  bending 75 %, torsion 5x (legs and overhangs sway too easily: benchmarks/README.md, "Physics levers").
+  bending 75 %, torsion 5x (legs and overhangs sway too easily: docs/benchmarks-history.md, "Physics levers").
 - `bond_layout: kernel` (default): no tendons. Each bond is Voxelyze's beam itself (`beam_coefficients`),
   its forces and moments computed each MuJoCo step by `kernels.beam` from the two voxels' poses
   and velocities and applied at their centres, damped mode by mode as Voxelyze damps (forces

@@ -240,6 +240,24 @@ def _check_depth(path: Path, obj: Any) -> Any:
     return obj
 
 
+MAX_CONFIG_VALUES = 20_000  # a recorded config's values: the largest vsr_mj writes (512 voxels' coordinates) has ~2,000
+
+
+def check_config_size(path: Path, config: Any, key: str = "config") -> None:
+    """A recorded config holds at most MAX_CONFIG_VALUES values, or RecordError naming `key`: it
+    becomes an OmegaConf tree node by node (render, `export run=`, `from_run`), whose time grows with it."""
+    stack, n = [config], 0
+    while stack:
+        v = stack.pop()
+        n += 1
+        if n > MAX_CONFIG_VALUES:
+            raise RecordError(f"{path}: field {key}: more than {MAX_CONFIG_VALUES} values (no config vsr_mj writes has as many)")
+        if isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
+
+
 def read_json(path: Path, limit: int = MAX_TEXT_BYTES) -> Any:
     """A JSON record: no NaN, Infinity or overflowing numbers (records hold them as null), limits as `read_bytes`."""
     path = Path(path)
@@ -457,6 +475,7 @@ class Best:
     def read(cls, path: Path) -> Best:
         best = _read_record(cls, path, "a best-individual record")
         _check_distance(path, "fitness_mm", best.fitness_mm)
+        check_config_size(path, best.config)  # bounded size, bounded time
         refuse_interpolations(path, best.config, "config")  # it rebuilds the world: values only
         return best
 
