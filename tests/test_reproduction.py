@@ -26,11 +26,20 @@ def test_the_committed_docs_are_what_the_data_gives_and_every_best_comes_back_bi
 
 
 def _copy(tmp_path: Path) -> tuple[Path, list[str]]:
-    """docs/data's study files and reference, and docs with the generated blocks, in tmp_path."""
+    """docs/data's reference and the study's seed-0 rows (one per cell: the error paths need no more, and
+    re-simulating every row is the committed docs' test's job), and docs with the generated blocks, in tmp_path."""
     data = tmp_path / "data"
     data.mkdir()
-    for name in ("paper.csv", "paper_curves.csv", report_data.REFERENCE):
-        shutil.copy(DATA / name, data / name)
+    shutil.copy(DATA / report_data.REFERENCE, data / report_data.REFERENCE)
+    for name in ("paper.csv", "paper_curves.csv"):
+        with open(DATA / name, newline="") as f:
+            reader = csv.DictReader(f)
+            rows = [r for r in reader if r["seed"] == "0"]
+            fields = reader.fieldnames
+        with open(data / name, "w", newline="") as f:
+            w = csv.DictWriter(f, fields)
+            w.writeheader()
+            w.writerows(rows)
     block = f"{report_data.begin('paper')}\n{report_data.end('paper')}\n"
     (tmp_path / "reproduction.md").write_text("# r\n\n" + block)
     (tmp_path / "README.md").write_text("# readme\n\n" + block)
