@@ -1,4 +1,4 @@
-"""Evolved bodies against the fixed worm, biped and tripod at the same number of evaluations (issue 25).
+"""Evolved bodies against the fixed worm, biped and tripod at the same number of evaluations.
 
     python -m vsr_mj.main experiment=codesign                      # 20 runs into multirun/codesign
     python -m vsr_mj.report multirun/codesign                      # its runs.csv (with each best's body)

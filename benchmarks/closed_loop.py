@@ -8,7 +8,7 @@ project's own evaluator at the reference's set-up (gravity 9.81 m/s^2, even surf
 1 mm for the sinusoid) and any overrides (e.g. `physics.bond_layout=beam`). Printed per morph ×
 controller: the engine's and vsr_mj's mean distance (mm), the median ratio vsr_mj / engine, the
 share of rows with the same sign, and the Spearman correlation of the distances (over 5 rows it
-says little; the engines' own spread is in the reference's README). Targets (issue 22): sensing
+says little; the engines' own spread is in the reference's README). Targets: sensing
 worm median ratio >= 0.5, biped >= 0.25, >= 80 % forward; non-sensing 0.5-2x, all forward. The
 engine's update order (`physics.command_acts=next_step`, the default) is what makes the sensing
 bests transfer: `physics.command_acts=same_step` measures the order before it.

@@ -1,4 +1,4 @@
-"""The cost of a generation of different bodies against one of a single body (issue 25).
+"""The cost of a generation of different bodies against one of a single body.
 
     python -m benchmarks.codesign [--encoding direct] [--grid 5x1x4] [--controller nonsensing] [--pop 31] [--sim fast]
     python -m benchmarks.codesign --checkpoint RUN/checkpoint.json   # a co-design run's population
@@ -18,7 +18,7 @@ mixed generation's; a large body costs less per voxel-step than a small one, so 
 reference is the harder where it is large, as the CPPN's full grid). Throughput is µs per
 voxel-step: the wall time over sum(voxels) x n_sim of the simulated individuals, on `--nthread`
 Batch threads; a cached generation is timed `--repeat` times and the least kept. The ratio
-mixed (cached) / single is what issue 25 asks to keep within 1.5.
+mixed (cached) / single is the ratio to keep within 1.5.
 
 With `--generations G`, AFPO (`ea.n_pop` = `--pop` - 1) also evolves the random genomes for G
 generations, and the row "AFPO generations 1..G" is the throughput of what those generations

@@ -1,4 +1,4 @@
-"""Would one Batch of padded models serve a generation of different bodies bit for bit? (issue 25)
+"""Would one Batch of padded models serve a generation of different bodies bit for bit?
 
     python -m benchmarks.padding [--bodies 40] [--pad 20] [--controller nonsensing] [--seed 0]
 
