@@ -68,7 +68,7 @@ def beam_step(robot: Robot):
     t = robot.tables
     args = (robot.qpos_adr, robot.dof_adr, robot.body_ids, t.bonds, t.n_bonds, np.zeros(1, dtype=np.int64))
     rest, rate, zero, force = np.full((1, nb), robot.s0), np.zeros((1, nb)), np.zeros((1, n, 3)), np.zeros((1, n, 3))
-    world, small = Simulation(robot, 1, 1)._world, np.ones((1, nb), dtype=np.int8)
+    world, small = Simulation(robot, 1, 1).bonds.world, np.ones((1, nb), dtype=np.int8)
 
     def before(d: mujoco.MjData) -> None:
         kernels.beam(

@@ -107,7 +107,7 @@ def supported(evaluator) -> str | None:
     sinusoid and network); any other takes the stepwise path, evaluation by evaluation.
     """
     r = evaluator.robot
-    if not r.kernel:
+    if not evaluator.simulation.bonds.compiled:
         return "tendon bonds (physics.bond_layout is not kernel)"
     if r.physics.floor != "centre":
         return "MuJoCo's floor contact (physics.floor: mujoco)"
@@ -132,7 +132,7 @@ class Runner:
         self._floor = (
             sim._floor_k, sim._floor_c, sim._mu_s, sim._mu_d, sim.timestep_s, depth, self._heights, self._terrain, sim._gravity,
         )  # fmt: skip
-        self._order = (sim._next_step, sim._rate, sim._inv_period, sim.substeps, evaluator.n_sim)
+        self._order = (sim._next_step, sim.strain_rate, sim._inv_period, sim.substeps, evaluator.n_sim)
         self._no_dg = np.zeros((0, 3))
         self._models = None  # copies of the Batch's per-simulation models, written into at each evaluation
 
@@ -157,7 +157,7 @@ class Runner:
             MJ_STEP, model_addr, self.data.addresses, self._sizes,
             np.ascontiguousarray(r.qpos_adr), np.ascontiguousarray(r.dof_adr), np.ascontiguousarray(r.body_ids),
             sim._pos_cols, sim._vel_cols, sim._mass, t.bonds, t.n_bonds, t.cols_i, t.cols_j, t.incident, t.inv_degree,
-            np.ascontiguousarray(sim.body[:P]), t.rest, r.beam_k, r.beam_c, sim._world, r.s0,
+            np.ascontiguousarray(sim.body[:P]), t.rest, r.beam_k, r.beam_c, sim.bonds.world, r.s0,
             *self._floor, *self._order, kind, *arrays, *scalars, ev._lo, ev._hi,
             self._no_dg if dg is None else np.ascontiguousarray(dg), self._stopped,
         )  # fmt: skip

@@ -18,8 +18,9 @@ a bond is its tendon form). Done here, every MuJoCo step:
   rest lengths, the damper's rest-length term, the floor depth) starts at step k+1, as in
   Voxelyze, whose step computes the bond forces before its controller runs.
 
-The controls are the bonds' rest distances (kernel) or the tendons' rest lengths, written into the
-Batch's per-simulation `tendon_lengthspring` (the tendons are springs); the model has no actuators.
+The controls are the bonds' rest distances (beams) or the tendons' rest lengths (the Batch's
+per-simulation `tendon_lengthspring`); the model has no actuators. The two forms are one interface,
+`vsr_mj.physics.bond_forms`, which this class calls at the same points of its step whatever the form.
 
 One `Simulation` owns one `mujoco.batch.Batch`; everything that steps a robot (the evaluator,
 the gym, the tests, the benchmarks) steps it through this class, so the physics is the same
@@ -40,8 +41,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from vsr_mj.physics import bond_forms, kernels
 from vsr_mj.physics import group as group_
-from vsr_mj.physics import kernels
 
 log = logging.getLogger(__name__)
 
@@ -108,9 +109,7 @@ class Simulation:
         self.batch = mjbatch.Batch(robot.model, self.nsim, int(nthread))
         b = self.batch
         self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
-        self.kernel = robot.kernel  # bonds by `kernels.beam` (no tendons)
         nc = robot.n_controls
-        self._spring = b.expand("tendon_lengthspring") if not self.kernel else np.empty((self.nsim, 0, 2))  # (nsim, ntendon, 2), live
         self.lengths = np.empty((self.nsim, nc))
         self._xfrc = b.bind("xfrc_applied")
         self._warning = b.warning  # (nsim, nwarning, 2) live: MuJoCo's warning counters
@@ -132,31 +131,14 @@ class Simulation:
         self._depth_sides = np.full((self.nsim, n), robot.s0)
         self._rest = np.empty((self.nsim, nu))
         self._prev_rest = np.empty((self.nsim, nu))
-        self._rate = phys.bond_damper == "strain_rate"
+        self.strain_rate = phys.bond_damper == "strain_rate"
         # `next_step`: the sides of `set_sides`, held here until the step they were set for ends
         self._next_step = phys.command_acts == "next_step"
         self._queued = np.full((self.nsim, n), robot.s0)
         self._is_queued = False
-        # The rest length's rate is spread over a control period, so the kick c * delta(rest)
-        # is the same at any number of substeps.
-        m = robot.model  # tau_t = c_t / k_t of each tendon, read from the model
-        tau = m.tendon_damping / m.tendon_stiffness if not self.kernel else np.zeros(nc)
-        self._rate_gain = np.ascontiguousarray(tau / robot.control_period_s)
-        self._rest_pending = False  # the springs still hold a rest-rate term that has had its step
-        # Kernel bonds: the rest distance's rate (m/s) during the control period after a change,
-        # and the voxels' forces besides the floor's (external + bonds).
-        self._beam_rate = np.zeros((self.nsim, nc))
-        # Kernel bonds: each bond's frame (1: small-angle, `kernels.bond_frame_switch`), and the
-        # world's damping, (c_g, beta, dt, I, switching) (`kernels.beam`; I as MuJoCo has it,
-        # to its 6 digits, so that a spin keeps exactly 1 - beta dt per step).
-        self._small = np.ones((self.nsim, nc), dtype=np.int8)
-        inertia = float(robot.model.body_inertia[robot.body_ids[0], 0])
-        self._world = np.array(
-            [p.global_damping_n_s_m, p.angular_damping_per_s, robot.model.opt.timestep, inertia, phys.bond_frame == "switching"],
-            dtype=np.float64,
-        )
+        self._rest_pending = False  # the controls still hold a rest-rate term that has had its step
         self._inv_period = 1.0 / robot.control_period_s
-        self._force = np.zeros((self.nsim, robot.n, 3))
+        self.bonds = bond_forms.form(self, robot)  # the bonds' form: beams or tendons
         self.terrain = robot.terrain if self.floor else None  # with `floor: mujoco` the height field collides
         self._unit_normal = np.zeros((self.nsim, n, 3))
         self._gravity = np.array(robot.model.opt.gravity)
@@ -201,10 +183,7 @@ class Simulation:
         self._prev_rest[ids, :nc] = rest
         self._rest[ids, :nc] = rest
         self.lengths[ids, :nc] = rest
-        if not self.kernel:
-            self._spring[ids] = rest[:, :, None]
-        self._beam_rate[ids] = 0.0
-        self._small[ids] = 1
+        self.bonds.restart(ids, rest)
         self._depth_sides[ids] = r.s0
         self._queued[ids] = r.s0
 
@@ -225,10 +204,7 @@ class Simulation:
 
     def _command(self, sides: np.ndarray) -> None:
         """Sides (P, n) into the controls from the next step on: rest lengths, their rate, the floor depth."""
-        if self.kernel:
-            kernels.beam_drive(sides, *self._beam_drive_args)
-        else:
-            kernels.drive(sides, *self._drive_args)
+        self.bonds.command(sides)
         self._rest_pending = False
         if self._depth == "commanded":
             self._depth_sides_P[:] = sides
@@ -308,18 +284,12 @@ class Simulation:
             ids = self._all
         failed: dict[int, str] = {}
         if self._rest_pending:  # sides held since the last step: the rest-rate term is over
-            if self.kernel:
-                self._beam_rate[:P] = 0.0
-            else:
-                self._push(P)
+            self.bonds.release(P)
             self._rest_pending = False
         for _ in range(self.substeps):
-            if self.kernel:  # the bonds' forces at the centres (with `external`), their moments
-                kernels.beam(*self._beam_args)
+            self.bonds.before_step(P)  # beams: their forces at the centres (with `external`), their moments
             if self.floor:
                 self._floor_before(P)
-            elif not self.kernel:
-                self._xfrc[:P, self.robot.body_ids, :3] = self.external[:P]
             try:
                 b.step(ids, nstep=1)
             except mjbatch.SimulationError as e:
@@ -330,9 +300,8 @@ class Simulation:
                     break
             if self.floor:
                 self._floor_after(P)
-        if self._rate:  # the rest-rate term lasts one control period: sides held still have none
-            if not self.kernel:  # (a kernel bond's rate is zeroed at the next step instead)
-                self.lengths[:P] = self._rest[:P]
+        if self.strain_rate:  # the rest-rate term lasts one control period: sides held still have none
+            self.bonds.after_period(P)
             self._rest_pending = True  # into the springs at the next step, unless a command comes first
         if self._is_queued:  # `next_step`: what was set before this step acts from the next one
             self._command(self._queued[:P])
@@ -359,12 +328,8 @@ class Simulation:
         self.body[:P], self.body[P:] = bodies, 0
         nc = group.tables.width
         if nc > self.lengths.shape[1]:  # more bonds than this robot's: wider control arrays
-            self.lengths, self._rest, self._prev_rest, self._beam_rate = (np.empty((self.nsim, nc)) for _ in range(4))
-            self._small = np.ones((self.nsim, nc), dtype=np.int8)
-
-    def _push(self, P: int) -> None:
-        """The controls into the springs of simulations 0..P-1 (both ends of `springlength`)."""
-        kernels.springs(self.lengths[:P], self._spring[:P])
+            self.lengths, self._rest, self._prev_rest = (np.empty((self.nsim, nc)) for _ in range(3))
+            self.bonds.widen(nc)
 
     def _bind(self, P: int) -> None:
         """The per-step kernels' arguments for simulations 0..P-1, sliced once per `reset`."""
@@ -372,7 +337,7 @@ class Simulation:
         q, v, cols = self.qpos[:P], self.qvel[:P], (self._pos_cols, self._vel_cols)
         mode, normal, held = self._mode[:P], self._normal[:P], self._held[:P]
         self._depth_sides_P = self._depth_sides[:P]  # what a command writes, the floor rule reads
-        others = self._force[:P] if self.kernel else self.external[:P]  # what the floor rule adds to
+        others = self.bonds.bind(P)  # the bonds' arguments; what the floor rule adds to
         self._before_args: tuple[Any, ...] = (  # the terrain's arguments may follow
             q, v, *cols, r.body_ids, self._depth_sides_P, others, self._mass,
             self._floor_k, self._floor_c, self._mu_d, self.timestep_s, mode, normal, held, self._xfrc[:P],
@@ -383,21 +348,6 @@ class Simulation:
         if t is not None:
             self._before_args += (t.heights, t.x0, t.y0, 1.0 / t.dx, 1.0 / t.dy, self._unit_normal[:P])
             self._after_args += (self._gravity, self._mass, self._unit_normal[:P])
-        self._drive_args = (
-            r.index.tendon_i, r.index.tendon_j, r.index.lateral2, self._rate_gain, self._rate,
-            self._rest[:P], self._prev_rest[:P], self.lengths[:P], self._spring[:P],
-        )  # fmt: skip
-        if self.kernel:
-            t, body = self.tables, self.body[:P]
-            self._beam_drive_args = (
-                t.bonds, t.n_bonds, body, self._inv_period, self._rate,
-                self.lengths[:P], self._prev_rest[:P], self._beam_rate[:P],
-            )  # fmt: skip
-            self._beam_args = (
-                q, v, np.ascontiguousarray(r.qpos_adr), np.ascontiguousarray(r.dof_adr), np.ascontiguousarray(r.body_ids),
-                t.bonds, t.n_bonds, body, self.lengths[:P], self._beam_rate[:P], r.beam_k, r.beam_c, self._world,
-                self._small[:P], self.external[:P], self._force[:P], self._xfrc[:P], not self.floor,
-            )  # fmt: skip
 
     def _floor_before(self, P: int) -> None:
         if self._depth == "measured":
