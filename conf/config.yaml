@@ -1,6 +1,6 @@
 # python -m vsr_mj.main [overrides]: one evolutionary run with the paper's parameters.
 defaults:
-  - main_schema           # the typed schema (vsr_mj/config.py): typos and wrong types are errors
+  - main_schema           # the typed schema (vsr_mj/config/schemas.py): typos and wrong types are errors
   - morph: worm           # body: worm, biped, tripod, or your own conf/morph/*.yaml
   - physics: voxelyze     # material and contact parameters (Kriegman's Voxelyze set-up)
   - sim: paper            # timestep, n_sim, substeps, integrator, Batch threads
@@ -13,7 +13,7 @@ defaults:
   - override hydra/help: vsr_mj  # --help: what it does, commands, exit statuses (conf/hydra/help/)
   - override hydra/launcher: processes  # -m: one process per job (a killed job fails alone); joblib, submitit_slurm on request
 
-# Top-level keys, with their defaults in one place (`MainConfig` in vsr_mj/config.py): seed (0,
+# Top-level keys, with their defaults in one place (`MainConfig` in vsr_mj/config/schemas.py): seed (0,
 # seeds the EA's only random generator), resume (false: continue from the checkpoint in
 # hydra.run.dir), quiet (false: no progress bar), record_trajectories (true), render.plot (true:
 # trajectory.png at the end), render.video (false: also video.mp4 and strip.png), render.width,

@@ -1,6 +1,6 @@
 # python -m vsr_mj.export morph=tripod [out=PATH]: write a robot and its arena as MJCF.
 defaults:
-  - export_schema        # the typed schema (vsr_mj/config.py): typos are errors
+  - export_schema        # the typed schema (vsr_mj/config/schemas.py): typos are errors
   - morph: worm          # which body: worm, biped, tripod or your own conf/morph/*.yaml
   - physics: voxelyze    # material and contact parameters
   - sim: paper           # timestep and integrator written into <option>

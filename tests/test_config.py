@@ -1,4 +1,4 @@
-"""vsr_mj/config.py: the schemas, every vocabulary, one error format, and the config checked once at the door."""
+"""vsr_mj/config/: the schemas, every vocabulary, one error format, and the config checked once at the door."""
 
 from __future__ import annotations
 
@@ -85,9 +85,13 @@ def test_a_config_is_checked_once_and_a_checked_one_not_again(monkeypatch):
     """`build` checks a composed config once (each schema once); handed a `Checked`, not at all."""
     calls = []
     validate = config.validate
-    monkeypatch.setattr(
-        config, "validate", lambda cfg, schema, prefix="", skip=(): calls.append(schema) or validate(cfg, schema, prefix, skip)
-    )
+
+    def counted(cfg, schema, prefix="", skip=()):
+        calls.append(schema)
+        return validate(cfg, schema, prefix, skip)
+
+    for where in (config, config.checks, config.schemas):  # every module that calls it by name
+        monkeypatch.setattr(where, "validate", counted)
     cfg = compose_main(["env=hilly", "experiment=smoke"])
     checked = config.check_main(cfg)
     once = {"MainConfig", "PhysicsConfig", "SimConfig", "MorphConfig", "ControllerConfig", "EnvConfig", "EAConfig", "RenderConfig"}

@@ -108,7 +108,10 @@ def _where(module: str) -> str:
 
 
 def test_configuration_imports_nothing_of_the_package():
-    assert [f"{_where('config')}:{line} imports vsr_mj.{t}" for t, line in GRAPH["config"]] == []
+    ground = [m for m in MODULES if m == "config" or m.startswith("config.")]
+    assert len(ground) > 1  # the package and its modules
+    outside = [f"{_where(m)}:{line} imports vsr_mj.{t}" for m in ground for t, line in GRAPH[m] if t not in ground]
+    assert outside == []
 
 
 def test_every_module_has_a_layer_and_imports_none_above_it():

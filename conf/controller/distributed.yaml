@@ -5,7 +5,7 @@
 name: distributed
 cls: vsr_mj.controllers.distributed.Distributed
 # delta_s_m (sides s0 + ds * o, o in [-1, 1]) and frequency_hz (f of the drive): the schema's
-# defaults, 1 mm and 40 Hz (`ControllerConfig` in vsr_mj/config.py), as controller=sensing.
+# defaults, 1 mm and 40 Hz (`ControllerConfig` in vsr_mj/config/schemas.py), as controller=sensing.
 params:
   n_signals: 1     # ns, signals sent across each face (0: every voxel on its own)
   hidden: 5        # h, hidden ReLU units

@@ -1,5 +1,5 @@
 # Gravity schedules: g = (g_x(k), 0, -sqrt(|g|^2 - g_x(k)^2)), with g_x(k) the sum of the terms.
-# Term types (declared in vsr_mj/config.py): constant {value}; sin {amplitude, cycles, phase};
+# Term types (declared in vsr_mj/config/tagged.py): constant {value}; sin {amplitude, cycles, phase};
 # step {at, value, before}; ramp {start, end, from, to}. Times are fractions of the evaluation,
 # `cycles` are periods per evaluation (the paper's f_g = 2 / (dt n_sim) is 2 cycles).
 flat:   [{type: constant, value: 0.0}]                # eq. 5, and the even environment
