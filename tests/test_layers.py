@@ -166,20 +166,19 @@ def test_the_contract_sees_a_function_local_circle(tmp_path, monkeypatch, source
 
 
 def test_the_design_notes_name_every_module():
-    """docs/design.md's code layout names each module where it is (a command package once)."""
+    """docs/design.md's code layout names each module where it is (a package of modules may be named once, by its folder)."""
     text = (PACKAGE.parent / "docs" / "design.md").read_text(encoding="utf-8")
     missing = []
     for module, path in MODULES.items():
         if not module:
             continue
         rel = path.relative_to(PACKAGE.parent).as_posix()
-        first = path.relative_to(PACKAGE).parts[0]
-        if first in ("controllers", "report", "hydra_plugin"):
-            named = f"`vsr_mj/{first}/`" in text
-        elif path.name == "__init__.py":
-            named = f" {first}/ " in text  # a layer's folder, in the diagram
+        parts = path.relative_to(PACKAGE).parts
+        folders = [f"`vsr_mj/{'/'.join(parts[:k])}/`" for k in range(1, len(parts))]  # a package named once
+        if any(f in text for f in folders) or f"`{rel}`" in text:
+            named = True
         else:
-            named = f"`{rel}`" in text
+            named = path.name == "__init__.py" and f" {parts[0]}/ " in text  # a layer's folder, in the diagram
         if not named:
             missing.append(rel)
     assert missing == []
