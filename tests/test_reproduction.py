@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vsr_mj.report import data as report_data
-from vsr_mj.study import COLUMNS, read_rows
+from vsr_mj.runs.studies import COLUMNS, read_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"

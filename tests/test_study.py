@@ -8,6 +8,7 @@ import json
 import pytest
 
 from vsr_mj import study as study_mod
+from vsr_mj.runs import studies
 
 SMOKE = """\
 name: tiny
@@ -56,9 +57,9 @@ def test_a_study_adds_a_row_per_run_and_runs_only_what_its_data_lacks(tmp_path, 
     # what a run of the same cell and budget is told the study measured (vsr_mj.main's last line)
     from vsr_mj.config import compose
 
-    mean, sd, n = study_mod.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "seed=7"]), "tiny", data)
+    mean, sd, n = studies.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "seed=7"]), "tiny", data)
     assert n == 2 and mean == pytest.approx(sum(float(r["fitness_mm"]) for r in got) / 2)
-    assert study_mod.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "ea.n_gen=3"]), "tiny", data) is None
+    assert studies.measured(compose(["experiment=smoke", "morph=worm", "controller=nonsensing", "ea.n_gen=3"]), "tiny", data) is None
 
     # again: nothing to run, nothing rewritten
     before = (data / "tiny.csv").read_bytes()
@@ -102,8 +103,8 @@ def test_a_study_file_out_of_range_is_one_line(tmp_path, capsys, text, message):
 
 
 def test_the_paper_study_is_every_cell_at_ten_seeds():
-    spec = study_mod.read_spec("paper")
-    jobs = study_mod.plan(spec)
+    spec = studies.read_spec("paper")
+    jobs = studies.plan(spec)
     assert len(jobs) == 120 and len(set(jobs)) == 120
     assert {(j.env, j.morph, j.controller) for j in jobs} == {
         (e, m, c) for e in ("even", "uneven") for m in ("worm", "biped", "tripod") for c in ("nonsensing", "sensing")
@@ -119,16 +120,16 @@ def test_an_unknown_study_name_lists_the_shipped_ones(capsys):
 def test_the_status_line_says_runs_done_each_runs_generation_and_the_time_left(tmp_path):
     import time
 
-    spec = study_mod.Spec("tiny", "", 3, {"env": ["even"], "morph": ["worm"], "controller": ["nonsensing", "sensing"]}, ())
+    spec = studies.Spec("tiny", "", 3, {"env": ["even"], "morph": ["worm"], "controller": ["nonsensing", "sensing"]}, ())
     st = study_mod.Study.__new__(study_mod.Study)  # no physics probe: the line needs the data and the folders only
-    st.spec, st.data, st.runs, st.jobs, st._digests, st.physics = spec, tmp_path, tmp_path / "runs", study_mod.plan(spec), {}, "f" * 16
+    st.spec, st.data, st.runs, st.jobs, st._digests, st.physics = spec, tmp_path, tmp_path / "runs", studies.plan(spec), {}, "f" * 16
     st.rows_path, st.history_path = tmp_path / "tiny.csv", tmp_path / "tiny_curves.csv"
     st._digests = {(j.morph, j.controller, j.env, j.overrides): ("d" * 16, 200) for j in st.jobs}
-    done = [dict.fromkeys(study_mod.COLUMNS, "") | {"morph": "worm", "controller": c, "env": "even", "seed": "0", "config": "d" * 16,
+    done = [dict.fromkeys(studies.COLUMNS, "") | {"morph": "worm", "controller": c, "env": "even", "seed": "0", "config": "d" * 16,
             "physics": "f" * 16, "wall_s": "600"} for c in ("nonsensing", "sensing")]  # fmt: skip
     from vsr_mj.system import records
 
-    records.write_csv(st.rows_path, study_mod.COLUMNS, done)
+    records.write_csv(st.rows_path, studies.COLUMNS, done)
     running_job = st.jobs[2]  # seed 1, non-sensing: 50 of 200 generations in 150 s
     folder = st.folder(running_job)
     folder.mkdir(parents=True)

@@ -285,12 +285,12 @@ def _hydra_files(cfg: DictConfig, hc) -> dict[str, str]:
 
 def reading(cfg, validation: dict) -> str:
     """How to read a run's summary: rho and age, and what the paper's study measured for this cell at this budget."""
-    from vsr_mj import study
+    from vsr_mj.runs import studies
 
     out = "age: the generations the best's lineage has lived (Algorithm 1)"
     if validation:
         out += "; rho: distance in a validation scenario / fitness (above 1: farther there than where it evolved)"
-    got = study.measured(cfg)
+    got = studies.measured(cfg)
     if got is not None:
         mean, sd, n = got
         spread = f" ± {sd:.1f}" if np.isfinite(sd) else ""

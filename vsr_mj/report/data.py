@@ -61,7 +61,7 @@ def end(name: str) -> str:
 
 # ---------------------------------------------------------------------------- the data
 def read_reference(data: Path) -> list[dict]:
-    from vsr_mj.study import read_rows
+    from vsr_mj.runs.studies import read_rows
 
     return read_rows(data / REFERENCE, REFERENCE_COLUMNS)
 
@@ -370,7 +370,7 @@ def rq3(runs: list[Run]) -> tuple[str, dict]:
 
 def generate(data: Path, study: str, physics: str | None, images: Path, overrides=()) -> tuple[str, str, list[str], list[Path]]:
     """(the reproduction block, the README block, the bests that did not come back, the figures written)."""
-    from vsr_mj.study import COLUMNS, HISTORY_COLUMNS, read_rows
+    from vsr_mj.runs.studies import COLUMNS, HISTORY_COLUMNS, read_rows
 
     rows_path = data / f"{study}.csv"
     if not rows_path.exists():
