@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from vsr_mj.report import data as report_data
+from vsr_mj.report import measures
 from vsr_mj.runs.studies import COLUMNS, read_rows
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -30,7 +31,7 @@ def _copy(tmp_path: Path) -> tuple[Path, list[str]]:
     re-simulating every row is the committed docs' test's job), and docs with the generated blocks, in tmp_path."""
     data = tmp_path / "data"
     data.mkdir()
-    shutil.copy(DATA / report_data.REFERENCE, data / report_data.REFERENCE)
+    shutil.copy(DATA / measures.REFERENCE, data / measures.REFERENCE)
     for name in ("paper.csv", "paper_curves.csv"):
         with open(DATA / name, newline="") as f:
             reader = csv.DictReader(f)
@@ -40,7 +41,7 @@ def _copy(tmp_path: Path) -> tuple[Path, list[str]]:
             w = csv.DictWriter(f, fields)
             w.writeheader()
             w.writerows(rows)
-    block = f"{report_data.begin('paper')}\n{report_data.end('paper')}\n"
+    block = f"{measures.begin('paper')}\n{measures.end('paper')}\n"
     (tmp_path / "reproduction.md").write_text("# r\n\n" + block)
     (tmp_path / "README.md").write_text("# readme\n\n" + block)
     return data, ["--data", str(data), "--docs", str(tmp_path), "--readme", str(tmp_path / "README.md")]
@@ -95,14 +96,14 @@ def test_a_doc_without_the_markers_is_refused_naming_it(tmp_path, capsys):
 
 def test_reach_generation_and_separability_measures():
     hist = [{"best_fitness_mm": v} for v in (0.0, 50.0, 89.0, 91.0, 100.0)]
-    assert report_data.reach_generation(hist) == 3.0  # first >= 90 % of the final 100
-    assert np.isnan(report_data.reach_generation([{"best_fitness_mm": -3.0}]))
+    assert measures.reach_generation(hist) == 3.0  # first >= 90 % of the final 100
+    assert np.isnan(measures.reach_generation([{"best_fitness_mm": -3.0}]))
     a, b = np.zeros((3, 4)), np.ones((3, 4))
     a[:, 0], b[:, 0] = [0, 0.1, 0.2], [1, 1.1, 1.2]
-    assert report_data.loo_accuracy(np.vstack([a, b]), ["nonsensing"] * 3 + ["sensing"] * 3) == 1.0
+    assert measures.loo_accuracy(np.vstack([a, b]), ["nonsensing"] * 3 + ["sensing"] * 3) == 1.0
     mixed = np.vstack([a, a + 1e-3])
-    assert report_data.loo_accuracy(mixed, ["nonsensing", "sensing"] * 3) < 0.5  # neighbours of the other label
-    assert np.isnan(report_data.loo_accuracy(a[:2], ["nonsensing", "sensing"]))
+    assert measures.loo_accuracy(mixed, ["nonsensing", "sensing"] * 3) < 0.5  # neighbours of the other label
+    assert np.isnan(measures.loo_accuracy(a[:2], ["nonsensing", "sensing"]))
 
 
 @pytest.mark.parametrize("missing", ["paper.csv"])
