@@ -1,5 +1,7 @@
 """The compiled evaluation (vsr_mj/evaluation/rollout.py) against the stepwise one: the same results, bit for bit."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import compose_main
@@ -116,3 +118,31 @@ def test_the_tendon_form_and_mujocos_floor_say_why_they_are_not_compiled():
     for overrides, why in (("physics.bond_layout=beam", "tendon bonds"), ("physics.floor=mujoco", "MuJoCo's floor")):
         ev = build(compose_main(["sim=paper", "sim.n_sim=50", overrides]), 1, 1).evaluator
         assert ev._runner is None and why in ev.compiled_why_not
+
+
+def test_the_kernels_caches_are_dropped_together_when_any_kernel_file_changes(tmp_path):
+    """numba checks a cached function against its own file: `run` compiles in the kernels of other
+    files, so every kernel's cache goes whenever any kernel source changes (and only then)."""
+    import shutil
+    from types import SimpleNamespace
+
+    from vsr_mj.physics import kernels
+
+    class Cache:
+        cache_path, flushed = str(tmp_path / "cache"), 0
+
+        def flush(self):
+            self.flushed += 1
+
+    functions = [SimpleNamespace(_cache=Cache()) for _ in range(3)]
+    assert kernels.fresh_caches(functions, "a") == 3  # no stamp: made from sources unknown
+    assert kernels.fresh_caches(functions, "a") == 0  # the same sources: kept
+    assert kernels.fresh_caches(functions, "b") == 3 and [f._cache.flushed for f in functions] == [2, 2, 2]
+    names = {f.__name__ for f in kernels.dispatchers()}
+    assert {"run", "beam", "_contact", "floor_before", "mlp", "sines"} <= names  # the loop and what it compiles in
+    folder = tmp_path / "src"
+    shutil.copytree(Path(kernels.__file__).parent, folder, ignore=shutil.ignore_patterns("__pycache__"))
+    before = kernels.sources_digest(folder)
+    assert before == kernels.sources_digest()
+    (folder / "beam.py").write_text((folder / "beam.py").read_text() + "\n# a change\n")
+    assert kernels.sources_digest(folder) != before

@@ -84,7 +84,7 @@ class VoxelIndex:
         dof_adr = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in ids])
         pos_cols = qpos_adr[:, None] + np.arange(3)
         n, nb = robot.morph.n, len(bonds)
-        # Per voxel, its incident bonds (the per-step maps are loops in vsr_mj/physics/kernels.py, in an
+        # Per voxel, its incident bonds (the per-step maps are loops in vsr_mj/physics/kernels/control.py, in an
         # order that does not depend on the batch).
         incident = [np.flatnonzero((bonds[:, 0] == i) | (bonds[:, 1] == i)) for i in range(n)]
         padded = np.full((n, max(len(x) for x in incident)), nb)
