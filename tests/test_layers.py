@@ -33,6 +33,7 @@ LAYERS = {
         "gym",
         "render",
         "export",
+        "voxelyze",
         "study",
         "report",
         "",

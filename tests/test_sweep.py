@@ -43,9 +43,11 @@ def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
 @pytest.mark.robustness
 @pytest.mark.parametrize("launcher", ["basic", "joblib", "processes"])
 def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
+    """A sweep's status: 2 where every failed job was a config mistake (this one), 1 where any other
+    failure is among them (a killed job: `test_a_job_killed_by_sigkill_fails_alone_and_resume_finishes_it`)."""
     sweep_dir = tmp_path / "sweep"
     res = main("-m", *SMALL, "seed=0,-1,1", f"hydra.sweep.dir={sweep_dir}", f"hydra/launcher={launcher}")
-    assert res.returncode == 1
+    assert res.returncode == 2  # every failed job a config mistake: the sweep exits as such a run does
     assert "1 job(s) of the sweep failed" in res.stderr and "seed=-1), exit 2: seed: must be >= 0, got -1" in res.stderr
     done = sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT))
     assert done == ["seed0", "seed1"]  # the others ran to completion
@@ -202,3 +204,9 @@ def test_the_processes_launcher_forwards_each_jobs_lines_whole_and_named(capsys)
         assert launcher._why(j, 2) == "seed: must be >= 0, got -1"  # the failure's message: the job's own line
         assert f"[job {j.num}] summary of seed {j.num}" in out
     assert len(err) == 2 * 301 and len(out) == 2  # nothing else: no line without its job
+
+
+def test_a_sweeps_status_is_a_config_mistakes_only_where_every_failed_job_was_one():
+    config, killed = {"exit": 2}, {"exit": -9}
+    assert sweep.sweep_status([config, config]) == 2
+    assert sweep.sweep_status([config, killed]) == 1 and sweep.sweep_status([killed]) == 1

@@ -17,7 +17,9 @@ from vsr_mj.config import ConfigError
 from vsr_mj.system.records import RecordError
 
 # The exit statuses of the four commands (README, "Exit status").
-EXIT_FAILED = 1  # a sweep with a failed job, or a bug (with its traceback); Hydra's composition errors exit 1 too
+EXIT_FAILED = (
+    1  # a sweep with a failed job (2 if all were config mistakes), or a bug (with its traceback); Hydra's composition errors exit 1 too
+)
 EXIT_CONFIG = 2  # a config or input mistake
 EXIT_DIVERGED = 3  # every evaluation of the run diverged: its records are complete but hold no result
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT): the last complete generation is in checkpoint.json

@@ -6,7 +6,7 @@ sweep over the same `hydra.sweep.dir` is refused before anything is written). A 
 (a bad value, a busy or finished run folder, a run where every evaluation diverged, a bug) does
 not stop the others: `vsr_mj.main` records it with `job_failed` and returns. At the end the
 callback prints the failed jobs, writes them to `failed_jobs.json` in the sweep folder and exits
-with status 1; a sweep in which every job succeeded removes a `failed_jobs.json` of an earlier
+with status 1 (2 where every failed job was a config or input mistake, as a run's); a sweep in which every job succeeded removes a `failed_jobs.json` of an earlier
 attempt. Jobs write their failure records into the sweep folder, so this works with every
 launcher whose jobs share it (basic, joblib, submitit on a shared file system).
 """
@@ -45,6 +45,12 @@ def record_failure(sweep_dir: Path, job: int, overrides: list[str], folder: Path
     records.write_json(Path(sweep_dir) / FAILURES / f"{int(job):06d}.json", entry)
 
 
+def sweep_status(failed: list[dict]) -> int:
+    """A sweep's exit status given its failed jobs: 2 where every one was a config or input mistake (as a
+    run's), else 1."""
+    return EXIT_CONFIG if failed and all(f["exit"] == EXIT_CONFIG for f in failed) else EXIT_FAILED
+
+
 def release() -> None:
     """The sweep folder's lock released (a launcher that refuses the sweep before any job)."""
     global _lock
@@ -78,15 +84,16 @@ def write_failures(sweep_dir: Path) -> list[dict]:
             _lock = None
 
 
-def _first_that_does_not_compose(config: Any, config_name: str) -> str | None:
-    """Compose every job of a basic sweep before any runs; say which job does not, or None.
+def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | None, int]:
+    """Compose every job of a basic sweep before any runs; say which job does not (or None), and the
+    exit status it is (1: Hydra's composition error, 2: a key no schema declares), as a run's.
 
     A job whose overrides do not compose (`morph=worm,snake`) would otherwise stop the sweep
     where Hydra's launcher comes to it, after the jobs before it and before those after it.
     Other sweepers (search spaces) are left to themselves.
     """
     if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
-        return None
+        return None, 0
     from hydra import compose
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -104,12 +111,12 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> str | None:
         try:
             cfg = compose(config_name=config_name, overrides=list(job))
         except Exception as e:
-            return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}"
+            return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}", EXIT_FAILED
         try:  # a key no schema declares fails every job
             check_known(cfg, ExportConfig if config_name == "export" else MainConfig)
         except ConfigError as e:
-            return f"job {i} ({' '.join(job)}): {e}"
-    return None
+            return f"job {i} ({' '.join(job)}): {e}", EXIT_CONFIG
+    return None, 0
 
 
 def _shape(override: str) -> str:
@@ -187,21 +194,22 @@ class SweepCallback(Callback):
             print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
-        problem = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
+        problem, status = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
         launcher = config.hydra.launcher
         if not problem and "vsr_mj" in str(launcher.get("_target_", "")):
             try:
                 check_launcher(launcher.get("n_jobs", -1), launcher.get("grace_s", 60.0))
             except ConfigError as e:
-                problem = str(e)
+                problem, status = str(e), EXIT_CONFIG
         if problem:
             print(f"vsr_mj.main: error: {problem}; no job was run", file=sys.stderr, flush=True)
             _lock.release()
             _lock = None
-            raise SystemExit(EXIT_FAILED)
+            raise SystemExit(status)
         if "vsr_mj" not in str(config.hydra.launcher.get("_target_", "")):  # `processes` handles its own
             signal.signal(signal.SIGTERM, _stop_workers)
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
-        if write_failures(Path(config.hydra.sweep.dir)):
-            raise SystemExit(EXIT_FAILED)
+        failed = write_failures(Path(config.hydra.sweep.dir))
+        if failed:
+            raise SystemExit(sweep_status(failed))
