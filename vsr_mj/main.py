@@ -339,6 +339,8 @@ def app(cfg: DictConfig) -> None:
     except RunDiverged as e:
         sweep.job_failed(hc, EXIT_DIVERGED, str(e))
     except Exception as e:  # a bug: its traceback goes to the job's log
+        if isinstance(e.__cause__, SystemExit):  # an exit asked for by a signal handler (submitit's at a time
+            raise e.__cause__ from None  # limit) that compiled code turned into an error: the job exits as asked
         log.exception("job %s failed", hc.job.num)
         sweep.job_failed(hc, EXIT_FAILED, f"{type(e).__name__}: {e}")
 

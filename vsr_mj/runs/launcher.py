@@ -106,13 +106,34 @@ def _why(job: Job, code: int) -> str:
     return (errors or list(job.tail) or [f"exit {code}"])[-1]
 
 
+def jobs(config: Any, hydra_context: Any, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> list[Job]:
+    """Each job's number, overrides and folder (the sweep folder / its `hydra.sweep.subdir`)."""
+    sweep_dir = Path(str(config.hydra.sweep.dir))
+    out = []
+    for i, overrides in enumerate(job_overrides):
+        num = initial_job_idx + i
+        cfg = hydra_context.config_loader.load_sweep_config(config, list(overrides))
+        with open_dict(cfg):
+            cfg.hydra.job.id = num
+            cfg.hydra.job.num = num
+        HydraConfig.instance().set_config(cfg)
+        out.append(Job(num, list(overrides), sweep_dir / str(cfg.hydra.sweep.subdir)))
+    HydraConfig.instance().set_config(config)
+    return out
+
+
 def register() -> None:
     """Make `hydra/launcher=processes` launchable (its schema is `config.ProcessesConf`, stored by
-    `config.register`): Hydra's plugin scan does not see an editable install's packages."""
+    `config.register`), and `hydra/launcher=slurm` where submitit is installed (its schema is
+    `vsr_mj.runs.slurm.SlurmConf`): Hydra's plugin scan does not see an editable install's packages."""
+    from hydra.core.config_store import ConfigStore
     from hydra.core.plugins import Plugins
-    from hydra_plugins.vsr_mj_launcher import ProcessLauncher
+    from hydra_plugins import vsr_mj_launcher
 
-    Plugins.instance().register(ProcessLauncher)
+    Plugins.instance().register(vsr_mj_launcher.ProcessLauncher)
+    if hasattr(vsr_mj_launcher, "SlurmLauncher"):
+        Plugins.instance().register(vsr_mj_launcher.SlurmLauncher)
+        ConfigStore.instance().store(group="hydra/launcher", name="slurm", node=vsr_mj_launcher.SlurmConf, provider="vsr_mj")
 
 
 class Processes(Launcher):
@@ -128,19 +149,7 @@ class Processes(Launcher):
         self.config, self.hydra_context = config, hydra_context
 
     def jobs(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> list[Job]:
-        """Each job's number, overrides and folder (the sweep folder / its `hydra.sweep.subdir`)."""
-        sweep_dir = Path(str(self.config.hydra.sweep.dir))
-        out = []
-        for i, overrides in enumerate(job_overrides):
-            num = initial_job_idx + i
-            cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
-            with open_dict(cfg):
-                cfg.hydra.job.id = num
-                cfg.hydra.job.num = num
-            HydraConfig.instance().set_config(cfg)
-            out.append(Job(num, list(overrides), sweep_dir / str(cfg.hydra.sweep.subdir)))
-        HydraConfig.instance().set_config(self.config)
-        return out
+        return jobs(self.config, self.hydra_context, job_overrides, initial_job_idx)
 
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
         setup_globals()

@@ -1,0 +1,151 @@
+"""Sweeps on a real Slurm cluster (`hydra/launcher=slurm`, `vsr_mj/runs/slurm.py`).
+
+The cluster is the single node that `bash .ci/slurm start` brings up (slurmctld, slurmd, and
+slurmdbd on MariaDB, so that `sacct` answers); `.ci/run` starts it before the tests and stops it
+after. Where no Slurm answers, these tests are skipped, saying why. Each sweep is the README's
+Slurm recipe ("On a Slurm cluster") with this cluster's partition and a small budget.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import SMALL, cli, start_main, wait_for_generation
+
+from vsr_mj.runs import sweep
+from vsr_mj.system import records
+
+
+def _slurm_problem() -> str | None:
+    if shutil.which("sinfo") is None:
+        return "no Slurm here (bash .ci/slurm start installs and starts one)"
+    try:
+        res = subprocess.run(["sinfo", "--noheader", "--format=%P %T"], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"sinfo does not answer ({e})"
+    if res.returncode != 0 or "idle" not in res.stdout and "mix" not in res.stdout and "alloc" not in res.stdout:
+        return f"no Slurm node up (sinfo: {(res.stdout + res.stderr).strip()[:200]!r}; bash .ci/slurm start)"
+    try:
+        import hydra_plugins.vsr_mj_launcher as plugin
+    except ImportError as e:
+        return f"vsr_mj's launchers are not installed ({e})"
+    if not hasattr(plugin, "SlurmLauncher"):
+        return "submitit is not installed (pip install -e '.[sweep]')"
+    return None
+
+
+pytestmark = [pytest.mark.slurm, pytest.mark.skipif(bool(_slurm_problem()), reason=str(_slurm_problem()))]
+
+
+def _partition() -> str:
+    out = subprocess.run(["sinfo", "--noheader", "--format=%P"], capture_output=True, text=True, timeout=20).stdout.split()
+    return next((p.rstrip("*") for p in out if p.endswith("*")), out[0].rstrip("*"))
+
+
+def recipe(sweep_dir: Path, *, timeout_min: int = 10) -> list[str]:
+    """The README's Slurm recipe ("On a Slurm cluster"), with this cluster's partition."""
+    return [
+        "hydra/launcher=slurm",
+        f"hydra.launcher.partition={_partition()}",
+        "hydra.launcher.cpus_per_task=1",
+        "hydra.launcher.mem_gb=1",
+        f"hydra.launcher.timeout_min={timeout_min}",
+        f"hydra.sweep.dir={sweep_dir}",
+    ]
+
+
+def _bests(sweep_dir: Path) -> dict[str, tuple]:
+    out = {}
+    for p in sorted(sweep_dir.rglob(records.BEST)):
+        b = records.Best.read(p)
+        out[p.parent.name] = (b.fitness_mm, tuple(b.theta))
+    return out
+
+
+def test_a_sweep_on_slurm_gives_the_same_bests_bit_for_bit_as_under_processes(tmp_path):
+    on_slurm, local = tmp_path / "slurm", tmp_path / "processes"
+    res = cli("vsr_mj.main", "-m", *SMALL, "seed=0,1", *recipe(on_slurm))
+    assert res.returncode == 0, res.stderr
+    res = cli("vsr_mj.main", "-m", *SMALL, "seed=0,1", "hydra/launcher=processes", f"hydra.sweep.dir={local}")
+    assert res.returncode == 0, res.stderr
+    a, b = _bests(on_slurm), _bests(local)
+    assert sorted(a) == ["seed0", "seed1"] and a == b  # fitness and θ, bit for bit
+    assert (on_slurm / "multirun.yaml").exists() and not (on_slurm / sweep.FAILED_JOBS).exists()
+
+
+def _squeue(*args: str) -> list[list[str]]:
+    res = subprocess.run(["squeue", "--noheader", "--array", *args], capture_output=True, text=True, timeout=20)
+    return [line.split() for line in res.stdout.splitlines() if line.strip()]
+
+
+def _job_of(sweep_dir: Path, num: int, timeout: float = 60) -> str:
+    """The Slurm job that runs sweep job `num` (submitit's folder for it, `ARRAY_num`), once running."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        for folder in (sweep_dir / ".submitit").glob(f"*_{num}"):
+            if [folder.name, "RUNNING"] in _squeue("--format=%i %T"):
+                return folder.name
+        time.sleep(0.5)
+    raise AssertionError(f"sweep job {num} of {sweep_dir} is not running on Slurm")
+
+
+def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_and_resume_completes_it(tmp_path):
+    """sacct is made to fail (a cluster without accounting): the sweep still ends, by squeue."""
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "sacct").write_text("#!/bin/sh\necho 'sacct: error: Slurm accounting storage is disabled' >&2\nexit 1\n")
+    (fake / "sacct").chmod(0o755)
+    env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}")
+    sweep_dir = tmp_path / "sweep"
+    long = [*SMALL, "ea.n_gen=400"]
+    proc = start_main("-m", *long, "seed=0,1,2", *recipe(sweep_dir), env=env)
+    victim_dir = sweep_dir / "worm-even-sensing" / "seed0"
+    wait_for_generation(victim_dir, proc, 2)
+    victim = _job_of(sweep_dir, 0)
+    subprocess.run(["scancel", victim], check=True, timeout=20)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, err[-3000:]
+    failed = records.read_json(sweep_dir / sweep.FAILED_JOBS)
+    assert [(f["job"], f["exit"]) for f in failed] == [(0, 1)] and f"Slurm job {victim} ended" in failed[0]["error"], failed
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1", "seed2"]  # the others ran on
+    res = cli("vsr_mj.main", "-m", *long, "seed=0,1,2", "resume=true", *recipe(sweep_dir))
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed0", "seed1", "seed2"]
+    assert not (sweep_dir / sweep.FAILED_JOBS).exists()
+
+
+def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generation(tmp_path):
+    """Slurm signals the job `signal_delay_s` before its limit; submitit requeues it, with
+    resume=true, and it continues its run folder. (Slurm holds a requeued job back for a while
+    before it may start again: the test lets it start at once.)"""
+    sweep_dir = tmp_path / "sweep"
+    overrides = [
+        *SMALL,
+        "ea.n_gen=1500",
+        "seed=0",
+        *recipe(sweep_dir, timeout_min=1),
+        "hydra.launcher.signal_delay_s=40",
+        "hydra.launcher.max_num_timeout=10",
+    ]
+    proc = start_main("-m", *overrides)
+    folder = sweep_dir / "worm-even-sensing" / "seed0"
+    t0 = time.monotonic()
+    while proc.poll() is None and time.monotonic() - t0 < 400:
+        for job, state, reason in (line[:3] for line in _squeue("--format=%i %T %r") if len(line) >= 3):
+            if state == "PENDING" and reason == "BeginTime":  # requeued
+                subprocess.run(["scontrol", "update", f"jobid={job}", "StartTime=now"], timeout=20)
+        time.sleep(1)
+    _, err = proc.communicate(timeout=60)
+    log = (folder / "main.log").read_text()
+    resumed = [line for line in log.splitlines() if "resuming after generation" in line]
+    assert resumed, log[-3000:]
+    assert all(int(line.split("resuming after generation ")[1].split()[0]) > 0 for line in resumed)  # not from zero
+    assert proc.returncode == 0, err[-3000:]
+    assert records.Result.read(folder / records.RESULT).status == "complete"
+    generations = [int(h["generation"]) for h in records.read_history(folder / records.HISTORY)]
+    assert generations == list(range(1501)) and not (sweep_dir / sweep.FAILED_JOBS).exists()  # each once, in order
