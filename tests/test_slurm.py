@@ -9,14 +9,17 @@ Slurm recipe ("On a Slurm cluster") with this cluster's partition and a small bu
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from conftest import SMALL, cli, start_main, wait_for_generation
+from conftest import ROOT, SMALL, cli, start_main, wait_for_generation
 
+from vsr_mj.config import compose
+from vsr_mj.runs import launcher as launcher_
 from vsr_mj.runs import sweep
 from vsr_mj.system import records
 
@@ -47,16 +50,42 @@ def _partition() -> str:
     return next((p.rstrip("*") for p in out if p.endswith("*")), out[0].rstrip("*"))
 
 
+def readme_commands(heading: str) -> list[list[str]]:
+    """The `python -m vsr_mj.main` commands of the README's first bash block under `heading`: their arguments."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text[text.index(heading) :].split("```bash\n", 1)[1].split("```", 1)[0].replace("\\\n", " ")
+    return [shlex.split(line)[3:] for line in block.splitlines() if line.startswith("python -m vsr_mj.main ")]
+
+
+def on_this_cluster(args: list[str]) -> list[str]:
+    """A README command with this cluster's partition for the README's placeholder `debug`."""
+    return [f"hydra.launcher.partition={_partition()}" if a == "hydra.launcher.partition=debug" else a for a in args]
+
+
 def recipe(sweep_dir: Path, *, timeout_min: int = 10) -> list[str]:
-    """The README's Slurm recipe ("On a Slurm cluster"), with this cluster's partition."""
+    """The README's Slurm recipe's launcher options ("On a Slurm cluster"), on this cluster, into `sweep_dir`."""
+    first = on_this_cluster(readme_commands("### On a Slurm cluster")[0])
+    options = [a for a in first if a.startswith(("hydra/launcher=", "hydra.launcher."))]
     return [
-        "hydra/launcher=slurm",
-        f"hydra.launcher.partition={_partition()}",
-        "hydra.launcher.cpus_per_task=1",
-        "hydra.launcher.mem_gb=1",
+        *(a for a in options if not a.startswith("hydra.launcher.timeout_min=")),
         f"hydra.launcher.timeout_min={timeout_min}",
         f"hydra.sweep.dir={sweep_dir}",
     ]
+
+
+def test_the_readmes_slurm_commands_compose_to_the_slurm_launcher_with_what_they_give():
+    launcher_.register()  # what `python -m vsr_mj.main` does first: `hydra/launcher=slurm` among the options
+    small, *paper = readme_commands("### On a Slurm cluster")
+    assert small[0] == "-m" and "experiment=smoke" in small and len(paper) == 2
+    for args in [small, *paper]:
+        cfg = compose([a for a in args if a != "-m" and "," not in a], return_hydra_config=True)  # one job of it
+        launcher = cfg.hydra.launcher
+        assert launcher._target_ == "hydra_plugins.vsr_mj_launcher.SlurmLauncher" and launcher.max_num_timeout == 3
+        given = {a.split("=", 1)[0].removeprefix("hydra.launcher."): a.split("=", 1)[1] for a in args if a.startswith("hydra.launcher.")}
+        assert {k: str(launcher[k]) for k in given} == given  # the partition, cores, memory, time limit as written
+    for args, experiment in zip(paper, ("paper_even", "paper_uneven")):
+        cfg = compose(args, return_hydra_config=True)
+        assert f"experiment={experiment}" in args and "range(30)" in str(cfg.hydra.sweeper.params.seed)  # the 30 seeds
 
 
 def _bests(sweep_dir: Path) -> dict[str, tuple]:
@@ -67,9 +96,9 @@ def _bests(sweep_dir: Path) -> dict[str, tuple]:
     return out
 
 
-def test_a_sweep_on_slurm_gives_the_same_bests_bit_for_bit_as_under_processes(tmp_path):
+def test_the_readmes_slurm_sweep_gives_the_same_bests_bit_for_bit_as_under_processes(tmp_path):
     on_slurm, local = tmp_path / "slurm", tmp_path / "processes"
-    res = cli("vsr_mj.main", "-m", *SMALL, "seed=0,1", *recipe(on_slurm))
+    res = cli("vsr_mj.main", *on_this_cluster(readme_commands("### On a Slurm cluster")[0]), f"hydra.sweep.dir={on_slurm}")
     assert res.returncode == 0, res.stderr
     res = cli("vsr_mj.main", "-m", *SMALL, "seed=0,1", "hydra/launcher=processes", f"hydra.sweep.dir={local}")
     assert res.returncode == 0, res.stderr

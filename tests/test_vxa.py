@@ -331,3 +331,25 @@ def test_parity_card_agrees_with_the_engine(tmp_path, morph):
     rob = voxelyze.robot([f"morph={morph}", "env.gravity_norm=9.81"], theta_file=theta)  # the reference's gravity
     c = voxelyze.card(rob, voxelyze.engine_binary(ENGINE))
     assert c["same_sign"] and 0.67 <= c["ratio"] <= 1.5, voxelyze.card_text(c)
+
+
+def test_the_readmes_mjcf_and_voxelyze_recipe_runs_as_printed(tmp_path):
+    """Every line of the README's "MJCF and Voxelyze files" block, in a folder of its own (the card
+    with this machine's engine where there is one, else its refusal without one)."""
+    import shlex
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text[text.index("## MJCF and Voxelyze files") :].split("```bash\n", 1)[1].split("```", 1)[0]
+    lines = [shlex.split(line.split("  #")[0]) for line in block.splitlines() if line.startswith("python -m ")]
+    assert [a[2] for a in lines] == ["vsr_mj.export", "vsr_mj.voxelyze", "vsr_mj.voxelyze", "vsr_mj.voxelyze"]
+    for args in lines:
+        module, rest = args[2], args[3:]
+        if rest[0] == "card":
+            rest = [a if a != "PATH/voxelyzeMain" else ENGINE for a in rest]
+        res = cli(module, *rest, cwd=tmp_path)
+        if rest[0] == "card" and not Path(ENGINE).is_file():
+            assert res.returncode == 2 and ENGINE in res.stderr, res.stderr
+            continue
+        assert res.returncode == 0, (args, res.stderr)
+    assert (tmp_path / "outputs/export/tripod.xml").is_file() and vxa.read(tmp_path / "outputs/export/biped.vxa").voxels.shape == (6, 3)
+    assert (tmp_path / "outputs/import/theta.json").is_file()
