@@ -79,9 +79,9 @@ def test_bad_layers_name_the_problem():
         morphology.from_layers([["##", "#x"]])
     with pytest.raises(MorphologyError, match="no voxels"):
         morphology.from_layers([["..", ".."]])
-    with pytest.raises(MorphologyError, match="exactly one of morph.layers and morph.voxels"):
+    with pytest.raises(MorphologyError, match="exactly one of morph.layers, morph.voxels and morph.vxa"):
         morphology.from_config(OmegaConf.create({"name": "x", "layers": [["##"]], "voxels": [[0, 0, 0], [1, 0, 0]]}))
-    with pytest.raises(MorphologyError, match="unknown morphology 'snake'; built-ins are biped, .*tripod, worm"):
+    with pytest.raises(MorphologyError, match="unknown morphology 'snake'; built-ins are biped, .*tripod, .*worm"):
         morphology.builtin("snake")
 
 

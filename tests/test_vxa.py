@@ -341,15 +341,38 @@ def test_the_readmes_mjcf_and_voxelyze_recipe_runs_as_printed(tmp_path):
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     block = text[text.index("## MJCF and Voxelyze files") :].split("```bash\n", 1)[1].split("```", 1)[0]
     lines = [shlex.split(line.split("  #")[0]) for line in block.splitlines() if line.startswith("python -m ")]
-    assert [a[2] for a in lines] == ["vsr_mj.export", "vsr_mj.voxelyze", "vsr_mj.voxelyze", "vsr_mj.voxelyze"]
+    assert [a[2] for a in lines] == ["vsr_mj.export", "vsr_mj.voxelyze", "vsr_mj.voxelyze", "vsr_mj.main", "vsr_mj.voxelyze"]
     for args in lines:
         module, rest = args[2], args[3:]
         if rest[0] == "card":
             rest = [a if a != "PATH/voxelyzeMain" else ENGINE for a in rest]
+        if module == "vsr_mj.main":
+            rest = [*rest, f"hydra.run.dir={tmp_path / 'run'}"]
         res = cli(module, *rest, cwd=tmp_path)
         if rest[0] == "card" and not Path(ENGINE).is_file():
             assert res.returncode == 2 and ENGINE in res.stderr, res.stderr
             continue
         assert res.returncode == 0, (args, res.stderr)
     assert (tmp_path / "outputs/export/tripod.xml").is_file() and vxa.read(tmp_path / "outputs/export/biped.vxa").voxels.shape == (6, 3)
-    assert (tmp_path / "outputs/import/theta.json").is_file()
+    assert (tmp_path / "outputs/import/theta.json").is_file() and (tmp_path / "run" / "result.json").is_file()
+
+
+def test_a_body_from_a_vxa_path_in_the_config_runs_and_records_its_voxels(tmp_path):
+    """`morph=vxa morph.vxa=PATH`: the file's body is the run's (recorded as voxels in best.json);
+    a bad file or a second way to give the body is one line, and no run folder."""
+    from vsr_mj.body import morphology_of
+    from vsr_mj.config import MorphologyError, compose
+
+    path = tmp_path / "tripod.vxa"
+    assert cli("vsr_mj.voxelyze", "export", "morph=tripod", "--out", str(path)).returncode == 0
+    run = tmp_path / "run"
+    res = cli("vsr_mj.main", "morph=vxa", f"morph.vxa={path}", "experiment=smoke", f"hydra.run.dir={run}")
+    assert res.returncode == 0, res.stderr
+    best = json.loads((run / "best.json").read_text())
+    assert best["morph"]["voxels"] == BODIES["tripod"].tolist()
+    with pytest.raises(MorphologyError, match="exactly one of morph.layers, morph.voxels and morph.vxa"):
+        morphology_of(compose(["morph=worm", f"+morph.vxa={path}"]).morph)
+    bad = tmp_path / "bad.vxa"
+    bad.write_text("<VXA><unclosed")
+    res = cli("vsr_mj.main", "morph=vxa", f"morph.vxa={bad}", "experiment=smoke", f"hydra.run.dir={tmp_path / 'no'}")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and str(bad) in res.stderr and not (tmp_path / "no").exists()

@@ -23,7 +23,7 @@ import hydra
 from omegaconf import DictConfig
 
 from vsr_mj import config
-from vsr_mj.body import morphology
+from vsr_mj.body import morphology_of
 from vsr_mj.runs.cli import user_errors
 
 config.register()
@@ -48,7 +48,7 @@ def export(cfg: DictConfig) -> Path:
     out = Path(cfg.out) if cfg.out else Path("outputs") / "export" / f"{name}.xml"
     if out.suffix.lower() != ".xml" or out.is_dir():
         raise config.ConfigError(f"out: {str(out)!r} must be the path of an .xml file")
-    morph = morphology.from_config(morph_cfg)
+    morph = morphology_of(morph_cfg)
     robot = Robot(morph, physics, sim)
     return robot.export(out)
 

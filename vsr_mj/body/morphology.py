@@ -206,7 +206,7 @@ def from_voxels(voxels: Iterable[Sequence[int]], *, name: str = "custom", key: s
 def from_config(cfg) -> Morphology:
     """Build a morphology from a `morph` config node (keys name, layers, voxels).
 
-    Exactly one of `layers` and `voxels` must be given. A node with `encoding` (an evolved body)
+    Exactly one of `layers` and `voxels` must be given (a `vxa` file: `vsr_mj.body.morphology_of`). A node with `encoding` (an evolved body)
     has no voxels until its genome is decoded: `vsr_mj.search.codesign` builds it; this refuses it.
     """
     name = cfg.get("name") or "custom"
@@ -219,7 +219,7 @@ def from_config(cfg) -> Morphology:
     layers, voxels = cfg.get("layers"), cfg.get("voxels")
     if (layers is None) == (voxels is None):
         raise MorphologyError(
-            f"morph: give exactly one of morph.layers and morph.voxels (morphology {name!r} has "
+            f"morph: give exactly one of morph.layers, morph.voxels and morph.vxa (morphology {name!r} has "
             f"{'both' if layers is not None else 'neither'})"
         )
     if layers is not None:

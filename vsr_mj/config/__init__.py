@@ -174,7 +174,7 @@ def check_codesign(cfg: Any, ground: Any, terrains: dict) -> None:
         ConfigError: naming the key.
     """
     m = cfg.morph
-    for k in ("layers", "voxels"):
+    for k in ("layers", "voxels", "vxa"):
         if m.get(k) is not None:
             raise ConfigError(f"morph.{k}: an evolved body (morph.encoding={m.encoding}) has no fixed {k}; remove morph.{k}")
     if cfg.controller.name not in FITS_ANY_BODY:

@@ -41,7 +41,8 @@ from vsr_mj.config.checks import (
 
 @dataclasses.dataclass
 class MorphConfig:
-    """A morphology: exactly one of `layers` (ASCII side views) or `voxels` (coordinates); or,
+    """A morphology: exactly one of `layers` (ASCII side views), `voxels` (coordinates) or `vxa` (the
+    path of a Voxelyze `.vxa` / `.vxd` file, `conf/morph/vxa.yaml`: its body, `vsr_mj.body.vxa`); or,
     with `encoding`, a body evolved with its controller (`vsr_mj.search.codesign`, conf/morph/direct.yaml
     and cppn.yaml): `encoding` direct or cppn (`vsr_mj.body.bodies`), inside the bounding `grid`
     [nx, ny, nz] cells, at least `min_voxels` voxels, `n_hidden` the CPPN's hidden units (null: 8)."""
@@ -49,6 +50,7 @@ class MorphConfig:
     name: str = MISSING
     layers: Optional[List[List[str]]] = None
     voxels: Optional[List[List[int]]] = None
+    vxa: Optional[str] = None
     encoding: Optional[str] = None
     grid: Optional[List[int]] = None
     min_voxels: int = num(2, ge=2)

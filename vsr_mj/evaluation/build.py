@@ -8,7 +8,7 @@ from collections.abc import Collection
 import numpy as np
 
 from vsr_mj import controllers
-from vsr_mj.body import morphology
+from vsr_mj.body import morphology_of
 from vsr_mj.body.robot import Robot
 from vsr_mj.config import Checked, check_main
 from vsr_mj.evaluation.evaluator import Evaluator
@@ -71,7 +71,7 @@ def build(cfg, capacity: int | None, nthread: int | None = None, allowed_control
     """
     checked: Checked = check_main(cfg)
     cfg, env = checked.cfg, checked.cfg.env
-    morph = morphology.from_config(cfg.morph)
+    morph = morphology_of(cfg.morph)
     s0, length = checked.physics.side_m, morph.extent[0]
 
     def ground_of(spec, key):
