@@ -105,9 +105,21 @@ FIXED = [m for m in group_options("morph") if m not in evolved_bodies()]  # evol
 COMBOS = list(itertools.product(FIXED, group_options("env"), group_options("controller")))
 
 
+@pytest.fixture(scope="module")
+def vxa_file(tmp_path_factory):
+    """A Voxelyze file for `morph=vxa` (its path is the one key that option needs)."""
+    from vsr_mj.body import morphology, vxa
+
+    path = tmp_path_factory.mktemp("vxa") / "tripod.vxa"
+    voxels = morphology.builtin("tripod").voxels
+    vxa.write(path, voxels, np.zeros(len(voxels)), np.full(len(voxels), 0.01))
+    return path
+
+
 @pytest.mark.parametrize("morph, env, controller", COMBOS)
-def test_every_config_combination_evaluates(morph, env, controller):
-    b = built_for(controller, morph, env, extra=["sim.n_sim=30"], capacity=2)
+def test_every_config_combination_evaluates(morph, env, controller, request):
+    extra = [f"morph.vxa={request.getfixturevalue('vxa_file')}"] if morph == "vxa" else []
+    b = built_for(controller, morph, env, extra=["sim.n_sim=30", *extra], capacity=2)
     th = b.controller.random(np.random.default_rng(0), 2)
     for name in [b.evolution, *b.validation]:
         ev = b.evaluator.evaluate(th, b.gravity[name])

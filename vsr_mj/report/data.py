@@ -176,7 +176,7 @@ def generate(data: Path, study: str, physics: str | None, images: Path, override
     )
     headline = [r.fitness for r in runs if (r.env, r.morph, r.controller) == ("uneven", "biped", "sensing") and np.isfinite(r.fitness)]
     readme = [
-        f"The paper's protocol at its timestep, {len(rows)} of 120 runs so far ({len(n_cells)} of 12 cells; `python -m vsr_mj.study paper`, "
+        f"The paper's protocol at its timestep, {len(rows)} of 120 runs{' so far' if len(rows) < 120 else ''} ({len(n_cells)} of 12 cells; `python -m vsr_mj.study paper`, "
         f"physics `{fp}`): on the even surface vsr_mj's evolved bests travel {ratio_txt or '—'} as far as the paper's engine's under the same protocol. "
         f"Is sensing better (RQ1, U-test)? {verdicts or '—'}.{worm_note} "
         f"The headline command (`morph=biped env=uneven controller=sensing`) ended at {_ms(*summary(headline)[:2])} mm over {len(headline)} seeds in the study; "

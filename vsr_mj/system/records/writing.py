@@ -53,6 +53,7 @@ LEGACY = {
     "morph.grid": None,
     "morph.min_voxels": 2,
     "morph.n_hidden": None,
+    "morph.vxa": None,
 }
 
 
