@@ -200,3 +200,16 @@ def test_types_check():
     """mypy finds no type error in the package (its settings: pyproject.toml's [tool.mypy])."""
     res = subprocess.run([sys.executable, "-m", "mypy", "vsr_mj"], cwd=PACKAGE.parent, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_the_wheel_ships_every_package():
+    """pyproject.toml lists the packages by name: each folder of vsr_mj with an __init__.py is among them."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]["packages"])
+    folders = {
+        ".".join(("vsr_mj", *p.parent.relative_to(PACKAGE).parts)).rstrip(".")
+        for p in PACKAGE.rglob("__init__.py")
+        if "hydra_plugin" not in p.parts
+    }
+    assert sorted(folders - listed) == []
