@@ -259,10 +259,3 @@ def crafted(finished_run: Path, folder: Path, **best_changes) -> Path:
         node[leaf] = value
     records.write_json(run / records.BEST, best)
     return run
-
-
-def pytest_collection_modifyitems(items):
-    """The longest tests first (Slurm sweeps, then those marked slow; each group in its own order):
-    with a worker per core (`-n auto`) the short ones then fill in the end, rather than one long
-    test running alone after all the others."""
-    items.sort(key=lambda item: 0 if item.get_closest_marker("slurm") else 1 if item.get_closest_marker("slow") else 2)
