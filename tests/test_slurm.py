@@ -131,7 +131,7 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     (fake / "sacct").chmod(0o755)
     env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}")
     sweep_dir = tmp_path / "sweep"
-    long = [*SMALL, "ea.n_gen=1500"]  # ~20 s: the kill comes KillWait (5 s) after scancel, while it runs
+    long = [*SMALL, "ea.n_gen=800"]  # ~10 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
     proc = start_main("-m", *long, "seed=0,1,2", *recipe(sweep_dir), env=env)
     victim_dir = sweep_dir / "worm-even-sensing" / "seed0"
     wait_for_generation(victim_dir, proc, 2)
