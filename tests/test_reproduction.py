@@ -27,15 +27,16 @@ def test_the_committed_docs_are_what_the_data_gives_and_every_best_comes_back_bi
 
 
 def _copy(tmp_path: Path) -> tuple[Path, list[str]]:
-    """docs/data's reference and the study's seed-0 rows (one per cell: the error paths need no more, and
-    re-simulating every row is the committed docs' test's job), and docs with the generated blocks, in tmp_path."""
+    """docs/data's reference and the study's seed-0 worm rows (one per controller and surface: the error paths
+    need no more, and re-simulating every row is the committed docs' test's job), and docs with the generated
+    blocks, in tmp_path."""
     data = tmp_path / "data"
     data.mkdir()
     shutil.copy(DATA / measures.REFERENCE, data / measures.REFERENCE)
     for name in ("paper.csv", "paper_curves.csv"):
         with open(DATA / name, newline="") as f:
             reader = csv.DictReader(f)
-            rows = [r for r in reader if r["seed"] == "0"]
+            rows = [r for r in reader if r["seed"] == "0" and r["morph"] == "worm"]
             fields = reader.fieldnames
         with open(data / name, "w", newline="") as f:
             w = csv.DictWriter(f, fields)
@@ -92,6 +93,7 @@ def test_a_doc_without_the_markers_is_refused_naming_it(tmp_path, capsys):
     (tmp_path / "README.md").write_text("# readme without a block\n")
     assert report_data.main(argv) == 2
     assert "README.md: no generated block 'paper'" in capsys.readouterr().err
+    assert "paper: generated" not in (tmp_path / "reproduction.md").read_text().replace(measures.begin("paper"), "")  # nothing written
 
 
 def test_reach_generation_and_separability_measures():

@@ -238,15 +238,16 @@ def main(argv=None) -> int:
 
     try:
         repro_path, readme_path = args.docs / "reproduction.md", args.readme
+        texts = {p: records.read_bytes(p).decode("utf-8") for p in (repro_path, readme_path)}
+        for p, text in texts.items():  # both docs must hold the block before anything is simulated
+            splice(text, args.study, "", p)
         with tempfile.TemporaryDirectory() as tmp:
             images = Path(tmp) if args.check else args.docs / "images"
             doc, readme, wrong, figures = generate(args.data, args.study, args.physics, images)
-        new_repro = splice(records.read_bytes(repro_path).decode("utf-8"), args.study, doc, repro_path)
-        new_readme = splice(records.read_bytes(readme_path).decode("utf-8"), args.study, readme, readme_path)
+        new_repro = splice(texts[repro_path], args.study, doc, repro_path)
+        new_readme = splice(texts[readme_path], args.study, readme, readme_path)
         if args.check:
-            stale = [
-                str(p) for p, new in ((repro_path, new_repro), (readme_path, new_readme)) if records.read_bytes(p).decode("utf-8") != new
-            ]
+            stale = [str(p) for p, new in ((repro_path, new_repro), (readme_path, new_readme)) if texts[p] != new]
             if stale:
                 print(
                     f"vsr_mj.report.data: {', '.join(stale)} differ from what {args.data} gives: run python -m vsr_mj.report.data",
