@@ -42,6 +42,7 @@ from vsr_mj.system import records
 log = logging.getLogger(__name__)
 
 POLL_S = 2.0  # how often the jobs' ends are looked for
+RESULT_GRACE_S = 30.0  # how long a COMPLETED job's result file may take to appear
 # Slurm's states in which a job has ended for good (`squeue --states`); a requeued job passes
 # through PENDING again, so TIMEOUT alone is not final where submitit requeues it.
 FINAL = {"COMPLETED", "CANCELLED", "FAILED", "NODE_FAIL", "OUT_OF_MEMORY", "BOOT_FAIL", "DEADLINE", "PREEMPTED", "SPECIAL_EXIT"}
@@ -139,6 +140,7 @@ def wait(submitted: Sequence[Any], poll_s: float = POLL_S) -> dict[str, str]:
         job id -> the state it ended in ("RESULT" where its result file was written).
     """
     ended: dict[str, str] = {}
+    completed_at: dict[str, float] = {}  # a job Slurm calls COMPLETED whose result file is not visible yet
     while len(ended) < len(submitted):
         waiting = [s for s in submitted if s.job_id not in ended]
         listed = squeue_states([s.job_id for s in waiting])
@@ -146,11 +148,13 @@ def wait(submitted: Sequence[Any], poll_s: float = POLL_S) -> dict[str, str]:
             if s.paths.result_pickle.exists():
                 ended[s.job_id] = "RESULT"
                 continue
-            known = str(s.state).split()[0] if s.state else "UNKNOWN"  # sacct's, through submitit
-            if known in FINAL:
-                ended[s.job_id] = known
-            elif listed is not None and (s.job_id not in listed or listed[s.job_id].split()[0] in FINAL):
-                ended[s.job_id] = listed.get(s.job_id, "ended")  # squeue: no longer running
+            state = str(s.state).split()[0] if s.state else "UNKNOWN"  # sacct's, through submitit
+            if state not in FINAL and listed is not None and (s.job_id not in listed or listed[s.job_id].split()[0] in FINAL):
+                state = listed[s.job_id].split()[0] if s.job_id in listed else "ENDED"  # squeue: no longer running
+            if state == "COMPLETED" and time.monotonic() - completed_at.setdefault(s.job_id, time.monotonic()) < RESULT_GRACE_S:
+                continue  # a shared file system may show the result file a little after Slurm's state
+            if state in FINAL or state == "ENDED":
+                ended[s.job_id] = state
         if len(ended) < len(submitted):
             time.sleep(poll_s)
     return ended
