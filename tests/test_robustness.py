@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import cli, compose_main
 
+from vsr_mj.evaluation import perturbations
 from vsr_mj.evaluation.build import build
 from vsr_mj.system import records
 from vsr_mj.views import robustness
@@ -30,15 +31,14 @@ THETA = [
 
 def test_perturbations_are_computed_from_the_configs_own_values():
     cfg = compose_main([*TINY, "physics.static_friction=0.7", "physics.dynamic_friction=0.3", "sim.timestep_s=1e-4"])
-    got = robustness.overrides(cfg)
-    assert list(got) == list(robustness.PERTURBATIONS)
+    got = perturbations.overrides(cfg, uses_sensing=False)
+    assert list(got) == [n for n in perturbations.PERTURBATIONS if n != "sensor-noise"]  # a blind controller reads nothing
     assert got["friction+20%"] == [f"physics.static_friction={0.7 * 1.2!r}", f"physics.dynamic_friction={0.3 * 1.2!r}"]
     assert got["friction-20%"] == [f"physics.static_friction={0.7 * 0.8!r}", f"physics.dynamic_friction={0.3 * 0.8!r}"]
     assert got["dt/2"] == [f"sim.timestep_s={1e-4 * 0.5!r}", "sim.n_sim=400"]  # the same simulated time
     assert got["mass+10%"] == [f"physics.density_kg_m3={1e6 * 1.1!r}"]
-    assert got["command-early"] == ["physics.command_acts=same_step"]
-    early = compose_main([*TINY, "physics.command_acts=same_step"])
-    assert robustness.overrides(early)["command-early"] == ["physics.command_acts=next_step"]
+    assert got["command-late"] == ["sim.command_delay=1"]
+    assert perturbations.overrides(cfg, uses_sensing=True)["sensor-noise"] == ["sim.sensor_noise=0.05"]
 
 
 @pytest.mark.parametrize(
@@ -90,7 +90,9 @@ def test_a_real_card_nominal_is_the_plain_evaluation_bit_for_bit():
     assert [c["nominal_mm"] for c in got] == plain.tolist()
     c = robustness.card(TINY, THETA, nthread=1)
     assert c["nominal_mm"] == plain[0]
-    assert set(c["distance_mm"]) == set(robustness.PERTURBATIONS)
+    assert list(c["distance_mm"]) == perturbations.names(uses_sensing=False)
+    sensing = robustness.card(["experiment=smoke", "sim.n_sim=200", "morph=worm", "controller=sensing"], np.zeros(58), nthread=1)
+    assert list(sensing["distance_mm"]) == list(perturbations.PERTURBATIONS)  # sensor noise too
     assert all(math.isfinite(d) for d in c["distance_mm"].values())
     assert c["ratio"]["dt/2"] == c["distance_mm"]["dt/2"] / c["nominal_mm"]
     assert c["verdict"] in ("robust", "fragile", "artefact")

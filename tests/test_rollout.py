@@ -15,18 +15,21 @@ from vsr_mj.evaluation.evaluator import Evaluator
 from vsr_mj.physics.group import BodyGroup
 
 
-def _both(overrides, P=6, seed=0, nthread=1, gravity=None):
-    """(compiled, stepwise) evaluations of P random individuals of one config; their end states equal, bit for bit."""
+def _both(overrides, P=6, seed=0, nthread=1, gravity=None, record_com=False):
+    """(compiled, stepwise) evaluations of P random individuals of one config; their end states (and
+    CoM trajectories, with `record_com`) equal, bit for bit."""
     out, states = [], []
     for compiled in ("true", "false"):
         cfg = compose_main([*overrides, f"sim.compiled={compiled}"])
         ev = build(cfg, P, nthread).evaluator
         assert (ev._runner is not None) == (compiled == "true")
         theta = ev.controller.random(np.random.default_rng(seed), P)
-        out.append(ev.evaluate(theta, gravity(ev) if gravity else None))
+        out.append(ev.evaluate(theta, gravity(ev) if gravity else None, record_com=record_com))
         states.append(np.concatenate([ev.simulation.qpos[:P], ev.simulation.qvel[:P]], axis=1))
     finite = ~out[0].diverged
     np.testing.assert_array_equal(states[0][finite], states[1][finite])  # every coordinate, not only the distance
+    if record_com:
+        np.testing.assert_array_equal(out[0].com, out[1].com)  # nan after a divergence in both
     return out
 
 
@@ -40,12 +43,14 @@ CASES = [
     ["morph=biped", "controller=nonsensing", "physics=physical", "physics.angular_damping_ratio=0"],
     ["morph=worm", "controller=sensing", "sim=fast"],  # several MuJoCo steps per control step
     ["morph=tripod", "controller=nonsensing", "env=hilly"],  # a terrain
+    ["morph=biped", "controller=sensing", "sim.sensor_noise=0.05", "sim.command_delay=2"],  # the card's perturbations
+    ["morph=worm", "controller=nonsensing", "sim.command_delay=1", "physics.command_acts=same_step"],
 ]
 
 
 @pytest.mark.parametrize("overrides", CASES, ids=lambda o: " ".join(o))
 def test_the_compiled_loop_gives_the_stepwise_result_bit_for_bit(overrides):
-    fast, slow = _both(["sim=paper", "sim.n_sim=1500", *overrides])
+    fast, slow = _both(["sim=paper", "sim.n_sim=1500", *overrides], record_com=True)
     assert np.isfinite(fast.fitness_mm).all() and len(set(fast.fitness_mm.tolist())) == len(fast.fitness_mm)
     np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
 
@@ -55,14 +60,15 @@ def test_uneven_gravity_compiled_is_the_stepwise_result():
         k = np.arange(ev.n_sim)
         return np.column_stack([2.0 * np.sin(k / 40.0), np.zeros_like(k, dtype=float), -9.8 + np.cos(k / 25.0)])
 
-    fast, slow = _both(["sim=paper", "sim.n_sim=400", "morph=biped", "controller=sensing"], gravity=schedule)
+    fast, slow = _both(["sim=paper", "sim.n_sim=400", "morph=biped", "controller=sensing"], gravity=schedule, record_com=True)
     np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
 
 
 @pytest.mark.parametrize("nthread", [2, 3])
 def test_any_thread_count_gives_the_one_thread_result(nthread):
-    one, _ = _both(["sim=paper", "sim.n_sim=300", "morph=tripod", "controller=sensing"], P=7, nthread=1)
-    many, _ = _both(["sim=paper", "sim.n_sim=300", "morph=tripod", "controller=sensing"], P=7, nthread=nthread)
+    noisy = ["sim=paper", "sim.n_sim=300", "morph=tripod", "controller=sensing", "sim.sensor_noise=0.05"]
+    one, _ = _both(noisy, P=7, nthread=1)
+    many, _ = _both(noisy, P=7, nthread=nthread)
     np.testing.assert_array_equal(one.fitness_mm, many.fitness_mm)
 
 
@@ -94,14 +100,14 @@ def test_a_simulation_that_diverges_stops_with_the_stepwise_message():
         "controller=nonsensing",
         "physics.youngs_modulus_pa=5e8",
     ]
-    fast, slow = _both(overrides, P=3)
-    assert fast.diverged.any()
+    fast, slow = _both(overrides, P=3, record_com=True)
+    assert fast.diverged.any() and np.isnan(fast.com[fast.diverged, -1]).all()
     np.testing.assert_array_equal(fast.diverged, slow.diverged)
     np.testing.assert_array_equal(fast.fitness_mm, slow.fitness_mm)
     assert fast.messages == slow.messages
 
 
-def test_recordings_and_other_controllers_take_the_stepwise_path():
+def test_voxel_recordings_and_other_controllers_take_the_stepwise_path():
     cfg = compose_main(["sim=paper", "sim.n_sim=200", "morph=worm", "controller=distributed"])
     ev = build(cfg, 2, 1).evaluator
     policy = ev.controller.bind(ev.controller.random(np.random.default_rng(0), 2))
@@ -109,9 +115,9 @@ def test_recordings_and_other_controllers_take_the_stepwise_path():
     cfg = compose_main(["sim=paper", "sim.n_sim=200", "morph=worm", "controller=sensing"])
     ev = build(cfg, 2, 1).evaluator
     theta = ev.controller.random(np.random.default_rng(0), 2)
-    recorded = ev.evaluate(theta, record_com=True)
+    recorded = ev.evaluate(theta, record_voxels=True)
     np.testing.assert_array_equal(recorded.fitness_mm, ev.evaluate(theta).fitness_mm)
-    assert np.isfinite(recorded.com).all()
+    assert recorded.voxels is not None and np.isfinite(recorded.voxels["centres"]).all()
 
 
 def test_the_tendon_form_and_mujocos_floor_say_why_they_are_not_compiled():

@@ -173,7 +173,10 @@ def _replay_and_record(cfg, out, problem, ea, pop, rng, history, label) -> recor
     ev = parts.evaluator
     trajectories, validation = {}, {}
     replay = ev.evaluate(theta, parts.gravity[parts.evolution], record_com=cfg.record_trajectories)
-    if not (replay.fitness_mm[0] == fitness or (np.isinf(fitness) and replay.diverged[0])):
+    if not problem.nominal:  # `ea.robust`: evolved in perturbed worlds, recorded in the nominal one
+        log.info("%s: the best's fitness in its perturbed world %.1f mm, in the nominal one %.1f mm", label, fitness, replay.fitness_mm[0])
+        fitness = float(replay.fitness_mm[0])  # WORST_FITNESS where it diverged
+    elif not (replay.fitness_mm[0] == fitness or (np.isinf(fitness) and replay.diverged[0])):
         log.warning("replaying the best gave %r mm, not its recorded %r mm", replay.fitness_mm[0], fitness)
     if replay.com is not None:
         trajectories[f"com_{parts.evolution}"] = replay.com[0]

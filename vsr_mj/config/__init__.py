@@ -174,6 +174,10 @@ def check_codesign(cfg: Any, ground: Any, terrains: dict) -> None:
         ConfigError: naming the key.
     """
     m = cfg.morph
+    if cfg.ea.get("robust"):
+        raise ConfigError(
+            f"ea.robust: evolves a controller for a fixed body; an evolved body (morph.encoding={m.encoding}) takes ea.robust=false"
+        )
     for k in ("layers", "voxels", "vxa"):
         if m.get(k) is not None:
             raise ConfigError(f"morph.{k}: an evolved body (morph.encoding={m.encoding}) has no fixed {k}; remove morph.{k}")

@@ -152,6 +152,13 @@ class SimConfig:
     # step called from it (`vsr_mj.evaluation.rollout`); false: one Batch call per control step (the same
     # results, bit for bit; it reports a MuJoCo error per simulation where compiled code cannot).
     compiled: bool = True
+    # Perturbations of the controller's world (the robustness card's, `vsr_mj.evaluation.perturbations`):
+    # the sides a controller chooses at control step k act from step k + command_delay (before that,
+    # the rest side); and each sensor reading is multiplied by 1 + sensor_noise z, z a standard normal
+    # drawn from (sensor_noise_seed, the simulation, the step, the voxel, the sensor).
+    command_delay: int = num(0, ge=0, le=10_000)
+    sensor_noise: float = num(0.0, ge=0, le=10)
+    sensor_noise_seed: int = num(0, ge=0, le=2**63 - 1)
 
     def __post_init__(self):
         validate(self, SimConfig, "sim.")
@@ -197,6 +204,9 @@ class EAConfig:
     p_mut: Optional[float] = num(None, ge=0, le=1)  # afpo: per-parameter mutation probability; null: 1 / |theta|
     sigma_mut: float = num(1.0, ge=0)  # afpo: standard deviation of the Gaussian perturbation
     sigma0: Optional[float] = num(None, gt=0, le=1e6)  # cmaes: initial step size, in units of each parameter's scale
+    # Each evaluation under one perturbation of `vsr_mj.evaluation.perturbations`, drawn from a generator
+    # seeded with the run's seed and the individual's theta; the best is recorded at its nominal distance.
+    robust: bool = False
 
 
 @dataclasses.dataclass

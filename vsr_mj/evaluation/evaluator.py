@@ -76,8 +76,12 @@ class Evaluator:
         self._sides = np.empty((self.capacity, robot.n))
         self._lo, self._hi = controller.side_limits()
         self._sensor = robot.sensor(self.capacity)
+        sim_cfg = robot.sim
+        self.noise = (float(sim_cfg.sensor_noise), int(sim_cfg.sensor_noise_seed))  # (sigma, seed); sigma 0: none
+        self.delay = int(sim_cfg.command_delay)  # control steps
+        self._line = np.empty((self.capacity, self.delay, robot.n)) if self.delay else None
         self.n_diverged = 0  # over this evaluator's life, for the run log
-        # The whole loop compiled (`vsr_mj.evaluation.rollout`) where it can be; recordings take the stepwise path.
+        # The whole loop compiled (`vsr_mj.evaluation.rollout`) where it can be; voxel recordings take the stepwise path.
         self.compiled_why_not = rollout.supported(self) if robot.sim.compiled else "sim.compiled is false"
         self._runner = rollout.Runner(self) if self.compiled_why_not is None else None
 
@@ -144,19 +148,27 @@ class Evaluator:
             rec["centres"][:, 0] = r.centres(qpos)
             rec["velocities"][:, 0] = r.velocities(qvel)
         step_ids = None  # None: all P, without an id list per call
-        compiled = rollout.policy_args(policy) if self._runner is not None and com is None and rec is None else None
+        compiled = rollout.policy_args(policy) if self._runner is not None and rec is None else None
         if compiled is not None:  # the same steps as the loop below, compiled
             assert self._runner is not None  # compiled is None without a runner
             models = self._runner.models(P) if group is None else [group.models[b] for b in sim.body[:P]]
-            stopped = self._runner.evaluate(P, dg, compiled, models)
+            stopped = self._runner.evaluate(P, dg, compiled, models, com)
             warned = stopped < self.n_sim
             for i, why in sim.diverged({}, warned, state=False).items():
                 messages[i] = f"step {stopped[i]}: {why}"
             active[warned] = False
+        line = self._line[:P] if self._line is not None else None
+        if line is not None:
+            line[:] = r.s0  # before the first command acts: the rest side
+        sigma, seed = self.noise
         for k in range(self.n_sim if compiled is None else 0):
             senses = self._sensor.read(qpos, qvel) if c.uses_sensing else None
+            if senses is not None and sigma:
+                kernels.sensor_noise(senses, sigma, seed, 0, k)
             policy.act(k, senses, sides)
             kernels.clip(sides, self._lo, self._hi)
+            if line is not None:
+                kernels.delay_line(sides, line, k)
             sim.set_sides(sides)
             if dg is not None:
                 sim.apply_gravity(dg[k])

@@ -134,6 +134,7 @@ class Runner:
         )  # fmt: skip
         self._order = (sim._next_step, sim.strain_rate, sim._inv_period, sim.substeps, evaluator.n_sim)
         self._no_dg = np.zeros((0, 3))
+        self._no_com = np.zeros((0, 1, 3))
         self._models = None  # copies of the Batch's per-simulation models, written into at each evaluation
 
     def models(self, P: int) -> list:
@@ -143,8 +144,9 @@ class Runner:
             self._models = [b.get_model(p) for p in range(self.ev.capacity)]
         return [b.get_model(p, self._models[p]) for p in range(P)]
 
-    def evaluate(self, P: int, dg: np.ndarray | None, controller, models) -> np.ndarray:
-        """Run P simulations of `controller` (`policy_args` of a bound policy) to the end; their state into the Simulation's rows.
+    def evaluate(self, P: int, dg: np.ndarray | None, controller, models, com: np.ndarray | None = None) -> np.ndarray:
+        """Run P simulations of `controller` (`policy_args` of a bound policy) to the end; their state into the Simulation's rows,
+        and the CoM after each control step into rows 1.. of (P, n_sim + 1, 3) `com` where one is given.
 
         Returns:
             (P,) the control step each stopped at on a MuJoCo warning, n_sim where none.
@@ -159,7 +161,8 @@ class Runner:
             sim._pos_cols, sim._vel_cols, sim._mass, t.bonds, t.n_bonds, t.cols_i, t.cols_j, t.incident, t.inv_degree,
             np.ascontiguousarray(sim.body[:P]), t.rest, r.beam_k, r.beam_c, sim.bonds.world, r.s0,
             *self._floor, *self._order, kind, *arrays, *scalars, ev._lo, ev._hi,
-            self._no_dg if dg is None else np.ascontiguousarray(dg), self._stopped,
+            ev.delay, float(ev.noise[0]), np.uint64(ev.noise[1]),
+            self._no_dg if dg is None else np.ascontiguousarray(dg), self._stopped, self._no_com if com is None else com,
         )  # fmt: skip
         chunks = [c for c in np.array_split(np.arange(P), min(ev.nthread, P)) if len(c)]
         if len(chunks) == 1:

@@ -115,6 +115,8 @@ class CodesignProblem:
         ConfigError: a bad override, grid, encoding or a controller that does not fit any body.
     """
 
+    nominal = True  # `fitness` is the distance the record holds
+
     def __init__(
         self,
         overrides: Sequence[str] = (),

@@ -1,23 +1,11 @@
 """Is this gait real? A robustness card: an evolved best re-evaluated, in its evolution scenario,
-under a fixed set of perturbations, each a few config overrides derived from the run's own values.
+under the fixed set of perturbations of `vsr_mj.evaluation.perturbations` (the timestep halved,
+friction, Young's modulus and mass changed, the command acting a step later, noise on each sensor
+reading), each a few config overrides derived from the run's own values.
 
 Evolution in a soft-body simulator often finds the simulator's artefacts (a controller that flips
 voxels at kHz and moves by the bond damper's impulse moves far less at half the timestep). The
-card reports, per perturbation, the distance (mm) and its ratio to the nominal distance:
-
-| perturbation   | overrides (from the config's own values v)                                  |
-|----------------|------------------------------------------------------------------------------|
-| dt/2           | sim.timestep_s = v / 2, sim.n_sim = 2 v (the same simulated time)           |
-| friction+20%   | physics.static_friction and physics.dynamic_friction = 1.2 v                |
-| friction-20%   | the same, 0.8 v                                                              |
-| E+20%, E-20%   | physics.youngs_modulus_pa = 1.2 v, 0.8 v                                     |
-| mass+10%, -10% | physics.density_kg_m3 = 1.1 v, 0.9 v                                         |
-| command-early  | physics.command_acts = same_step                                             |
-
-Deviation: the schema has no key that makes a command act one step *later* than Voxelyze's
-`next_step`, so the timing perturbation makes it act one step *earlier* (`same_step`); a run that
-is already `same_step` is perturbed to `next_step`. Sensor noise is not a perturbation: it would
-need a change to the sensing code.
+card reports, per perturbation, the distance (mm) and its ratio to the nominal distance.
 
 Verdict (`verdict`), from the ratios r = distance / nominal distance (a ratio that is not finite
 fails every test): `robust` where every r >= `ROBUST` (0.5; so of the nominal's sign), `artefact`
@@ -46,18 +34,9 @@ from omegaconf import DictConfig, OmegaConf
 from vsr_mj.config import ConfigError, compose
 from vsr_mj.controllers import InvalidParameters
 from vsr_mj.evaluation.build import Parts, build
+from vsr_mj.evaluation.perturbations import PERTURBATIONS, overrides, perturbed
 from vsr_mj.system import records
 
-PERTURBATIONS: dict[str, tuple[str, ...]] = {  # name -> override templates: "key*factor" or "key=value"
-    "dt/2": ("sim.timestep_s*0.5", "sim.n_sim*2"),
-    "friction+20%": ("physics.static_friction*1.2", "physics.dynamic_friction*1.2"),
-    "friction-20%": ("physics.static_friction*0.8", "physics.dynamic_friction*0.8"),
-    "E+20%": ("physics.youngs_modulus_pa*1.2",),
-    "E-20%": ("physics.youngs_modulus_pa*0.8",),
-    "mass+10%": ("physics.density_kg_m3*1.1",),
-    "mass-10%": ("physics.density_kg_m3*0.9",),
-    "command-early": ("physics.command_acts=same_step",),
-}
 ROBUST = 0.5  # every ratio at least this: robust
 ARTEFACT = 0.25  # the dt/2 ratio below this: artefact
 CONTACT_SIDES = 0.05  # floor contact: a voxel's bottom within this many rest sides of the floor
@@ -65,24 +44,6 @@ CACHE = "robustness.json"  # beside a run's records
 COLUMNS = ["morph", "controller", "env", "seed", "verdict", "nominal_mm", "min_ratio", "dt2_ratio", "frequency_hz"]
 COLUMNS += ["contact_share", "cpu_s"]
 COLUMNS += [f"{name}_mm" for name in PERTURBATIONS]
-
-
-def overrides(cfg) -> dict[str, list[str]]:
-    """Each perturbation's Hydra overrides, computed from `cfg`'s own values."""
-    out = {}
-    for name, templates in PERTURBATIONS.items():
-        lines = []
-        for t in templates:
-            if "*" in t:
-                key, factor = t.split("*")
-                v = OmegaConf.select(cfg, key)
-                lines.append(f"{key}={int(round(v * float(factor))) if isinstance(v, int) else repr(float(v) * float(factor))}")
-            elif t == "physics.command_acts=same_step" and cfg.physics.command_acts == "same_step":
-                lines.append("physics.command_acts=next_step")
-            else:
-                lines.append(t)
-        out[name] = lines
-    return out
 
 
 def verdict(ratios: dict[str, float]) -> tuple[str, float, float]:
@@ -124,10 +85,6 @@ def _config(overrides_or_cfg):
     return overrides_or_cfg if isinstance(overrides_or_cfg, DictConfig) else OmegaConf.structured(overrides_or_cfg)
 
 
-def _perturbed(cfg, lines: list[str]):
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(lines))
-
-
 def _distances(parts: Parts, theta: np.ndarray) -> np.ndarray:
     return parts.evaluator_for(parts.evolution).evaluate(theta, parts.gravity[parts.evolution]).fitness_mm
 
@@ -144,9 +101,10 @@ def card_many(overrides_or_cfg, thetas, nthread: int | None = None, allowed_cont
     assert ev.voxels is not None  # recorded, as asked
     nominal = ev.fitness_mm
     dist = {}
-    for name, lines in overrides(cfg).items():
+    applied = overrides(cfg, parts.controller.uses_sensing)
+    for name, lines in applied.items():
         try:
-            p_parts = build(_perturbed(cfg, lines), capacity=P, nthread=nthread, allowed_controllers=allowed_controllers)
+            p_parts = build(perturbed(cfg, lines), capacity=P, nthread=nthread, allowed_controllers=allowed_controllers)
         except ConfigError as e:
             raise ConfigError(f"perturbation {name} ({' '.join(lines)}): {e}") from None
         dist[name] = _distances(p_parts, theta)
@@ -167,7 +125,7 @@ def card_many(overrides_or_cfg, thetas, nthread: int | None = None, allowed_cont
                 dt2_ratio=dt2,
                 frequency_hz=frequency_hz(ev.voxels["sides"][i], dt),
                 contact_share=contact_share(ev.voxels["centres"][i], ev.voxels["sides"][i], s0, parts.robot.terrain),
-                overrides=overrides(cfg),
+                overrides=applied,
                 cpu_s=cpu,
             )  # fmt: skip
         )
@@ -254,7 +212,7 @@ def run_card(run_dir: Path) -> dict:
     run_dir = Path(run_dir)
     cfg, meta, theta = from_run(run_dir)
     path = run_dir / CACHE
-    want = overrides(cfg)
+    want = overrides(cfg, uses_sensing=True)  # every perturbation's lines: the applicable ones follow from cfg
     if path.is_file():
         try:
             old = records.read_json(path)
@@ -288,7 +246,7 @@ def row(c: dict) -> dict:
     return {
         **{k: c[k] for k in COLUMNS if k in c and not k.endswith("_mm")},
         "nominal_mm": float(c["nominal_mm"]),
-        **{f"{n}_mm": float(c["distance_mm"][n]) for n in PERTURBATIONS},
+        **{f"{n}_mm": float(c["distance_mm"].get(n, math.nan)) for n in PERTURBATIONS},  # nan: does not apply
     }
 
 

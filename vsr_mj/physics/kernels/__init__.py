@@ -2,7 +2,8 @@
 
 - `control`: sensing (`sensed_sides`, `senses`), the controllers' maths (`mlp`, `sines`,
   `distributed_mlp`), the sides-to-controls map and the strain-rate term (`controls`, `rest_rate`,
-  `drive`, `beam_drive`, `springs`), the divergence check (`any_warning`);
+  `drive`, `beam_drive`, `springs`), the divergence check (`any_warning`), a controller's
+  perturbations (`sensor_noise`, `delay_line`);
 - `floor`: the centre floor on flat ground (`floor_before`, `floor_after`; the floor rule's one
   home, `_contact`) and on a terrain (`terrain_at`, `floor_before_terrain`, `floor_after_terrain`);
 - `beam`: Voxelyze's beam (`beam`, `bond_frame_switch`);
@@ -32,12 +33,14 @@ from vsr_mj.physics.kernels.control import (
     beam_drive,
     clip,
     controls,
+    delay_line,
     distributed_mlp,
     drive,
     mlp,
     rest_rate,
     sensed_sides,
     senses,
+    sensor_noise,
     sines,
     springs,
 )
@@ -130,6 +133,7 @@ __all__ = [
     "bond_frame_switch",
     "clip",
     "controls",
+    "delay_line",
     "distributed_mlp",
     "drive",
     "floor_after",
@@ -141,6 +145,7 @@ __all__ = [
     "run",
     "sensed_sides",
     "senses",
+    "sensor_noise",
     "sines",
     "springs",
     "terrain_at",

@@ -1,6 +1,7 @@
 """Compiled per-step kernels of control: sensing (`sensed_sides`, `senses`), the controllers' maths (`mlp`,
 `sines`, `distributed_mlp`), the sides-to-controls map and the strain-rate term (`controls`,
-`rest_rate`, `drive`, `beam_drive`, `springs`), and the divergence check (`any_warning`)."""
+`rest_rate`, `drive`, `beam_drive`, `springs`), the divergence check (`any_warning`), and two
+perturbations of what a controller reads and does (`sensor_noise`, `delay_line`)."""
 
 from __future__ import annotations
 
@@ -186,6 +187,56 @@ def distributed_mlp(w1, b1, w2, b2, senses, centre, scale, drive, neighbours, bo
                 else:
                     outbox[p, i, (o - 1) // ns, (o - 1) % ns] = v
     return out
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@_jit
+def _mix(x):
+    """splitmix64's finaliser: a well-mixed uint64 of a uint64 (a counter-based generator)."""
+    x = x + _GOLDEN
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+@_jit
+def sensor_noise(senses, sigma, seed, first, k):
+    """Each reading times (1 + sigma z), z standard normal: senses (P, n, 3), row q is simulation `first + q`.
+
+    z is a pure function of (seed, the simulation's index, the control step k, the voxel, the
+    sensor): a counter-based draw (splitmix64, then Box-Muller), so it does not depend on the
+    threads, the order of evaluation or the path (compiled or stepwise) that asks for it.
+    """
+    P, n = senses.shape[0], senses.shape[1]
+    base = _mix(_mix(np.uint64(seed)) ^ np.uint64(k))
+    for q in range(P):
+        row = _mix(base ^ _mix(np.uint64(first + q)))
+        for i in range(n):
+            for e in range(3):
+                h1 = _mix(row ^ np.uint64(3 * i + e))
+                h2 = _mix(h1)
+                u1 = (np.float64(h1 >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)  # (0, 1]
+                u2 = np.float64(h2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)  # [0, 1)
+                z = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+                senses[q, i, e] *= 1.0 + sigma * z
+    return senses
+
+
+@_jit
+def delay_line(sides, line, k):
+    """The sides chosen d = line.shape[1] control steps ago in place of those chosen now (P, n), which wait in (P, d, n) `line`."""
+    P, n = sides.shape
+    j = k % line.shape[1]
+    for p in range(P):
+        for i in range(n):
+            t = line[p, j, i]
+            line[p, j, i] = sides[p, i]
+            sides[p, i] = t
+    return sides
 
 
 @_jit

@@ -17,9 +17,11 @@ from vsr_mj.physics.kernels.beam import (
 from vsr_mj.physics.kernels.control import (
     beam_drive,
     clip,
+    delay_line,
     mlp,
     sensed_sides,
     senses,
+    sensor_noise,
     sines,
 )
 from vsr_mj.physics.kernels.floor import (
@@ -102,10 +104,13 @@ def run(
     next_step, rate_on, inv_period, substeps, n_sim,
     # the controller: kind, the sinusoid's rest and phase (P, n), the MLP's layers, scalars, side limits
     kind, rest, phase, w1, b1, w2, b2, c_s0, c_delta, c_amplitude, c_omega_dt, lo, hi,
+    # the controller's perturbations: its command's delay (control steps), its sensors' noise (sigma, seed)
+    delay, noise_sigma, noise_seed,
     # uneven gravity: (n_sim, 3) offsets or (0, 3)
     dg,
-    # out: the control step each simulation stopped at (n_sim if it ran to the end)
-    stopped,
+    # out: the control step each simulation stopped at (n_sim if it ran to the end); the CoM after
+    # each control step (P, n_sim + 1, 3), written where it has P rows (row 0 by the caller)
+    stopped, com,
 ):  # fmt: skip
     """Simulations `sims` from their reset state for n_sim control steps (module docstring).
 
@@ -116,6 +121,7 @@ def run(
     """
     nq, nv, nbody, nwarning = sizes[0], sizes[1], sizes[2], sizes[3]
     n = body_ids.shape[0]
+    record_com = com.shape[0] > 0
     nb = bonds.shape[1]
     terrain_on = heights.shape[0] > 0
     for s in range(sims.shape[0]):
@@ -143,6 +149,7 @@ def run(
         sensed = np.zeros((1, n, 3))
         prev_v = np.zeros((1, n, 3))
         fresh = np.ones(1, dtype=np.bool_)
+        line = np.full((1, max(delay, 1), n), s0)  # `delay_line`: the rest side until the first command acts
         for w in range(nwarning):
             warning[w, 0] = 0
             warning[w, 1] = 0
@@ -156,11 +163,15 @@ def run(
             # the controller, from the state after step k - 1
             if kind == MLP:
                 senses(qpos, qvel, cols_i, cols_j, n_bonds, incident, inv_degree, tb, vel_cols, prev_v, fresh, inv_period, sensed)
+                if noise_sigma != 0.0:
+                    sensor_noise(sensed, noise_sigma, noise_seed, p, k)
                 wave = math.sin(c_omega_dt * k)
                 mlp(w1[p : p + 1], b1[p : p + 1], w2[p : p + 1], b2[p : p + 1], sensed, wave, c_s0, c_delta, sides)
             else:
                 sines(rest[p : p + 1], phase[p : p + 1], c_amplitude, c_omega_dt * k, sides)
             clip(sides, lo, hi)
+            if delay > 0:
+                delay_line(sides, line, k)
             if next_step:
                 queued[0, :] = sides[0, :]
                 is_queued = True
@@ -230,5 +241,11 @@ def run(
             if warned:
                 stop = k
                 break
+            if record_com:  # `Robot.com`: the voxels' mean centre, summed in voxel order
+                for e in range(3):
+                    c = 0.0
+                    for v in range(n):
+                        c += qpos[0, pos_cols[v, e]]
+                    com[p, k + 1, e] = c / n
         stopped[p] = stop
     return stopped

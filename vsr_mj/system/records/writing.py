@@ -44,7 +44,8 @@ VOLATILE = ("resume", "quiet", "record_trajectories", "sim.nthread", "sim.compil
 # that value a key is left out of the fingerprint, so a run recorded without it resumes (and is
 # grouped) with it. `physics.command_acts` came on 2026-12-17 (`same_step` is the earlier order),
 # `ea.name` and `ea.sigma0` with `ea=cmaes` the same day (AFPO, no sigma0), and `morph`'s keys of
-# an evolved body with `vsr_mj.search.codesign` after them (a fixed body has none).
+# an evolved body with `vsr_mj.search.codesign` after them (a fixed body has none); the robustness
+# card's perturbations of the controller's world (`sim.command_delay` ...) and `ea.robust` on 2026-12-24.
 LEGACY = {
     "physics.command_acts": "same_step",
     "ea.name": "afpo",
@@ -54,6 +55,10 @@ LEGACY = {
     "morph.min_voxels": 2,
     "morph.n_hidden": None,
     "morph.vxa": None,
+    "sim.command_delay": 0,
+    "sim.sensor_noise": 0.0,
+    "sim.sensor_noise_seed": 0,
+    "ea.robust": False,
 }
 
 
