@@ -140,6 +140,7 @@ def measured(cfg, name: str = "paper", data: Path | None = None) -> tuple[float,
 
 
 PROBE_STEPS = 400  # control steps of each probe evaluation (the fingerprint, not a result)
+LATER = object()  # no LEGACY value
 
 
 def physics_fingerprint(overrides=()) -> str:
@@ -161,6 +162,7 @@ def physics_fingerprint(overrides=()) -> str:
                 k: v
                 for k, v in cast(dict, OmegaConf.to_container(cfg.sim, resolve=True)).items()
                 if k not in ("n_sim", "nthread", "compiled")
+                and records.LEGACY.get(f"sim.{k}", LATER) != v  # a later key at its old value: as before it
             }
             h.update(json.dumps({"physics": OmegaConf.to_container(cfg.physics, resolve=True), "sim": sim}, sort_keys=True).encode())
         cfg.sim.n_sim = PROBE_STEPS
