@@ -170,7 +170,7 @@ def test_a_read_only_file_system_is_one_line_for_a_run_and_a_report(tmp_path, fi
     with tmpfs(tmp_path / "ro", ",ro") as ro:
         res = run_module("vsr_mj.main", *SMALL, f"hydra.run.dir={ro / 'run'}")
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
-        res = run_module("vsr_mj.report", str(finished_run.parent), "--out", str(ro / "rep"))
+        res = run_module("vsr_mj.report", str(finished_run.parent), "--out", str(ro / "rep"), "--no-cards")  # the shared run untouched
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "read-only" in res.stderr, res.stderr
         assert list(ro.iterdir()) == []
 

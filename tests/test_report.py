@@ -213,9 +213,15 @@ def test_report_on_a_real_smoke_sweep(tmp_path):
     out = tmp_path / "rep"
     res = cli("vsr_mj.report", str(sweep), "--out", str(out))
     assert res.returncode == 0, res.stderr
-    for name in ("table2.md", "table3.md", "fig2_even.png", "fig5.png", "behaviour.csv", "report.md"):
+    for name in ("table2.md", "table3.md", "fig2_even.png", "fig5.png", "behaviour.csv", "robustness.csv", "robustness.png", "report.md"):
         assert (out / name).exists(), name
     md = (out / "report.md").read_text()
+    assert "robust (dt/2)" in (out / "table2.md").read_text() and "robust (dt/2)" in md  # the robustness column
+    cards = {(r["controller"], r["seed"]): r for r in _csv(out / "robustness.csv")}
+    bests = list(sweep.rglob("best.json"))
+    assert len(cards) == 4 == len(bests) and all((b.parent / "robustness.json").is_file() for b in bests)  # cached beside the records
+    t2 = _csv(out / "table2.csv")[0]
+    assert int(t2["sensing_carded"]) == 2 and int(t2["sensing_robust"]) == sum(cards[("sensing", s)]["verdict"] == "robust" for s in "01")
     assert "4 complete runs" in md and "| even | worm | nonsensing | 2 |" in md and "| even | worm | sensing | 2 |" in md
     budget = "`ea.name=afpo ea.n_pop=4 ea.n_gen=2 sim=custom (sim.timestep_s=0.00014, sim.n_sim=200)`: 4 runs."
     assert f"Budget (each run's config.yaml): {budget}" in md  # experiment=smoke's, as its config.yaml has it
@@ -231,6 +237,7 @@ def test_report_on_a_real_smoke_sweep(tmp_path):
         parts = build(compose(["experiment=smoke", f"controller={r['controller']}", f"seed={r['seed']}"]), 1)
         theta = np.array([json.loads(r["theta"])])
         assert parts.evaluator.evaluate(theta, parts.gravity[parts.evolution]).fitness_mm[0] == float(r["fitness_mm"])
+        assert float(cards[(r["controller"], r["seed"])]["nominal_mm"]) == float(r["fitness_mm"])  # each card's nominal is the record's
     res = cli("vsr_mj.report", str(tmp_path / "nowhere"))
     assert res.returncode == 2 and "no such folder" in res.stderr
 

@@ -8,10 +8,11 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import cli, compose_main
+from conftest import ROOT, cli, compose_main
 
 from vsr_mj.evaluation import perturbations
 from vsr_mj.evaluation.build import build
+from vsr_mj.report import robustness as report_robustness
 from vsr_mj.system import records
 from vsr_mj.views import robustness
 
@@ -135,3 +136,44 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
     res = cli("vsr_mj.views.robustness", str(run), "--out", str(out))
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "best.json" in res.stderr
     assert not out.exists() and not (run / robustness.CACHE).exists()
+
+
+def test_rows_of_any_data_file_with_overrides_and_a_warning_where_the_nominal_is_not_the_record(finished_run, tmp_path):
+    best = records.read_json(finished_run / records.BEST)
+    rows = tmp_path / "rows.csv"
+    head = "run,morph,controller,env,physics,seed,fitness_mm,theta\n"
+    theta = json.dumps(best["theta"]).replace('"', "")
+    rows.write_text(head + f'a,worm,nonsensing,even,voxelyze,0,{best["fitness_mm"]!r},"{theta}"\n')
+    out = tmp_path / "cards.csv"
+    res = cli("vsr_mj.views.robustness", "--data", str(rows), "--set", "experiment=smoke", "--out", str(out))
+    assert res.returncode == 0 and "warning" not in res.stderr, res.stderr  # the smoke run's best, under its own config
+    rows.write_text(head + f'a,worm,nonsensing,even,voxelyze,0,{best["fitness_mm"] + 1.0!r},"{theta}"\n')
+    res = cli("vsr_mj.views.robustness", "--data", str(rows), "--set", "experiment=smoke", "--out", str(out))
+    assert res.returncode == 0 and "1 of 1 nominal distances differ" in res.stderr, res.stderr
+    res = cli("vsr_mj.views.robustness", str(finished_run), "--set", "experiment=smoke")
+    assert res.returncode == 2 and "--set goes with --data" in res.stderr
+
+
+def test_the_docs_robustness_text_is_what_the_data_gives():
+    assert report_robustness.main(["--check"]) == 0
+
+
+def test_a_stale_doc_exits_1_and_a_foreign_card_file_2(tmp_path):
+    docs, data = tmp_path / "docs", tmp_path / "data"
+    docs.mkdir()
+    data.mkdir()
+    for name in ("robustness.md", "reproduction.md"):
+        shutil.copy(ROOT / "docs" / name, docs / name)
+    for name in ("paper.csv", *report_robustness.FILES.values()):
+        if (ROOT / "docs" / "data" / name).exists():
+            shutil.copy(ROOT / "docs" / "data" / name, data / name)
+    args = ["--check", "--data", str(data), "--docs", str(docs)]
+    assert report_robustness.main(args) == 0
+    cards = data / report_robustness.FILES["cards"]
+    text = cards.read_text()
+    cards.write_text(text.replace(",robust,", ",fragile,", 1))  # one verdict less: the counts change
+    assert report_robustness.main(args) == 1
+    assert report_robustness.main(args[1:]) == 0 and report_robustness.main(args) == 0  # regenerated, then current
+    assert "fragile" in (docs / "robustness.md").read_text()
+    cards.write_text("morph,seed\nworm,0\n")
+    assert report_robustness.main(args) == 2

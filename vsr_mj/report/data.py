@@ -34,6 +34,7 @@ from typing import cast
 import numpy as np
 
 from vsr_mj.config import ConfigError
+from vsr_mj.report import robustness
 from vsr_mj.report.behaviour import behaviour_panels
 from vsr_mj.report.figures import behaviour_figure, figure2
 from vsr_mj.report.measures import (
@@ -72,6 +73,7 @@ def generate(data: Path, study: str, physics: str | None, images: Path, override
     curves = [c for c in read_rows(data / f"{study}_curves.csv", HISTORY_COLUMNS) if c["physics"] == fp]
     ref = read_reference(data)
     runs = runs_of(rows, curves)
+    robustness.attach(runs, data / f"{study}_robustness.csv")  # the cards (`python -m vsr_mj.views.robustness`), where made
     wrong = resimulate(runs, overrides)
     figures: list[Path] = []
     images.mkdir(parents=True, exist_ok=True)
@@ -120,7 +122,14 @@ def generate(data: Path, study: str, physics: str | None, images: Path, override
         + (": all came back bit for bit." if not wrong else f": {len(wrong)} did not come back bit for bit ({'; '.join(wrong[:3])}).")
         + " The paper's values are from its 30 runs per cell; the engine's, from the paper's engine running the same protocol on the even surface (10 runs per cell); sources in `docs/data/paper_reference.csv`.",
         "",
-        "**Table 2**, even surface (fitness: the best's distance along x in 1.4 s, mm, mean ± sd over the seeds):",
+        "**Table 2**, even surface (fitness: the best's distance along x in 1.4 s, mm, mean ± sd over the seeds"
+        + (
+            "; robust (dt/2): the bests robust by their robustness card over those carded, and their median distance ratio "
+            "at half the timestep, [docs/robustness.md](robustness.md)"
+            if any(r.card for r in runs)
+            else ""
+        )
+        + "):",
         "",
         table2_text(runs, ref),
         "**Table 3**, uneven surface (evolved under eq. 4's varying gravity, validated in flat, step and sin; ρ = mean distance in the scenario / mean fitness):",
@@ -215,9 +224,9 @@ def repro_small(runs: list[Run], rows: list[dict]) -> tuple[str, float]:
     return "\n".join(lines) + "\n" + tail, hours
 
 
-def splice(text: str, name: str, block: str, where: Path) -> str:
-    """`text` with the generated block `name` replaced by `block`; its markers must be there."""
-    b, e = begin(name), end(name)
+def splice(text: str, name: str, block: str, where: Path, command: str = "vsr_mj.report.data") -> str:
+    """`text` with the generated block `name` (of `python -m command`) replaced by `block`; its markers must be there."""
+    b, e = begin(name, command), end(name)
     if b not in text or e not in text:
         raise ConfigError(f"{where}: no generated block {name!r} (the lines {b!r} and {e!r})")
     head, rest = text.split(b, 1)

@@ -55,6 +55,10 @@ seeds) and writes, into --out (default SWEEP_DIR/report):
   body's voxel count, the validation distances (<scenario>_mm), an evolved best body's cells
   (body, a JSON list; where the sweep has one) and its best's theta as a JSON list, enough to
   re-evaluate the best;
+* robustness.csv and robustness.png (unless --no-cards): each best's robustness card
+  (`python -m vsr_mj.views.robustness`; cached beside its records as robustness.json), and the
+  ratio to nominal per perturbation per cell; Tables 2 and 3 then have a robustness column
+  (robust bests / carded, and their median distance ratio under dt/2);
 * report.md: all of it together, with the budget its runs had (ea.name, ea.n_pop, ea.n_gen and
   the sim preset, from each run's config.yaml), the number of runs behind every cell, the runs
   that were incomplete or failed (listed, never fatal) and the runs that diverged, with where.
@@ -79,19 +83,41 @@ class GroupTables:
     behaviour: list  # dicts: env, morph, scenario, measure and a panel's spread
 
 
-def write_report(sweep_dir: Path, out: Path | None = None) -> dict[str, Path]:
+def write_report(sweep_dir: Path, out: Path | None = None, cards: bool = False, jobs: int = 1) -> dict[str, Path]:
     """Write the report of the runs under `sweep_dir` into `out` (default sweep_dir/report).
 
     Returns:
         {file name: path} of every file written, report.md last.
 
+    With `cards`, each finished best gets its robustness card first (`jobs` at a time, cached beside
+    its records): a robustness column in the tables, robustness.csv and the figure.
+
     Raises:
         records.RecordError: no run folders, or a default `out` that links out of the sweep folder.
     """
-    return _write_report(sweep_dir, out)[0]
+    return _write_report(sweep_dir, out, cards, jobs)[0]
 
 
-def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], Sweep]:
+def _card_runs(sweep: Sweep, jobs: int) -> None:
+    """Each finished best's robustness card into `run.card`; a run whose card fails goes into `sweep.problems`."""
+    import time
+
+    from vsr_mj.views import robustness
+
+    todo = [r for r in sweep.runs if r.theta is not None and r.status == "complete"]
+    started = time.monotonic()
+
+    def progress(done: int, total: int) -> None:
+        left = (time.monotonic() - started) / done * (total - done)
+        print(f"vsr_mj.report: robustness cards {done}/{total}, ETA {left:.0f} s", file=sys.stderr, flush=True)
+
+    errors: list = []
+    for r, c in zip(todo, robustness.run_cards([r.path for r in todo], jobs, progress if len(todo) > 1 else None, errors)):
+        r.card = c
+    sweep.problems += [(str(path), f"no robustness card: {why}") for path, why in errors]
+
+
+def _write_report(sweep_dir: Path, out: Path | None, cards: bool = False, jobs: int = 1) -> tuple[dict[str, Path], Sweep]:
     """`write_report`, and the sweep it loaded (once)."""
     sweep_dir = Path(sweep_dir)
     if out is None:
@@ -102,6 +128,8 @@ def _write_report(sweep_dir: Path, out: Path | None) -> tuple[dict[str, Path], S
     sweep = load(sweep_dir)
     if not sweep.runs and not sweep.problems:
         raise records.RecordError(f"{sweep_dir}: no run folders under it")
+    if cards:
+        _card_runs(sweep, jobs)
     # Every file is written into a staging folder beside `out`, then renamed into `out`,
     # report.md last: a full disk or any failure leaves `out` as it was, never tables without
     # their report.md (renames need no space).
@@ -152,6 +180,17 @@ def _write_group(runs: list, out: Path, suffix: str, files: dict) -> GroupTables
             files[p.name] = p
     for p in bodies_figure(runs, out, suffix):
         files[p.name] = p
+    carded = [r.card for r in runs if r.card]
+    if carded:
+        from vsr_mj.report import robustness as report_robustness
+        from vsr_mj.views import robustness
+
+        card_rows = [robustness.row(c) for c in carded]
+        files[f"robustness{suffix}.csv"] = records.write_csv(out / f"robustness{suffix}.csv", robustness.COLUMNS, card_rows)
+        for p in report_robustness.figure(
+            report_robustness.read_rows(card_rows), out / f"robustness{suffix}", "Ratio to the nominal distance per perturbation"
+        ):
+            files[p.name] = p
     panels_of = {"even": behaviour_panels(runs, "even", lambda rs: ["fitness"])}
     for p in behaviour_figure(
         panels_of["even"], f"fig5{suffix}", "Behaviours of the best controllers, even environment (MDS of CoM DFT descriptors)", out
@@ -296,7 +335,7 @@ def _group_markdown(runs: list, t: GroupTables, files: dict, h: str, suffix: str
         ]
     figures = [("fig2_even", "Figure 2 (even)")] + [(f"fig2_{e}", f"Figure 2 ({e})") for e in t.table3] + [("fig5", "Figure 5")]
     figures += [(env_stem("fig6", e), "Figure 6" if e == "uneven" else f"Figure 6 ({e})") for e in t.table3]
-    figures += [("bodies", "The best body of each cell")]
+    figures += [("bodies", "The best body of each cell"), ("robustness", "Robustness: distance / nominal per perturbation")]
     for stem, caption in figures:
         if f"{stem}{suffix}.png" in files:
             lines += [f"{h} {caption}", "", f"![{caption}]({stem}{suffix}.png)", ""]
@@ -322,11 +361,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m vsr_mj.report", description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sweep", type=Path, help="a folder of run folders (a Hydra multirun folder)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default SWEEP/report)")
+    ap.add_argument("--no-cards", action="store_true", help="no robustness cards (each costs about a second of CPU per best, once)")
+    ap.add_argument("--jobs", type=int, default=None, help="robustness cards in parallel (default: the usable cores)")
     a = ap.parse_args(argv)
     try:
         if not a.sweep.is_dir():
             raise records.RecordError(f"{a.sweep}: no such folder")
-        files, sweep = _write_report(a.sweep, a.out)
+        if a.jobs is not None and a.jobs < 1:
+            raise records.RecordError(f"--jobs {a.jobs}: at least 1")
+        from vsr_mj.system import cores
+
+        files, sweep = _write_report(a.sweep, a.out, cards=not a.no_cards, jobs=a.jobs or cores.usable_cores())
     except records.RecordError as e:
         print(f"vsr_mj.report: error: {e}", file=sys.stderr)
         return EXIT_CONFIG

@@ -13,6 +13,7 @@ from vsr_mj.report.measures import (
     REACH,
     reach_generation,
 )
+from vsr_mj.report.robustness import robust_text
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, Run, order
 from vsr_mj.report.tables import fmt_p, summary, table2, table3, u_test
 
@@ -59,9 +60,11 @@ def table2_text(runs: list[Run], ref: list[dict]) -> str:
     rows = table2(runs)
     if not rows:
         return "_No run on the even surface yet._\n"
+    carded = any(cell.robust is not None for row in rows for cell in row.cells.values())
     lines = [
-        "| body | controller | n | vsr_mj (mm) | paper (mm, 30 runs) | engine (mm, 10 runs) | × engine | U vs engine's 5 bests, p |",
-        "|---|---|---|---|---|---|---|---|",
+        "| body | controller | n | vsr_mj (mm) | paper (mm, 30 runs) | engine (mm, 10 runs) | × engine | U vs engine's 5 bests, p |"
+        + " robust (dt/2) |" * carded,
+        "|---|---|---|---|---|---|---|---|" + "---|" * carded,
     ]
     for row in rows:
         for c in order(row.cells, CONTROLLERS):
@@ -76,7 +79,7 @@ def table2_text(runs: list[Run], ref: list[dict]) -> str:
             lines.append(
                 f"| {row.morph} | {c} | {cell.n} | {_ms(cell.mean, cell.sd)} | {_ms(float(paper['mean_mm']), float(paper['sd_mm']), 0) if paper else '—'} "
                 f"| {_ms(float(engine['mean_mm']), float(engine['sd_mm'])) if engine else '—'} | {f'{ratio:.2f}' if np.isfinite(ratio) else '—'} "
-                f"| {fmt_p(p_eng) if engine else '—'} |"
+                f"| {fmt_p(p_eng) if engine else '—'} |" + f" {robust_text(cell)} |" * carded
             )
     return "\n".join(lines) + "\n"
 
@@ -85,9 +88,11 @@ def table3_text(runs: list[Run], ref: list[dict]) -> str:
     rows = table3(runs, "uneven")
     if not rows:
         return "_No run on the uneven surface yet._\n"
+    carded = any(cell.robust is not None for row in rows for cell in row.cells.values())
     lines = [
-        "| measure | body | non-sensing (mm) | ρ | paper | sensing (mm) | ρ | paper | n (NS / S) | U-test p |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| measure | body | non-sensing (mm) | ρ | paper | sensing (mm) | ρ | paper | n (NS / S) | U-test p |"
+        + " robust (dt/2), NS / S |" * carded,
+        "|---|---|---|---|---|---|---|---|---|---|" + "---|" * carded,
     ]
     for row in rows:
         cells = []
@@ -102,7 +107,11 @@ def table3_text(runs: list[Run], ref: list[dict]) -> str:
             rho = "" if cell is None or cell.rho is None or not np.isfinite(cell.rho) else f"{cell.rho:.2f}"
             cells.append((_ms(cell.mean, cell.sd) if cell else "—", rho, p_text, cell.n if cell else 0))
         (a, ra, pa, na), (b, rb, pb, nb) = cells
-        lines.append(f"| {row.measure} | {row.morph} | {a} | {ra} | {pa} | {b} | {rb} | {pb} | {na} / {nb} | {fmt_p(row.p_value)} |")
+        robust = " / ".join(robust_text(row.cells.get(c)) for c in CONTROLLERS) if row.measure == "fitness" else ""
+        lines.append(
+            f"| {row.measure} | {row.morph} | {a} | {ra} | {pa} | {b} | {rb} | {pb} | {na} / {nb} | {fmt_p(row.p_value)} |"
+            + f" {robust} |" * carded
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -69,6 +69,7 @@ class Run:
     simulations: int | None = None  # of those, how many were simulated (AFPO's unchanged children are not)
     voxels: list | None = None  # best.json's body: its voxel cells (an evolved body's decoding)
     evolved: bool = False  # the body was evolved with the controller (`vsr_mj.search.codesign`)
+    card: dict | None = None  # the best's robustness card (`vsr_mj.views.robustness.run_card`), where the report made one
 
     @property
     def n_voxels(self) -> int | None:

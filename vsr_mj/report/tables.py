@@ -55,6 +55,8 @@ class Cell:
         mean, sd: of the kept runs' measure (mm); sd with ddof 1, nan below 2 runs.
         n: the runs kept; diverged: the runs left out (the divergence rule, `runs.measured`).
         rho: mean distance / mean fitness (Table 3's validation rows); None where a row has none.
+        robust: (robust bests, carded bests) of the fitness rows' kept runs with a robustness card
+            (`vsr_mj.views.robustness`); dt2: their median distance ratio under dt/2. None without cards.
     """
 
     mean: float
@@ -62,10 +64,12 @@ class Cell:
     n: int
     diverged: int
     rho: float | None = None
+    robust: tuple[int, int] | None = None
+    dt2: float | None = None
 
     def flat(self, controller: str) -> dict:
         """Today's CSV columns of the cell: `<controller>_mean`, `_sd`, `_n`, `_diverged` (and `_rho`)."""
-        out = {
+        out: dict[str, Any] = {
             f"{controller}_mean": self.mean,
             f"{controller}_sd": self.sd,
             f"{controller}_n": self.n,
@@ -73,6 +77,9 @@ class Cell:
         }
         if self.rho is not None:
             out[f"{controller}_rho"] = self.rho
+        if self.robust is not None:
+            out[f"{controller}_robust"], out[f"{controller}_carded"] = self.robust
+            out[f"{controller}_dt2_ratio_median"] = self.dt2
         return out
 
 
@@ -109,7 +116,10 @@ def _cells(runs: list, ctrls: list, measure: str, rho: bool) -> tuple[dict, floa
             both = kept_and_diverged(kept)[0]
             dm, fm = summary([measured(r, measure) for r in both])[0], summary([measured(r) for r in both])[0]
             ratio = dm / fm if np.isfinite(dm) and np.isfinite(fm) and fm != 0 else math.nan
-        cells[c] = Cell(*summary(vals), len(diverged), ratio)
+        cards = [r.card for r in kept if getattr(r, "card", None)] if measure == "fitness" else []
+        robust = (sum(k["verdict"] == "robust" for k in cards), len(cards)) if cards else None
+        dt2 = [k["dt2_ratio"] for k in cards if math.isfinite(k["dt2_ratio"])]
+        cells[c] = Cell(*summary(vals), len(diverged), ratio, robust, float(np.median(dt2)) if dt2 else (math.nan if cards else None))
     return cells, (u_test(*values[:2]) if len(values) >= 2 else math.nan)
 
 
@@ -146,6 +156,11 @@ _MEAN = ("mean (mm)", lambda cell: fmt(cell.mean))
 _SD = ("sd", lambda cell: fmt(cell.sd))
 _N = ("n (diverged)", lambda cell: f"{cell.n} ({cell.diverged})")
 _RHO = ("rho", lambda cell: "" if cell.rho is None else fmt(cell.rho, 2))
+_ROBUST = ("robust (dt/2)", lambda cell: "" if cell.robust is None else f"{cell.robust[0]}/{cell.robust[1]} ({fmt(cell.dt2, 2)})")
+
+
+def _has_cards(rows: list[Row]) -> bool:
+    return any(cell.robust is not None for r in rows for cell in r.cells.values())
 
 
 def _table_markdown(rows: list[Row], fields: list[tuple[str, Callable[[Any], str]]], empty: str) -> str:
@@ -162,11 +177,13 @@ def _table_markdown(rows: list[Row], fields: list[tuple[str, Callable[[Any], str
 
 
 def table2_markdown(rows: list[Row]) -> str:
-    return _table_markdown(rows, [_MEAN, _SD, _N], "No even-environment runs.")
+    """Table 2; with a robustness column (robust bests / carded, median dt/2 ratio) where the runs have cards."""
+    return _table_markdown(rows, [_MEAN, _SD, _N] + [_ROBUST] * _has_cards(rows), "No even-environment runs.")
 
 
 def table3_markdown(rows: list[Row], env: str = "uneven") -> str:
-    return _table_markdown(rows, [_MEAN, _SD, _RHO, _N], f"No {env}-environment runs.")
+    """Table 3; with a robustness column in the fitness rows where the runs have cards."""
+    return _table_markdown(rows, [_MEAN, _SD, _RHO, _N] + [_ROBUST] * _has_cards(rows), f"No {env}-environment runs.")
 
 
 def validated_envs(runs: list) -> list[str]:
@@ -207,7 +224,7 @@ def presets(group: str) -> dict[str, dict]:
     names = sorted(f.name[: -len(".yaml")] for f in resources.files("vsr_mj.conf").joinpath(group).iterdir() if f.name.endswith(".yaml"))
     out = {}
     for name in names:
-        fp = flatten(records.fingerprint(compose([f"{group}={name}"])))
+        fp = records.LEGACY | flatten(records.fingerprint(compose([f"{group}={name}"])))  # as `Run.config` has it
         out[name] = {k: v for k, v in fp.items() if k.startswith(f"{group}.")}
     return out
 

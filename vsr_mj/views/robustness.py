@@ -155,23 +155,51 @@ def from_run(run_dir: Path) -> tuple[DictConfig, dict, list[float]]:
     return cfg, meta, theta
 
 
-def from_rows(path: Path, seeds: Sequence[int] | None = None) -> list[tuple[list[str], dict, list[float]]]:
-    """(overrides, cell and seed, θ) of each row of a study CSV (`vsr_mj.runs.studies.read_rows`)."""
-    from vsr_mj.runs.studies import COLUMNS as STUDY
-    from vsr_mj.runs.studies import read_rows
+ROW_COLUMNS = ("morph", "controller", "env", "seed", "theta")  # what a data row needs (a study's rows have them)
+
+
+def from_rows(path: Path, seeds: Sequence[int] | None = None, extra: Sequence[str] = ()) -> list[tuple[list[str], dict, list[float]]]:
+    """(overrides, cell, seed and recorded fitness, θ) of each row of a data CSV with `ROW_COLUMNS` (a
+    study's, `docs/data/paper.csv`, or `paper_protocol.csv`); `extra` overrides go before each row's
+    (e.g. `physics=voxelyze_1217` for rows made on that physics)."""
+    import csv
+    import io
 
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such data file")
+    try:
+        reader = csv.DictReader(io.StringIO(records.read_bytes(path, limit=256 << 20).decode("utf-8"), newline=""))
+        rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise records.RecordError(f"{path}: not a CSV of bests ({e})") from None
+    missing = [c for c in ROW_COLUMNS if c not in (reader.fieldnames or [])]
+    if missing:
+        raise records.RecordError(f"{path}: no column {missing[0]!r} (a row of bests needs {', '.join(ROW_COLUMNS)})")
     out = []
-    for i, r in enumerate(read_rows(path, STUDY)):
+    for i, r in enumerate(rows):
         try:
             seed, theta = int(r["seed"]), [float(x) for x in json.loads(r["theta"])]
+            recorded = float(r["fitness_mm"]) if r.get("fitness_mm") else math.nan
         except (TypeError, ValueError) as e:
-            raise records.RecordError(f"{path}: row {i + 1}: key seed/theta: {str(e).splitlines()[0]}") from None
+            raise records.RecordError(f"{path}: row {i + 1}: key seed/theta/fitness_mm: {str(e).splitlines()[0]}") from None
         if seeds is None or seed in seeds:
-            meta = dict(morph=r["morph"], controller=r["controller"], env=r["env"], seed=seed)
-            out.append(([f"morph={r['morph']}", f"controller={r['controller']}", f"env={r['env']}"], meta, theta))
+            meta = dict(morph=r["morph"], controller=r["controller"], env=r["env"], seed=seed, recorded_mm=recorded)
+            out.append(([*extra, f"morph={r['morph']}", f"controller={r['controller']}", f"env={r['env']}"], meta, theta))
+    return out
+
+
+def run_folders(paths: Sequence[Path]) -> list[Path]:
+    """Run folders (with best.json) of `paths`: each a run folder, or a sweep holding run folders at any depth."""
+    out = []
+    for p in map(Path, paths):
+        if (p / records.BEST).is_file() or not p.is_dir():
+            out.append(p)  # a run (or a missing folder: its card names it)
+        else:
+            found = sorted(b.parent for b in p.rglob(records.BEST))
+            if not found:
+                raise ConfigError(f"{p}: no best.json in it or below (not a run folder or a sweep)")
+            out += found
     return out
 
 
@@ -224,8 +252,46 @@ def run_card(run_dir: Path) -> dict:
         got = {**meta, **card_many(cfg, [theta])[0]}
     except (ConfigError, InvalidParameters) as e:
         raise ConfigError(f"{run_dir / records.BEST}: {e}") from None
-    records.write_json(path, dict(theta=theta, overrides=want, card=got))
+    try:
+        records.write_json(path, dict(theta=theta, overrides=want, card=got))
+    except OSError:  # a read-only run folder: the card, uncached
+        pass
     return got
+
+
+def _card_or_why(run_dir: Path) -> dict | str:
+    try:
+        return run_card(run_dir)
+    except (ConfigError, InvalidParameters, records.RecordError, OSError) as e:
+        return str(e).splitlines()[0]
+
+
+def run_cards(run_dirs: Sequence[Path], jobs: int = 1, progress=None, errors: list | None = None) -> list:
+    """`run_card` of each folder, `jobs` folders at a time in spawned processes; `progress(done, total)` after each.
+
+    With `errors` (a list), a folder whose card fails gets None and (folder, why) goes into it; without, the first failure raises.
+    """
+    run_dirs = list(run_dirs)
+    out: list = []
+
+    def put(k: int, got) -> None:
+        if isinstance(got, str):
+            if errors is None:
+                raise ConfigError(got)
+            errors.append((run_dirs[k], got))
+            got = None
+        out.append(got)
+        if progress is not None:
+            progress(k + 1, len(run_dirs))
+
+    if jobs > 1 and len(run_dirs) > 1:
+        with multiprocessing.get_context("spawn").Pool(min(jobs, len(run_dirs))) as pool:
+            for k, got in enumerate(pool.imap(_card_or_why, run_dirs)):
+                put(k, got)
+    else:
+        for k, d in enumerate(run_dirs):
+            put(k, _card_or_why(d))
+    return out
 
 
 def _from_json(c: dict) -> dict:
@@ -250,21 +316,24 @@ def row(c: dict) -> dict:
     }
 
 
-def _eta(started: float):
+def _eta(started: float, what: str = "cells"):
     def show(done: int, total: int) -> None:
         left = (time.monotonic() - started) / done * (total - done)
-        print(f"robustness: {done}/{total} cells, ETA {left:.0f} s", file=sys.stderr, flush=True)
+        print(f"robustness: {done}/{total} {what}, ETA {left:.0f} s", file=sys.stderr, flush=True)
 
     return show
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """python -m vsr_mj.views.robustness RUN_DIR... | --data STUDY.csv [--seeds 0-4] [--out FILE.csv] [--jobs N]"""
+    """python -m vsr_mj.views.robustness RUN_DIR|SWEEP... | --data ROWS.csv [--seeds 0-4] [--set OVERRIDE]... [--out FILE.csv] [--jobs N]"""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m vsr_mj.views.robustness", description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="*", type=Path, help="run folders (each with best.json)")
-    ap.add_argument("--data", type=Path, help="a study CSV (docs/data/paper.csv)")
+    ap.add_argument("runs", nargs="*", type=Path, help="run folders (each with best.json), or sweeps holding them")
+    ap.add_argument("--data", type=Path, help="a CSV of bests (docs/data/paper.csv, paper_protocol.csv)")
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="OVERRIDE", help="with --data: an override for every row (physics=voxelyze_1217)"
+    )
     ap.add_argument("--seeds", help="only these seeds of --data: FIRST-LAST")
     ap.add_argument("--out", type=Path, help="write the cards as CSV here")
     ap.add_argument("--jobs", type=int, default=1, help="cells in parallel processes")
@@ -281,10 +350,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seeds = range(int(lo), int(hi or lo) + 1)
             except ValueError:
                 raise ConfigError(f"--seeds {a.seeds}: not FIRST-LAST") from None
+        if a.set and not a.data:
+            raise ConfigError("--set goes with --data (a run folder's config is its own)")
         if a.data:
-            got = cards(from_rows(a.data, seeds), a.jobs, _eta(time.monotonic()))
+            got = cards(from_rows(a.data, seeds, a.set), a.jobs, _eta(time.monotonic()))
         else:
-            got = [run_card(r) for r in a.runs]
+            folders = run_folders(a.runs)
+            got = run_cards(folders, a.jobs, _eta(time.monotonic(), "runs") if len(folders) > 1 else None)
     except (ConfigError, InvalidParameters, records.RecordError, OSError) as e:
         print(f"error: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
@@ -292,6 +364,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"{c['morph']}-{c['env']}-{c['controller']} seed {c['seed']}: {c['verdict']}, min ratio {c['min_ratio']:.2f}, "
             f"dt/2 ratio {c['dt2_ratio']:.2f}, {c['frequency_hz']:.1f} Hz, contact {c['contact_share']:.2f}"
+        )
+    off = [c for c in got if "recorded_mm" in c and math.isfinite(c["recorded_mm"]) and c["nominal_mm"] != c["recorded_mm"]]
+    if off:
+        print(
+            f"robustness: warning: {len(off)} of {len(got)} nominal distances differ from the rows' fitness_mm "
+            "(the rows were made on another physics or sim? --set physics=...)",
+            file=sys.stderr,
         )
     if a.out:
         records.write_csv(a.out, COLUMNS, [row(c) for c in got])
