@@ -36,6 +36,8 @@ def test_a_problem_gives_the_fitness_a_run_recorded_for_its_best(tmp_path):
     best = records.Best.read(out / records.BEST)
     problem = Problem(over, batch_size=3)
     assert problem.evaluate(best.theta).fitness_mm[0] == best.fitness_mm  # bit for bit
+    card = problem.card(best.theta)  # its robustness card: the same nominal distance, every perturbation
+    assert card["nominal_mm"] == best.fitness_mm and "sensor-noise" in card["distance_mm"] and card["verdict"]
 
 
 def test_more_individuals_than_the_batch_holds_are_simulated_in_turn_bit_for_bit():

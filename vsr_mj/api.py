@@ -6,6 +6,7 @@
     theta = problem.random(np.random.default_rng(0), 8)   # (8, problem.n_params)
     result = problem.evaluate(theta)                       # result.fitness_mm, result.diverged
     loss = problem.loss(theta)                             # finite, to minimise: -fitness, diverged -> penalty
+    card = problem.card(theta[0])                          # is its gait real? (docs/robustness.md)
 
 `Problem` composes the config exactly as `python -m vsr_mj.main` does (the same overrides, the
 same checks and errors), builds the robot, controller and evaluator once, and simulates any
@@ -112,6 +113,14 @@ class Problem:
         """A finite objective to minimise: -fitness (mm), and `penalty` for a diverged individual."""
         r = self.evaluate(theta)
         return np.where(r.diverged, float(penalty), -r.fitness_mm)
+
+    def card(self, theta: np.ndarray) -> dict:
+        """The robustness card of one parameter vector, in the evolution scenario (`vsr_mj.views.robustness.card`):
+        its nominal distance, the distance and ratio under each perturbation, the verdict, frequency and contact share."""
+        from vsr_mj.views import robustness
+
+        theta = self.controller.check(np.asarray(theta, dtype=np.float64).reshape(1, -1))
+        return robustness.card(self.config, theta[0], self._evaluator.nthread)
 
     def describe(self) -> str:
         c = self.config

@@ -183,12 +183,23 @@ def generate(data: Path, study: str, physics: str | None, images: Path, override
     worm_note = (
         " No run reproduces the paper's 3 m sensing worm." if worm_s is not None and np.isfinite(worm_s.mean) and worm_s.mean < 1000 else ""
     )
+
+    def carded(controller: str) -> str:
+        cs = [r.card for r in runs if r.card and r.controller == controller]
+        return f"{sum(c['verdict'] == 'robust' for c in cs)} of {len(cs)}"
+
     headline = [r.fitness for r in runs if (r.env, r.morph, r.controller) == ("uneven", "biped", "sensing") and np.isfinite(r.fitness)]
     readme = [
         f"The paper's protocol at its timestep, {len(rows)} of 120 runs{' so far' if len(rows) < 120 else ''} ({len(n_cells)} of 12 cells; `python -m vsr_mj.study paper`, "
         f"physics `{fp}`): on the even surface vsr_mj's evolved bests travel {ratio_txt or '—'} as far as the paper's engine's under the same protocol. "
         f"Is sensing better (RQ1, U-test)? {verdicts or '—'}.{worm_note} "
-        f"The headline command (`morph=biped env=uneven controller=sensing`) ended at {_ms(*summary(headline)[:2])} mm over {len(headline)} seeds in the study; "
+        + (
+            f"Is the gait real? Of the bests with a robustness card, {carded('nonsensing')} non-sensing and {carded('sensing')} sensing "
+            "ones keep at least half their distance under every perturbation ([docs/robustness.md](docs/robustness.md)). "
+            if any(r.card for r in runs)
+            else ""
+        )
+        + f"The headline command (`morph=biped env=uneven controller=sensing`) ended at {_ms(*summary(headline)[:2])} mm over {len(headline)} seeds in the study; "
         "ρ is the distance in a validation scenario over the fitness (above 1: it does better there than where it evolved), and age is how many "
         "generations the best's lineage has lived (Algorithm 1). "
         + (
