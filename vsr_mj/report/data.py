@@ -40,13 +40,12 @@ from vsr_mj.report.figures import behaviour_figure, figure2
 from vsr_mj.report.measures import (
     ROOT,
     SMALL,
-    begin,
-    end,
     one_physics,
     read_reference,
     resimulate,
     runs_of,
     separability,
+    splice,
 )
 from vsr_mj.report.questions import (
     _ms,
@@ -233,16 +232,6 @@ def repro_small(runs: list[Run], rows: list[dict]) -> tuple[str, float]:
     hours = float(np.mean(cost)) * 60 / 2 / 3600 if cost else math.nan
     tail = f"\nIts 60 runs: about {hours:.1f} h on 2 cores ({len(cost)} of them measured so far).\n" if cost else "\n"
     return "\n".join(lines) + "\n" + tail, hours
-
-
-def splice(text: str, name: str, block: str, where: Path, command: str = "vsr_mj.report.data") -> str:
-    """`text` with the generated block `name` (of `python -m command`) replaced by `block`; its markers must be there."""
-    b, e = begin(name, command), end(name)
-    if b not in text or e not in text:
-        raise ConfigError(f"{where}: no generated block {name!r} (the lines {b!r} and {e!r})")
-    head, rest = text.split(b, 1)
-    _, tail = rest.split(e, 1)
-    return f"{head}{b}\n{block}{e}{tail}"
 
 
 def main(argv=None) -> int:

@@ -32,6 +32,16 @@ def end(name: str) -> str:
     return f"<!-- {name}: end of the generated block -->"
 
 
+def splice(text: str, name: str, block: str, where: Path, command: str = "vsr_mj.report.data") -> str:
+    """`text` with the generated block `name` (of `python -m command`) replaced by `block`; its markers must be there."""
+    b, e = begin(name, command), end(name)
+    if b not in text or e not in text:
+        raise ConfigError(f"{where}: no generated block {name!r} (the lines {b!r} and {e!r})")
+    head, rest = text.split(b, 1)
+    _, tail = rest.split(e, 1)
+    return f"{head}{b}\n{block}{e}{tail}"
+
+
 # ---------------------------------------------------------------------------- the data
 def read_reference(data: Path) -> list[dict]:
     from vsr_mj.runs.studies import read_rows

@@ -26,7 +26,7 @@ import numpy as np
 
 from vsr_mj.config import ConfigError
 from vsr_mj.evaluation.perturbations import PERTURBATIONS
-from vsr_mj.report.measures import ROOT
+from vsr_mj.report.measures import ROOT, splice
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, order
 from vsr_mj.report.tables import fmt, fmt_p, u_test
 from vsr_mj.system import records
@@ -256,7 +256,7 @@ def conclusions(cards: list[dict], rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def blocks(data: Path) -> dict[str, str]:
+def blocks(data: Path) -> dict[tuple[str, str], str]:
     """The generated blocks of docs/robustness.md and docs/reproduction.md: (doc, name) -> text."""
     from vsr_mj.runs.studies import COLUMNS as STUDY
     from vsr_mj.runs.studies import read_rows as study_rows
@@ -271,8 +271,6 @@ def blocks(data: Path) -> dict[str, str]:
 
 
 def main(argv=None) -> int:
-    from vsr_mj.report.data import splice
-
     ap = argparse.ArgumentParser(prog=f"python -m {COMMAND}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", type=Path, default=ROOT / "docs" / "data")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs", help="robustness.md and images/ are here")
