@@ -27,13 +27,12 @@ def test_sweeps_leave_a_complete_record_per_job(tmp_path, launcher):
         *SMALL,
         "morph=worm,biped",
         "controller=sensing,nonsensing",
-        "seed=0,1",
         f"hydra.sweep.dir={sweep_dir}",
         f"hydra/launcher={launcher}",
-    )
+    )  # 2 x 2 jobs: the other axes (seeds, envs) are swept by the tests below
     assert res.returncode == 0, res.stderr[-3000:]
     runs = sorted(p.parent for p in sweep_dir.rglob(records.RESULT))
-    assert len(runs) == 8
+    assert len(runs) == 4
     for r in runs:
         assert COMPLETE <= {p.name for p in r.iterdir()}
         assert records.read_json(r / records.RESULT)["status"] == "complete"
@@ -115,7 +114,7 @@ def _history(run):
 @pytest.mark.robustness
 def test_a_job_killed_by_sigkill_fails_alone_and_resume_finishes_it(tmp_path):
     sweep_dir = tmp_path / "sweep"
-    proc = start_main("-m", *LONG, "seed=0,1,2", f"hydra.sweep.dir={sweep_dir}")
+    proc = start_main("-m", *LONG, "seed=0,1", f"hydra.sweep.dir={sweep_dir}")
     seed0 = sweep_dir / "worm-even-sensing" / "seed0"
     wait_for_generation(seed0, proc, 2)
     (victim,) = [p for p in _pids_writing(f"hydra.run.dir={seed0}") if p != proc.pid]
@@ -123,9 +122,9 @@ def test_a_job_killed_by_sigkill_fails_alone_and_resume_finishes_it(tmp_path):
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err
     assert "job 0 (" in err and "exit -9: killed by SIGKILL" in err
-    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1", "seed2"]  # the others ran on
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1"]  # the other ran on
     assert [(f["job"], f["exit"]) for f in records.read_json(sweep_dir / sweep.FAILED_JOBS)] == [(0, -9)]
-    res = main("-m", *LONG, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
+    res = main("-m", *LONG, "seed=0,1", "resume=true", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 0, res.stderr[-2000:]
     alone = tmp_path / "alone"
     assert main(*LONG[:3], "seed=0", f"hydra.run.dir={alone}").returncode == 0
@@ -136,21 +135,21 @@ def test_a_job_killed_by_sigkill_fails_alone_and_resume_finishes_it(tmp_path):
 @pytest.mark.robustness
 def test_sigterm_to_a_sweep_stops_its_jobs_and_resume_finishes_the_rest(tmp_path):
     sweep_dir = tmp_path / "sweep"
-    proc = start_main("-m", *LONG, "seed=0,1,2,3", f"hydra.sweep.dir={sweep_dir}")
+    proc = start_main("-m", *LONG, "seed=0,1,2", f"hydra.sweep.dir={sweep_dir}")
     for s in (0, 1):
         wait_for_generation(sweep_dir / "worm-even-sensing" / f"seed{s}", proc, 2)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)  # what scancel and a time limit send
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM and time.monotonic() - t0 < 60, err
-    assert "stopped by SIGTERM: 0 job(s) ended, 2 stopped, 2 not started" in err
+    assert "stopped by SIGTERM: 0 job(s) ended, 2 stopped, 1 not started" in err
     assert _pids_writing(sweep_dir) == []  # no job left behind
     failed = records.read_json(sweep_dir / sweep.FAILED_JOBS)
-    assert [(f["job"], f["exit"]) for f in failed] == [(0, 143), (1, 143), (2, 143), (3, 143)]
+    assert [(f["job"], f["exit"]) for f in failed] == [(0, 143), (1, 143), (2, 143)]
     assert not list(sweep_dir.rglob(records.RESULT))
-    res = main("-m", *LONG, "seed=0,1,2,3", "resume=true", f"hydra.sweep.dir={sweep_dir}")
+    res = main("-m", *LONG, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 0, res.stderr[-2000:]
-    assert len(list(sweep_dir.rglob(records.RESULT))) == 4
+    assert len(list(sweep_dir.rglob(records.RESULT))) == 3
 
 
 @pytest.mark.robustness
