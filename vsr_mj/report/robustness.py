@@ -129,15 +129,22 @@ def cards_table(cards: list[dict]) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def comparison_table(robust: list[dict], plain: list[dict]) -> str:
-    """`ea.robust` against plain evolution, per (body, controller), on the plain study's cards of the same seeds."""
+def comparison_table(robust: list[dict], plain: list[dict], walls: dict | None = None) -> str:
+    """`ea.robust` against plain evolution, per (body, controller), on the plain study's cards of the same seeds;
+    `walls`: (study, morph, controller, env, seed) -> a run's wall time (s), for the cost columns."""
+    walls = walls or {}
     if not robust:
         return "_The `robust` study has no cards in the data yet._\n"
     lines = [
         "| body | controller | n | robust, plain | robust, ea.robust | median min ratio, plain | ea.robust | U p | "
-        "nominal mm, plain | ea.robust | U p |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "nominal mm, plain | ea.robust | U p | min / run, plain | ea.robust |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def cost(study: str, cs: list[dict]) -> str:
+        w = [walls[k] for k in ((study, c["morph"], c["controller"], c["env"], c["seed"]) for c in cs) if k in walls]
+        return fmt(float(np.mean(w)) / 60, 1) if w else "n/a"
+
     for (env, morph, ctrl), rs in by_cell(robust).items():
         seeds = {c["seed"] for c in rs}
         ps = [c for c in plain if (c["env"], c["morph"], c["controller"]) == (env, morph, ctrl) and c["seed"] in seeds]
@@ -147,7 +154,7 @@ def comparison_table(robust: list[dict], plain: list[dict]) -> str:
         lines.append(
             f"| {morph} | {ctrl} | {len(ps)} / {len(rs)} | {share[0]} | {share[1]} | {fmt(_median(ps, 'min_ratio'), 2)} "
             f"| {fmt(_median(rs, 'min_ratio'), 2)} | {fmt_p(u_test(p_min, r_min))} | {fmt(float(np.mean(p_nom)) if p_nom else math.nan)} "
-            f"| {fmt(float(np.mean(r_nom)))} | {fmt_p(u_test(p_nom, r_nom))} |"
+            f"| {fmt(float(np.mean(r_nom)))} | {fmt_p(u_test(p_nom, r_nom))} | {cost('paper', ps)} | {cost('robust', rs)} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -262,11 +269,18 @@ def blocks(data: Path) -> dict[tuple[str, str], str]:
     from vsr_mj.runs.studies import read_rows as study_rows
 
     cards, protocol, robust = (read_cards(data / f) for f in FILES.values())
+    paper = study_rows(data / "paper.csv", STUDY)
+    walls = {
+        (study, r["morph"], r["controller"], r["env"], int(r["seed"])): float(r["wall_s"])
+        for study, rows in (("paper", paper), ("robust", study_rows(data / "robust.csv", STUDY)))
+        for r in rows
+        if r["wall_s"]
+    }
     return {
         ("robustness.md", "cards"): cards_table(cards),
         ("robustness.md", "protocol"): cards_table(protocol),
-        ("robustness.md", "robust"): comparison_table(robust, cards),
-        ("reproduction.md", "robustness"): conclusions(cards, study_rows(data / "paper.csv", STUDY)),
+        ("robustness.md", "robust"): comparison_table(robust, cards, walls),
+        ("reproduction.md", "robustness"): conclusions(cards, paper),
     }
 
 
