@@ -1,9 +1,11 @@
 """The perturbations of a controller's world (`sim.command_delay`, `sim.sensor_noise`) on the simulation
 itself, and evolution under a perturbation per evaluation (`ea.robust`)."""
 
+import csv
+
 import numpy as np
 import pytest
-from conftest import compose_main
+from conftest import compose_main, interrupted_run
 
 from vsr_mj import main
 from vsr_mj.config import ConfigError, check_main
@@ -65,10 +67,14 @@ def test_the_perturbations_follow_the_configs_own_values_and_the_controller():
     assert list(perturbations.overrides(cfg, False)) == perturbations.names(False)
 
 
+def _curve(run) -> list[str]:
+    return [r["best_fitness_mm"] for r in csv.DictReader((run / records.HISTORY).open())]
+
+
 ROBUST = [*WORM, "controller=sensing", "ea.robust=true", "ea.n_pop=6", "ea.n_gen=2"]
 
 
-def test_robust_evolution_draws_from_the_set_by_seed_and_theta_and_records_the_nominal_distance(tmp_path):
+def test_robust_evolution_draws_from_the_set_by_seed_and_theta_and_records_the_nominal_distance(tmp_path, monkeypatch):
     cfg = compose_main(ROBUST)
     problem = search(check_main(cfg), capacity=7, nthread=1)
     assert isinstance(problem, RobustSearch) and not problem.nominal
@@ -84,6 +90,10 @@ def test_robust_evolution_draws_from_the_set_by_seed_and_theta_and_records_the_n
         assert fit[i] == p.evaluator.evaluate(theta[i : i + 1], p.gravity[p.evolution]).fitness_mm[0]
     results = [main.run(compose_main(ROBUST), tmp_path / f"r{k}") for k in (0, 1)]
     assert results[0].fitness_mm == results[1].fitness_mm  # the same seed, the same run
+    interrupted_run(compose_main(ROBUST), tmp_path / "cut", monkeypatch, after=1)
+    resumed = main.run(compose_main([*ROBUST, "resume=true"]), tmp_path / "cut")
+    assert resumed.fitness_mm == results[0].fitness_mm  # killed and resumed: the same run
+    assert _curve(tmp_path / "cut") == _curve(tmp_path / "r0")
     best = records.read_json(tmp_path / "r0" / records.BEST)
     plain = build(compose_main(WORM + ["controller=sensing"]), 1, 1)
     assert best["fitness_mm"] == plain.evaluator.evaluate(np.array([best["theta"]])).fitness_mm[0]  # recorded at nominal
