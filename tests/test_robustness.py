@@ -164,9 +164,8 @@ def test_a_stale_doc_exits_1_and_a_foreign_card_file_2(tmp_path):
     data.mkdir()
     for name in ("robustness.md", "reproduction.md"):
         shutil.copy(ROOT / "docs" / name, docs / name)
-    for name in ("paper.csv", *report_robustness.FILES.values()):
-        if (ROOT / "docs" / "data" / name).exists():
-            shutil.copy(ROOT / "docs" / "data" / name, data / name)
+    for f in (ROOT / "docs" / "data").glob("*.csv"):
+        shutil.copy(f, data / f.name)
     args = ["--check", "--data", str(data), "--docs", str(docs)]
     assert report_robustness.main(args) == 0
     cards = data / report_robustness.FILES["cards"]
