@@ -11,6 +11,23 @@ import pytest
 
 import vsr_mj  # noqa: F401  (chooses the GL backend before any test module imports mujoco)
 
+
+def pytest_configure(config):
+    """With workers (`-n auto`), the controller compiles the kernels once before they start, in two
+    processes at once (`vsr_mj.evaluation.warm`): otherwise on a fresh checkout every worker and every
+    process a test starts compiles them again until the cache is written."""
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        import subprocess
+
+        parts = [
+            subprocess.Popen([sys.executable, "-m", "vsr_mj.evaluation.warm", "--part", part], stdout=subprocess.DEVNULL)
+            for part in ("compiled", "stepwise")
+        ]
+        for w, part in zip(parts, ("compiled", "stepwise")):
+            if w.wait() != 0:  # the command itself is tested here, in every session with workers
+                raise pytest.UsageError(f"python -m vsr_mj.evaluation.warm --part {part} failed (exit {w.returncode})")
+
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILTINS = ("worm", "biped", "tripod")
 
