@@ -20,12 +20,14 @@ import time
 import warnings
 
 PARTS = {
-    "compiled": [["controller=sensing"], ["controller=nonsensing"]],
+    "compiled": [["controller=sensing"], ["controller=nonsensing"], ["controller=sensing", "env=hilly"]],
     "stepwise": [
         ["controller=sensing", "sim.compiled=false"],
         ["controller=nonsensing", "sim.compiled=false"],
         ["controller=distributed"],
         ["controller=nonsensing", "env=hilly"],
+        ["controller=sensing", "env=hilly", "sim.compiled=false"],
+        ["controller=nonsensing", "physics.bond_layout=beam"],  # the tendon form (the export's)
     ],
 }
 
