@@ -62,14 +62,11 @@ def read_rows(rows: list[dict], where: Path | str = "cards") -> list[dict]:
     return out
 
 
-def attach(runs: list, path: Path) -> int:
-    """Each run's card from the card file `path` (by morph, controller, env and seed) into `run.card`; how many got one."""
+def attach(runs: list, path: Path) -> None:
+    """Each run's card from the card file `path` (by morph, controller, env and seed) into `run.card` (None where it has none)."""
     cards = {(c["morph"], c["controller"], c["env"], c["seed"]): c for c in read_cards(path)}
-    n = 0
     for r in runs:
         r.card = cards.get((r.morph, r.controller, r.env, r.seed))
-        n += r.card is not None
-    return n
 
 
 def robust_text(cell) -> str:
@@ -83,9 +80,7 @@ def by_cell(cards: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
     for c in cards:
         cells.setdefault((c["env"], c["morph"], c["controller"]), []).append(c)
     envs = order({k[0] for k in cells}, ("even", "uneven"))
-    keys = sorted(
-        cells, key=lambda k: (envs.index(k[0]), order(MORPHS, MORPHS).index(k[1]) if k[1] in MORPHS else 99, k[2] != "nonsensing")
-    )
+    keys = sorted(cells, key=lambda k: (envs.index(k[0]), MORPHS.index(k[1]) if k[1] in MORPHS else len(MORPHS), k[2] != "nonsensing"))
     return {k: cells[k] for k in keys}
 
 
@@ -95,7 +90,7 @@ def _median(cards: list[dict], key: str) -> float:
 
 
 def ratios(c: dict) -> dict[str, float]:
-    """A card's ratio per perturbation that applies to it (nan where its distance is missing)."""
+    """A card's ratio per perturbation that applies to it (those with a distance; nan for a nominal of 0)."""
     nom = c["nominal_mm"]
     return {n: c[f"{n}_mm"] / nom if nom else math.nan for n in PERTURBATIONS if not math.isnan(c[f"{n}_mm"])}
 
@@ -149,8 +144,8 @@ def comparison_table(robust: list[dict], plain: list[dict], walls: dict | None =
         seeds = {c["seed"] for c in rs}
         ps = [c for c in plain if (c["env"], c["morph"], c["controller"]) == (env, morph, ctrl) and c["seed"] in seeds]
         share = [f"{sum(c['verdict'] == 'robust' for c in cs)}/{len(cs)}" for cs in (ps, rs)]
-        mins, noms = ([c[k] for c in ps] for k in ("min_ratio", "nominal_mm")), ([c[k] for c in rs] for k in ("min_ratio", "nominal_mm"))
-        (p_min, p_nom), (r_min, r_nom) = list(mins), list(noms)
+        p_min, r_min = [c["min_ratio"] for c in ps], [c["min_ratio"] for c in rs]
+        p_nom, r_nom = [c["nominal_mm"] for c in ps], [c["nominal_mm"] for c in rs]
         lines.append(
             f"| {morph} | {ctrl} | {len(ps)} / {len(rs)} | {share[0]} | {share[1]} | {fmt(_median(ps, 'min_ratio'), 2)} "
             f"| {fmt(_median(rs, 'min_ratio'), 2)} | {fmt_p(u_test(p_min, r_min))} | {fmt(float(np.mean(p_nom)) if p_nom else math.nan)} "

@@ -203,6 +203,15 @@ def run_folders(paths: Sequence[Path]) -> list[Path]:
     return out
 
 
+def _mapped(fn, items: list, jobs: int):
+    """`fn` of each item in order: in `jobs` spawned processes where there are several of both, else here."""
+    if jobs > 1 and len(items) > 1:
+        with multiprocessing.get_context("spawn").Pool(min(jobs, len(items))) as pool:
+            yield from pool.imap(fn, items)
+    else:
+        yield from map(fn, items)
+
+
 def _cell_job(job) -> list[dict]:
     source, thetas, nthread = job
     return card_many(source, thetas, nthread)
@@ -224,13 +233,8 @@ def cards(bests: Sequence[tuple], jobs: int = 1, progress=None) -> list[dict]:
         if progress is not None:
             progress(k + 1, len(work))
 
-    if jobs > 1 and len(work) > 1:
-        with multiprocessing.get_context("spawn").Pool(min(jobs, len(work))) as pool:
-            for k, got in enumerate(pool.imap(_cell_job, work)):
-                put(k, got)
-    else:
-        for k, job in enumerate(work):
-            put(k, _cell_job(job))
+    for k, got in enumerate(_mapped(_cell_job, work, jobs)):
+        put(k, got)
     return out
 
 
@@ -284,13 +288,8 @@ def run_cards(run_dirs: Sequence[Path], jobs: int = 1, progress=None, errors: li
         if progress is not None:
             progress(k + 1, len(run_dirs))
 
-    if jobs > 1 and len(run_dirs) > 1:
-        with multiprocessing.get_context("spawn").Pool(min(jobs, len(run_dirs))) as pool:
-            for k, got in enumerate(pool.imap(_card_or_why, run_dirs)):
-                put(k, got)
-    else:
-        for k, d in enumerate(run_dirs):
-            put(k, _card_or_why(d))
+    for k, got in enumerate(_mapped(_card_or_why, run_dirs, jobs)):
+        put(k, got)
     return out
 
 
