@@ -12,14 +12,6 @@ import pytest
 import vsr_mj  # noqa: F401  (chooses the GL backend before any test module imports mujoco)
 
 
-def pytest_xdist_auto_num_workers(config):
-    """`-n auto`: two workers more than the usable cores, since many tests wait on the processes they
-    start (runs, sweeps, a Slurm cluster) rather than compute."""
-    from vsr_mj.system import cores
-
-    return cores.usable_cores() + 2
-
-
 def pytest_configure(config):
     """With workers (`-n auto`), the controller compiles the kernels once before they start, in two
     processes at once (`vsr_mj.evaluation.warm`): otherwise on a fresh checkout every worker and every
