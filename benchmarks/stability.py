@@ -1,7 +1,7 @@
 """How large a timestep the model takes, and what a 12 ms worm evaluation would need.
 
     python -m benchmarks.stability [--morph worm biped tripod block442] [--dt 0.5 0.7 1.0 1.2 1.4 1.7 2.0]
-                                   [--pop 31]
+                                   [--pop 31] [--check-cost block442 block444 [--repeat 3]]
 
 Two measures per morphology:
   * closed loop: random non-sensing and sensing controllers (--pop each, the same seeds at every
@@ -14,12 +14,18 @@ Two measures per morphology:
     limit an integrator that treated the damping implicitly at no extra cost would reach.
 Then the timestep that a 12 ms worm evaluation (Voxelyze's) would need at the measured cost of
 one MuJoCo step.
+
+With --check-cost (alone, unless --dt is given too), what the start-of-run check (`stability.warn_if_unstable`) costs per
+morphology, wall and CPU (all threads), at one BLAS thread (what vsr_mj sets,
+`vsr_mj/system/blas.py`) and at one per core, side by side: on the idle machine, and beside a
+busy process per core (a sweep, one job per core).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import subprocess
 import sys
 import time
 
@@ -32,6 +38,7 @@ from vsr_mj.body.robot import Robot
 from vsr_mj.config import PhysicsConfig, SimConfig, compose
 from vsr_mj.evaluation.build import build
 from vsr_mj.physics import stability
+from vsr_mj.system.cores import usable_cores
 
 DURATION_S = 1.4
 
@@ -51,15 +58,55 @@ def diverged(morph: str, controller: str, dt: float, pop: int) -> tuple[int, flo
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--morph", nargs="+", default=["worm", "biped", "tripod", "block442"])
-    ap.add_argument("--dt", nargs="+", type=float, default=[0.5, 0.7, 1.0, 1.2, 1.4, 1.7, 2.0], help="ms")
+    ap.add_argument("--dt", nargs="+", type=float, help="ms (default 0.5 0.7 1.0 1.2 1.4 1.7 2.0; with --check-cost, none)")
     ap.add_argument("--pop", type=int, default=31, help="random controllers per controller type")
+    ap.add_argument("--check-cost", nargs="*", metavar="MORPH", help="time the start-of-run check for these morphologies")
+    ap.add_argument("--repeat", type=int, default=3, help="--check-cost: the fastest of this many")
     args = ap.parse_args(argv)
     before = logging.root.manager.disable
     logging.disable(logging.WARNING)  # every divergence would be logged
+    if args.dt is None and not args.check_cost:
+        args.dt = [0.5, 0.7, 1.0, 1.2, 1.4, 1.7, 2.0]
     try:
-        _table(args)
+        if args.dt:
+            _table(args)
+        if args.check_cost:
+            check_cost(args.check_cost, args.repeat)
     finally:
         logging.disable(before)
+
+
+def _timed(f, *args) -> tuple[float, float]:
+    """(wall s, CPU s of this process, all its threads) of one call of f(*args)."""
+    w, c = time.perf_counter(), time.process_time()
+    f(*args)
+    return time.perf_counter() - w, time.process_time() - c
+
+
+def check_cost(morphs: list[str], repeat: int) -> None:
+    """The start-of-run check's cost at one BLAS thread and at one per core, idle and busy (module docstring)."""
+    from threadpoolctl import threadpool_limits
+
+    cores = usable_cores()
+    print(f"\nThe start-of-run check (`warn_if_unstable`, the fastest of {repeat}), {time.strftime('%Y-%m-%d')}, {cores} cores:")
+    print("| morph | dofs | machine | BLAS threads | wall (ms) | CPU (ms) |")
+    print("|---|---|---|---|---|---|")
+    for morph in morphs:
+        robot = Robot(morphology.builtin(morph), PhysicsConfig(), SimConfig())
+        for busy in (False, True):
+            spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(cores if busy else 0)]
+            try:
+                for n in sorted({1, cores}):
+                    with threadpool_limits(n, user_api="blas"):
+                        wall, cpu = min(_timed(stability.warn_if_unstable, robot) for _ in range(repeat))
+                    machine = f"beside {cores} busy processes" if busy else "idle"
+                    print(
+                        f"| {morph} | {robot.tendon_form().model.nv} | {machine} | {n} | {wall * 1e3:.3g} | {cpu * 1e3:.3g} |", flush=True
+                    )
+            finally:
+                for p in spinners:
+                    p.kill()
+                    p.wait()
 
 
 def _table(args) -> None:

@@ -12,6 +12,14 @@ import pytest
 import vsr_mj  # noqa: F401  (chooses the GL backend before any test module imports mujoco)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The long tests first: those marked `slurm` (they wait on the cluster), then those marked `slow`,
+    then the rest, each group in its own order. With `--dist worksteal` (pyproject.toml) the workers
+    start on the long tests and share the short ones out at the end, so none is left running a long
+    test alone."""
+    items.sort(key=lambda item: 0 if item.get_closest_marker("slurm") else 1 if item.get_closest_marker("slow") else 2)
+
+
 def pytest_configure(config):
     """With workers (`-n auto`), the controller compiles the kernels once before they start, in two
     processes at once (`vsr_mj.evaluation.warm`): otherwise on a fresh checkout every worker and every
@@ -165,6 +173,9 @@ def evolved_bodies() -> list[str]:
 
 # ---------------------------------------------------------------------------- run folders, shared by the tests of records
 SMALL = ["experiment=smoke"]
+# For runs in processes of their own whose end-of-run plot no test looks at (tests/test_render.py
+# tests it): matplotlib's import costs each such process about half a second of CPU.
+NO_PLOT = "render.plot=false"
 
 
 class Interrupt(BaseException):

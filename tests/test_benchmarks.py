@@ -188,6 +188,21 @@ def test_stability(capsys):
     assert re.search(r"needs \d+ steps, i\.e\. dt >= \d+\.\d\d ms", out)
 
 
+def test_stability_times_the_start_of_run_check_at_one_blas_thread_and_at_one_per_core(capsys):
+    from benchmarks import stability
+    from vsr_mj.system.cores import usable_cores
+
+    stability.main(["--check-cost", "worm", "--repeat", "1"])
+    out = capsys.readouterr().out
+    assert "largest stable" not in out  # the check's cost alone
+    rows = table(out)
+    threads = sorted({1, usable_cores()})
+    assert [(r[0], r[2], int(r[3])) for r in rows] == [
+        ("worm", m, n) for m in ("idle", f"beside {usable_cores()} busy processes") for n in threads
+    ]
+    assert all(number(r[4]) > 0 and number(r[5]) > 0 for r in rows)
+
+
 def test_convergence(capsys):
     from benchmarks import convergence
 

@@ -8,7 +8,7 @@ import os
 import subprocess
 
 import pytest
-from conftest import SMALL, snapshot
+from conftest import NO_PLOT, SMALL, snapshot
 from conftest import cli as run_module
 
 from vsr_mj.config import ConfigError
@@ -175,6 +175,7 @@ def test_a_read_only_file_system_is_one_line_for_a_run_and_a_report(tmp_path, fi
         assert list(ro.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.robustness
 def test_ctrl_c_stops_a_run_with_one_line_and_resume_finishes_it(tmp_path):
     import signal
@@ -182,7 +183,7 @@ def test_ctrl_c_stops_a_run_with_one_line_and_resume_finishes_it(tmp_path):
     from conftest import start_main, wait_for_generation
 
     run = tmp_path / "run"
-    over = ["experiment=smoke", "ea.n_gen=80", "sim.n_sim=400"]
+    over = ["experiment=smoke", "ea.n_gen=80", "sim.n_sim=400", NO_PLOT]
     proc = start_main(*over, f"hydra.run.dir={run}")
     wait_for_generation(run, proc, 2)
     proc.send_signal(signal.SIGINT)

@@ -123,6 +123,7 @@ def test_without_the_cma_package_the_error_says_how_to_install_it(tmp_path, monk
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_one_sweep_runs_both_optimisers_into_folders_of_their_own(tmp_path):
     res = cli("vsr_mj.main", "-m", *TINY[:-1], "ea=afpo,cmaes", "ea.n_gen=2", f"hydra.sweep.dir={tmp_path}")
     assert res.returncode == 0, res.stderr

@@ -213,6 +213,7 @@ def test_a_key_no_schema_declares_is_refused_naming_the_nearest(override, messag
         Problem(["experiment=smoke", override])
 
 
+@pytest.mark.slow
 def test_every_shipped_config_declares_every_key():
     for group in ("morph", "controller", "env", "physics", "sim", "ea", "experiment"):
         for option in group_options(group):

@@ -74,6 +74,7 @@ def _curve(run) -> list[str]:
 ROBUST = [*WORM, "controller=sensing", "ea.robust=true", "ea.n_pop=6", "ea.n_gen=2"]
 
 
+@pytest.mark.slow
 def test_robust_evolution_draws_from_the_set_by_seed_and_theta_and_records_the_nominal_distance(tmp_path, monkeypatch):
     cfg = compose_main(ROBUST)
     problem = search(check_main(cfg), capacity=7, nthread=1)

@@ -9,13 +9,13 @@ import zipfile
 
 import numpy as np
 import pytest
-from conftest import ROOT, SMALL, cli, compose_main, snapshot, start_main, wait_for_generation
+from conftest import NO_PLOT, ROOT, SMALL, cli, compose_main, snapshot, start_main, wait_for_generation
 from omegaconf import OmegaConf
 
 from vsr_mj.runs import sweep
 from vsr_mj.system import records
 
-LONG = ["experiment=smoke", "ea.n_gen=150", "sim.n_sim=400"]  # some seconds: time to collide with it
+LONG = ["experiment=smoke", "ea.n_gen=150", "sim.n_sim=400", NO_PLOT]  # some seconds: time to collide with it
 
 
 def main(*overrides, cwd=None, env=None):

@@ -198,6 +198,7 @@ def test_report_writes_every_file_and_lists_broken_runs(synthetic):
     assert files["report.md"] == root / "report" / "report.md"
 
 
+@pytest.mark.slow
 def test_report_on_a_real_smoke_sweep(tmp_path):
     sweep = tmp_path / "sweep"
     res = cli(

@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
 
 
+@pytest.mark.slow
 def test_the_committed_docs_are_what_the_data_gives_and_every_best_comes_back_bit_for_bit(capsys):
     # --check re-simulates every row's best from its θ (fitness and validation distances, bit for bit)
     # and regenerates the text of docs/reproduction.md and the README; it writes nothing.

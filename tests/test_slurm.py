@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, SMALL, cli, start_main, wait_for_generation
+from conftest import NO_PLOT, ROOT, SMALL, cli, start_main, wait_for_generation
 
 from vsr_mj.config import compose
 from vsr_mj.runs import launcher as launcher_
@@ -131,7 +131,7 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     (fake / "sacct").chmod(0o755)
     env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}")
     sweep_dir = tmp_path / "sweep"
-    long = [*SMALL, "ea.n_gen=800"]  # ~10 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
+    long = [*SMALL, "ea.n_gen=800", NO_PLOT]  # ~10 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
     proc = start_main("-m", *long, "seed=0,1,2", *recipe(sweep_dir), env=env)
     victim_dir = sweep_dir / "worm-even-sensing" / "seed0"
     wait_for_generation(victim_dir, proc, 2)
@@ -155,6 +155,7 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
     sweep_dir = tmp_path / "sweep"
     overrides = [
         *SMALL,
+        NO_PLOT,
         "ea.n_gen=1500",
         "seed=0",
         *recipe(sweep_dir, timeout_min=1),

@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import SMALL, cli, start_main, wait_for_generation
+from conftest import NO_PLOT, SMALL, cli, start_main, wait_for_generation
 
 from vsr_mj.runs import sweep
 from vsr_mj.system import records
@@ -15,7 +15,11 @@ COMPLETE = {records.CONFIG, records.HISTORY, records.BEST, records.CHECKPOINT, r
 
 
 def main(*overrides, cwd=None):
-    return cli("vsr_mj.main", *overrides, cwd=cwd)
+    """`python -m vsr_mj.main overrides` without the end-of-run plot (first, so that the messages end as
+    the tests' own overrides do): every job here is a process of its own."""
+    lead = [o for o in overrides[:1] if o == "-m"]
+    rest = [o for o in overrides[len(lead) :] if o != NO_PLOT]
+    return cli("vsr_mj.main", *lead, NO_PLOT, *rest, cwd=cwd)
 
 
 @pytest.mark.slow
@@ -62,12 +66,13 @@ def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
 @pytest.mark.robustness
 def test_a_sweep_with_a_job_that_does_not_compose_is_refused_before_any_job_runs(tmp_path):
     sweep_dir = tmp_path / "sweep"
-    res = main("-m", *SMALL, "morph=worm,snake", "seed=0,1", f"hydra.sweep.dir={sweep_dir}")
+    res = cli("vsr_mj.main", "-m", *SMALL, "morph=worm,snake", "seed=0,1", f"hydra.sweep.dir={sweep_dir}")  # no job runs
     assert res.returncode == 1
     assert "job 2 (experiment=smoke morph=snake seed=0) does not compose: In 'config': Could not find 'morph/snake'" in res.stderr
     assert "no job was run" in res.stderr and list(sweep_dir.rglob("*")) == []
 
 
+@pytest.mark.slow
 @pytest.mark.robustness
 def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp_path, monkeypatch):
     import hydra
@@ -75,14 +80,14 @@ def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp
     calls = []
     real = hydra.compose
     monkeypatch.setattr(hydra, "compose", lambda *a, **kw: calls.append(kw["overrides"]) or real(*a, **kw))
-    res = main("-m", *SMALL, "ea.n_gen=0", "seed=0,1,2", "controller=sensing,nonsensing", f"hydra.sweep.dir={tmp_path / 's'}")
+    res = main("-m", *SMALL, "ea.n_gen=0", "seed=0,1", "controller=sensing,nonsensing", f"hydra.sweep.dir={tmp_path / 's'}")
     assert res.returncode == 0, res.stderr
-    assert len(list((tmp_path / "s").rglob(records.RESULT))) == 6
+    assert len(list((tmp_path / "s").rglob(records.RESULT))) == 4
     assert sorted(c[-1] for c in calls) == ["controller=nonsensing", "controller=sensing"]  # seeds: one each
 
 
 # ---------------------------------------------------------------------------- hydra/launcher=processes under signals
-LONG = ["experiment=smoke", "ea.n_gen=60", "sim.n_sim=400", "hydra/launcher=processes", "hydra.launcher.n_jobs=2"]
+LONG = ["experiment=smoke", "ea.n_gen=60", "sim.n_sim=400", NO_PLOT, "hydra/launcher=processes", "hydra.launcher.n_jobs=2"]
 
 
 def _pids_writing(folder) -> list[int]:
@@ -165,7 +170,7 @@ def test_jobs_that_would_write_one_folder_are_refused_before_any_starts(tmp_path
 @pytest.mark.robustness
 def test_sigterm_to_a_joblib_sweep_leaves_no_worker_behind_and_resume_finishes_it(tmp_path):
     sweep_dir = tmp_path / "sweep"
-    over = [*LONG[:3], "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+    over = [*LONG[:4], "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
     proc = start_main("-m", *over, "seed=0,1,2", f"hydra.sweep.dir={sweep_dir}")
     wait_for_generation(sweep_dir / "worm-even-sensing" / "seed0", proc, 2)
     workers = sweep.descendants(proc.pid)

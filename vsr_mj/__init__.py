@@ -4,8 +4,10 @@ The library API is `vsr_mj.Problem` (vsr_mj/api.py): from Hydra overrides to the
 any batch of controller parameters.
 """
 
+from vsr_mj.system import blas as _blas
 from vsr_mj.system import gl as _gl
 
+_blas.configure()  # before anything imports numpy: one BLAS thread per process (vsr_mj/system/blas.py)
 _gl.configure()  # before anything imports mujoco: headless EGL by default (vsr_mj/system/gl.py)
 
 __version__ = "0.2.0"

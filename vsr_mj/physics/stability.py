@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 # block), so finite differences spread it by about sqrt(eps); a growing bond mode crosses it fast.
 _TOLERANCE = 1e-4
 # The check costs a finite-difference Jacobian and a dense eigen-decomposition of size 2 nv:
-# 1.3 s for a 4x4x4 block (nv = 384); above this size `warn_if_unstable` skips it.
+# 0.5 s for a 4x4x4 block (nv = 384; one BLAS thread); above this size `warn_if_unstable` skips it.
 MAX_CHECKED_DOFS = 600
 # Integrators explicit in position, whose limit the linearised step shows. `discrete` is implicit
 # in position (and its finite-difference linearisation through the solver is too noisy to judge);
@@ -97,9 +97,11 @@ def warn_if_unstable(robot) -> bool:
         return False
     dt = robot.sim.timestep_s
     try:
+        # Stable with the margin is stable at dt too: the stable timesteps are those below one limit
+        # (what `stable_timestep` bisects), so the common case costs one analysis, not two.
+        if is_stable(robot, dt * MARGIN):
+            return False
         if is_stable(robot):
-            if is_stable(robot, dt * MARGIN):
-                return False
             limit = stable_timestep(robot, lo=dt, hi=dt * MARGIN, rel=0.02)
             log.warning(
                 "sim.timestep_s = %.3g ms is within %.0f %% of this robot's stability limit of about %.3g ms "
