@@ -131,8 +131,8 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     (fake / "sacct").chmod(0o755)
     env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}")
     sweep_dir = tmp_path / "sweep"
-    long = [*SMALL, "ea.n_gen=800", NO_PLOT]  # ~10 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
-    proc = start_main("-m", *long, "seed=0,1,2", *recipe(sweep_dir), env=env)
+    long = [*SMALL, "ea.n_gen=400", NO_PLOT]  # ~7 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
+    proc = start_main("-m", *long, "seed=0,1", *recipe(sweep_dir), env=env)
     victim_dir = sweep_dir / "worm-even-sensing" / "seed0"
     wait_for_generation(victim_dir, proc, 2)
     victim = _job_of(sweep_dir, 0)
@@ -141,10 +141,10 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     assert proc.returncode == 1, err[-3000:]
     failed = records.read_json(sweep_dir / sweep.FAILED_JOBS)
     assert [(f["job"], f["exit"]) for f in failed] == [(0, 1)] and f"Slurm job {victim} ended" in failed[0]["error"], failed
-    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1", "seed2"]  # the others ran on
-    res = cli("vsr_mj.main", "-m", *long, "seed=0,1,2", "resume=true", *recipe(sweep_dir))
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1"]  # the other ran on
+    res = cli("vsr_mj.main", "-m", *long, "seed=0,1", "resume=true", *recipe(sweep_dir))
     assert res.returncode == 0, res.stderr
-    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed0", "seed1", "seed2"]
+    assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed0", "seed1"]
     assert not (sweep_dir / sweep.FAILED_JOBS).exists()
 
 

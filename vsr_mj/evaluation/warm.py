@@ -25,7 +25,7 @@ PARTS = {
         ["controller=sensing", "sim.compiled=false"],
         ["controller=nonsensing", "sim.compiled=false"],
         ["controller=distributed"],
-        ["controller=nonsensing", "env=hilly"],
+        ["controller=nonsensing", "env=hilly", "sim.compiled=false"],
         ["controller=sensing", "env=hilly", "sim.compiled=false"],
         ["controller=nonsensing", "physics.bond_layout=beam"],  # the tendon form (the export's)
     ],
