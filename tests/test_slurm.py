@@ -8,6 +8,7 @@ Slurm recipe ("On a Slurm cluster") with this cluster's partition and a small bu
 
 from __future__ import annotations
 
+import functools
 import os
 import shlex
 import shutil
@@ -24,7 +25,9 @@ from vsr_mj.runs import sweep
 from vsr_mj.system import records
 
 
+@functools.cache
 def _slurm_problem() -> str | None:
+    """Why no Slurm test can run here, or None (asked once: where Slurm is installed but down, sinfo takes 9 s to say so)."""
     if shutil.which("sinfo") is None:
         return "no Slurm here (bash .ci/slurm start installs and starts one)"
     try:

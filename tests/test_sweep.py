@@ -103,14 +103,6 @@ def _pids_writing(folder) -> list[int]:
     return out
 
 
-def _alive(pid: int) -> bool:
-    """`pid` runs (a zombie, dead but not yet reaped, does not)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
 def _history(run):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in records.read_history(run / records.HISTORY)]
 
@@ -175,11 +167,13 @@ def test_sigterm_to_a_joblib_sweep_leaves_no_worker_behind_and_resume_finishes_i
     wait_for_generation(sweep_dir / "worm-even-sensing" / "seed0", proc, 2)
     workers = sweep.descendants(proc.pid)
     assert workers
+    t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM and "the sweep was stopped by SIGTERM" in err, err[-2000:]
+    assert time.monotonic() - t0 < 8  # at once: its workers stop on SIGTERM, and it does not wait out the 10 s before SIGKILL
     time.sleep(1.0)
-    assert not [p for p in workers if _alive(p)]
+    assert not [p for p in workers if sweep.running(p)]
     res = main("-m", *over, "seed=0,1,2", "resume=true", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 0, res.stderr[-2000:]
     assert len(list(sweep_dir.rglob(records.RESULT))) == 3

@@ -150,10 +150,31 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
+def running(pid: int) -> bool:
+    """Whether `pid` still runs (Linux /proc): a zombie, dead but not yet reaped, does not."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _ignores_sigterm(pid: int) -> bool:
+    """Whether `pid` ignores SIGTERM (its SigIgn mask in /proc), as multiprocessing's and loky's
+    resource trackers do: waiting for it to stop on one is waiting in vain."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigIgn:"):
+                return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
+
+
 def _stop_workers(signum: int, frame: Any) -> None:
     """SIGTERM to a sweep under Hydra's other local launchers (joblib, basic): stop every process
-    it started (SIGTERM, SIGKILL after 10 s), say so in one line and exit 143, so that no worker
-    is left behind and `resume=true` finishes the runs from their last generation."""
+    it started (SIGTERM; SIGKILL to those still running 10 s later, or at once to those that ignore
+    SIGTERM), say so in one line and exit 143, so that no worker is left behind and
+    `resume=true` finishes the runs from their last generation."""
     import os
     import time
 
@@ -162,7 +183,8 @@ def _stop_workers(signum: int, frame: Any) -> None:
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGTERM)
     deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline and any(Path(f"/proc/{p}").exists() for p in workers):
+    stopping = [p for p in workers if not _ignores_sigterm(p)]
+    while time.monotonic() < deadline and any(running(p) for p in stopping):  # the workers it has not reaped are zombies
         time.sleep(0.1)
     for pid in workers:
         with contextlib.suppress(OSError):
