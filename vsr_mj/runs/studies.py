@@ -28,7 +28,7 @@ COLUMNS = [
 HISTORY_COLUMNS = [*KEY, "physics", "generations", "best_fitness_mm", "median_fitness_mm"]
 SPEC_KEYS = ("name", "about", "seeds", "cells", "overrides")
 CELL_AXES = ("env", "morph", "controller")
-POLL_S = 5.0
+POLL_S = 0.5  # how often a study looks for runs that ended (a free core starts its next run within this)
 STATUS_EVERY_S = 60.0
 ROOT = Path(__file__).resolve().parents[2]  # the checkout, when vsr_mj runs from one
 
