@@ -174,6 +174,7 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
                 subprocess.run(["scontrol", "update", f"jobid={job}", "StartTime=now"], timeout=20)
         time.sleep(1)
     _, err = proc.communicate(timeout=60)
+    assert (folder / "main.log").exists(), f"exit {proc.returncode}: {err[-3000:]}"
     log = (folder / "main.log").read_text()
     resumed = [line for line in log.splitlines() if "resuming after generation" in line]
     assert resumed, log[-3000:]
