@@ -100,10 +100,11 @@ def test_integrators_that_cannot_be_linearised_still_build_and_run():
     assert np.isfinite(ev.fitness_mm).all() and not ev.diverged.any()
 
 
-@pytest.mark.parametrize("given, expected", [(None, 1), ("2", 2)])
-def test_a_process_of_vsr_mj_runs_one_blas_thread_unless_told_otherwise(given, expected):
+@pytest.mark.parametrize("given", [None, "2"])
+def test_a_process_of_vsr_mj_runs_one_blas_thread_unless_told_otherwise(given):
     """The check's eigenvalues gain nothing from BLAS threads (vsr_mj/system/blas.py): one, unless
-    OPENBLAS_NUM_THREADS says otherwise."""
+    OPENBLAS_NUM_THREADS says otherwise; then as many as numpy alone gets (OpenBLAS caps a count
+    above the machine's cores)."""
     import json
     import os
     import subprocess
@@ -112,9 +113,13 @@ def test_a_process_of_vsr_mj_runs_one_blas_thread_unless_told_otherwise(given, e
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     if given is not None:
         env["OPENBLAS_NUM_THREADS"] = given
-    code = "import vsr_mj, numpy, json, threadpoolctl; print(json.dumps(threadpoolctl.threadpool_info()))"
-    pools = json.loads(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout)
-    openblas = [p["num_threads"] for p in pools if p["internal_api"] == "openblas"]
-    if not openblas:
-        pytest.skip(f"numpy here is not linked to OpenBLAS ({[p['internal_api'] for p in pools]})")
-    assert set(openblas) == {expected}
+
+    def openblas_threads(imports: str) -> list[int]:
+        code = f"import {imports}, json, threadpoolctl; print(json.dumps(threadpoolctl.threadpool_info()))"
+        pools = json.loads(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout)
+        return [p["num_threads"] for p in pools if p["internal_api"] == "openblas"]
+
+    threads = openblas_threads("vsr_mj, numpy")
+    if not threads:
+        pytest.skip("numpy here is not linked to OpenBLAS")
+    assert threads == ([1] if given is None else openblas_threads("numpy"))
