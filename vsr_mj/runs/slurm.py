@@ -135,6 +135,7 @@ class Slurm(SlurmLauncher):
 
 def wait(submitted: Sequence[Any], poll_s: float = POLL_S) -> dict[str, str]:
     """Until every job has ended: its result file, or a final state from sacct (submitit) or squeue.
+    A job squeue lists as pending or running has not ended, whatever sacct says (a requeued job).
 
     Returns:
         job id -> the state it ended in ("RESULT" where its result file was written).
@@ -148,9 +149,12 @@ def wait(submitted: Sequence[Any], poll_s: float = POLL_S) -> dict[str, str]:
             if s.paths.result_pickle.exists():
                 ended[s.job_id] = "RESULT"
                 continue
+            live = listed.get(s.job_id) if listed is not None else None
+            if live is not None and live.split()[0] not in FINAL:
+                continue  # squeue has it pending or running: a requeued job's sacct may still say how its last run ended
             state = str(s.state).split()[0] if s.state else "UNKNOWN"  # sacct's, through submitit
-            if state not in FINAL and listed is not None and (s.job_id not in listed or listed[s.job_id].split()[0] in FINAL):
-                state = listed[s.job_id].split()[0] if s.job_id in listed else "ENDED"  # squeue: no longer running
+            if state not in FINAL and listed is not None:
+                state = live.split()[0] if live is not None else "ENDED"  # squeue: no longer running
             if state == "COMPLETED" and time.monotonic() - completed_at.setdefault(s.job_id, time.monotonic()) < RESULT_GRACE_S:
                 continue  # a shared file system may show the result file a little after Slurm's state
             if state in FINAL or state == "ENDED":
