@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import logging
+import types
 
 import mujoco
 import numpy as np
@@ -123,3 +125,19 @@ def test_a_process_of_vsr_mj_runs_one_blas_thread_unless_told_otherwise(given):
     if not threads:
         pytest.skip("numpy here is not linked to OpenBLAS")
     assert threads == ([1] if given is None else openblas_threads("numpy"))
+
+
+def test_a_body_built_again_is_analysed_once_and_any_change_to_its_model_is_analysed_anew(monkeypatch):
+    calls = []
+    fd = mujoco.mjd_transitionFD
+    monkeypatch.setattr(mujoco, "mjd_transitionFD", lambda *a: calls.append(1) or fd(*a))
+    monkeypatch.setattr(stability, "_RADII", {})
+    first = stability.spectral_radius(built("biped"), 1.3e-3)
+    assert stability.spectral_radius(built.__wrapped__("biped"), 1.3e-3) == first and len(calls) == 1  # a Robot built again
+    stability._RADII.clear()
+    assert stability.spectral_radius(built("biped"), 1.3e-3) == first and len(calls) == 2  # the memo gives what an analysis gives
+    assert stability.spectral_radius(built("biped"), 1.4e-3) != first and len(calls) == 3  # another timestep
+    assert stability.spectral_radius(built("biped"), 1.3e-3, damped=False) != first and len(calls) == 4  # no damping
+    stiffer = types.SimpleNamespace(model=copy.copy(built("biped").model), rest_key=built("biped").rest_key)
+    stiffer.model.tendon_stiffness[:] *= 4
+    assert stability.spectral_radius(stiffer, 1.3e-3) > first and len(calls) == 5  # stiffer bonds: analysed, a larger radius

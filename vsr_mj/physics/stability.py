@@ -13,6 +13,7 @@ warning.
 from __future__ import annotations
 
 import copy
+import hashlib
 import logging
 
 import mujoco
@@ -26,6 +27,12 @@ _TOLERANCE = 1e-4
 # The check costs a finite-difference Jacobian and a dense eigen-decomposition of size 2 nv:
 # 0.5 s for a 4x4x4 block (nv = 384; one BLAS thread); above this size `warn_if_unstable` skips it.
 MAX_CHECKED_DOFS = 600
+# The radii this process has computed, keyed by the analysed model's bytes (MuJoCo's binary model:
+# the bonds, masses, timestep, keyframes) and its rest keyframe. The same body built again (under
+# another controller or gravity, a benchmark's repeats, a gym environment's resets) costs a hash of
+# the model (about 1 ms), not a second Jacobian and eigen-decomposition (0.5 s for a 4x4x4 block).
+_RADII: dict[tuple[bytes, int], float] = {}
+_RADII_MAX = 256  # entries, the oldest dropped first
 # Integrators explicit in position, whose limit the linearised step shows. `discrete` is implicit
 # in position (and its finite-difference linearisation through the solver is too noisy to judge);
 # MuJoCo cannot linearise `rk4`.
@@ -51,12 +58,19 @@ def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = Tr
     m.opt.gravity[:] = 0.0
     if not damped:
         m.tendon_damping[:] = 0.0
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, robot.rest_key)
-    mujoco.mj_forward(m, d)
-    A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
-    mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
-    return float(np.abs(np.linalg.eigvals(A)).max())
+    buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    key = (hashlib.sha256(buf.data).digest(), int(robot.rest_key))
+    if key not in _RADII:
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, robot.rest_key)
+        mujoco.mj_forward(m, d)
+        A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
+        mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
+        if len(_RADII) >= _RADII_MAX:
+            _RADII.pop(next(iter(_RADII)))
+        _RADII[key] = float(np.abs(np.linalg.eigvals(A)).max())
+    return _RADII[key]
 
 
 def is_stable(robot, timestep_s: float | None = None, *, damped: bool = True) -> bool:
