@@ -86,6 +86,19 @@ def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp
     assert sorted(c[-1] for c in calls) == ["controller=nonsensing", "controller=sensing"]  # seeds: one each
 
 
+def test_a_sweep_over_the_options_of_a_users_config_folder_composes_them_from_it(tmp_path):
+    """`hydra.searchpath` (the README's way to add a config folder) counts in the composition of
+    every job before the sweep, as it does in the jobs themselves."""
+    conf = Path(__file__).parent / "conf"  # tests/conf/controller/constant.yaml
+    sweep_dir = tmp_path / "s"
+    res = main(
+        "-m", *SMALL, "ea.n_gen=0", f"hydra.searchpath=[file://{conf}]", "controller=constant,sensing", "hydra/launcher=basic",
+        f"hydra.sweep.dir={sweep_dir}",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.parent.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["worm-even-constant", "worm-even-sensing"]
+
+
 # ---------------------------------------------------------------------------- hydra/launcher=processes under signals
 LONG = ["experiment=smoke", "ea.n_gen=60", "sim.n_sim=400", NO_PLOT, "hydra/launcher=processes", "hydra.launcher.n_jobs=2"]
 

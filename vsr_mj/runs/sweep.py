@@ -100,6 +100,8 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | N
 
     params = config.hydra.sweeper.get("params") or {}  # an experiment's sweep, as BasicSweeper reads it
     arguments = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
+    # the config folders a command line adds (`hydra.searchpath=[file:///my/conf]`): its options' own
+    searchpath = [o for o in config.hydra.overrides.hydra if str(o).startswith("hydra.searchpath=")]
     parsed = OverridesParser.create().parse_overrides(arguments)
     jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
     seen = set()
@@ -109,7 +111,7 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | N
             continue
         seen.add(shape)
         try:
-            cfg = compose(config_name=config_name, overrides=list(job))
+            cfg = compose(config_name=config_name, overrides=[*searchpath, *job])
         except Exception as e:
             return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}", EXIT_FAILED
         try:  # a key no schema declares fails every job
