@@ -1,5 +1,7 @@
 """A user-written controller, as a plugin: one module and one YAML (tests/conf/controller/)."""
 
+import time
+
 import numpy as np
 
 from vsr_mj.controllers import Controller, Policy
@@ -36,3 +38,17 @@ class _Hold(Policy):
     def act(self, k, senses, out):
         out[...] = self.sides[: len(out)]
         return out
+
+
+class Patient(Constant):
+    """`Constant`, slow by the clock but not on the CPU: each batch of individuals waits `wait_s`
+    before it is simulated (a batch a generation). For a run that must outlast a clock (Slurm's
+    time-limit tick) without keeping a core busy all that while."""
+
+    def __init__(self, n_voxels, *, wait_s=0.05, **common):
+        super().__init__(n_voxels, **common)
+        self.wait_s = wait_s
+
+    def bind(self, theta):
+        time.sleep(self.wait_s)
+        return super().bind(theta)

@@ -76,6 +76,16 @@ def recipe(sweep_dir: Path, *, timeout_min: int = 10) -> list[str]:
     ]
 
 
+# Sweeps whose jobs must outlast a clock (a kill's delay, Slurm's time-limit tick) run a controller
+# that waits instead of computing (tests/custom_controller.py): as long on any machine, no core busy.
+PATIENT_ENV = {"PYTHONPATH": str(ROOT / "tests")}  # custom_controller, in the Slurm jobs too
+
+
+def patient(wait_s: float) -> list[str]:
+    """The overrides of `custom_controller.Patient`, each generation `wait_s` longer."""
+    return [f"hydra.searchpath=[file://{ROOT / 'tests' / 'conf'}]", "controller=patient", f"controller.params.wait_s={wait_s}"]
+
+
 def test_the_readmes_slurm_commands_compose_to_the_slurm_launcher_with_what_they_give():
     launcher_.register()  # what `python -m vsr_mj.main` does first: `hydra/launcher=slurm` among the options
     small, *paper = readme_commands("### On a Slurm cluster")
@@ -132,11 +142,11 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     fake.mkdir()
     (fake / "sacct").write_text("#!/bin/sh\necho 'sacct: error: Slurm accounting storage is disabled' >&2\nexit 1\n")
     (fake / "sacct").chmod(0o755)
-    env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}")
+    env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}", **PATIENT_ENV)
     sweep_dir = tmp_path / "sweep"
-    long = [*SMALL, "ea.n_gen=400", NO_PLOT]  # ~7 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
+    long = [*SMALL, *patient(0.05), "ea.n_gen=100", NO_PLOT]  # ~9 s: the kill comes KillWait (2 s, .ci/slurm) after scancel, while it runs
     proc = start_main("-m", *long, "seed=0,1", *recipe(sweep_dir), env=env)
-    victim_dir = sweep_dir / "worm-even-sensing" / "seed0"
+    victim_dir = sweep_dir / "worm-even-patient" / "seed0"
     wait_for_generation(victim_dir, proc, 2)
     victim = _job_of(sweep_dir, 0)
     subprocess.run(["scancel", victim], check=True, timeout=20)
@@ -145,7 +155,7 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
     failed = records.read_json(sweep_dir / sweep.FAILED_JOBS)
     assert [(f["job"], f["exit"]) for f in failed] == [(0, 1)] and f"Slurm job {victim} ended" in failed[0]["error"], failed
     assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed1"]  # the other ran on
-    res = cli("vsr_mj.main", "-m", *long, "seed=0,1", "resume=true", *recipe(sweep_dir))
+    res = cli("vsr_mj.main", "-m", *long, "seed=0,1", "resume=true", *recipe(sweep_dir), env=PATIENT_ENV)
     assert res.returncode == 0, res.stderr
     assert sorted(p.parent.name for p in sweep_dir.rglob(records.RESULT)) == ["seed0", "seed1"]
     assert not (sweep_dir / sweep.FAILED_JOBS).exists()
@@ -154,19 +164,26 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
 def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generation(tmp_path):
     """Slurm signals the job `signal_delay_s` before its limit; submitit requeues it, with
     resume=true, and it continues its run folder. (Slurm holds a requeued job back for a while
-    before it may start again: the test lets it start at once.)"""
+    before it may start again: the test lets it start at once.)
+
+    Slurm looks at time limits every 30 s, so the job is signalled at the first look after it has
+    run 10 s of its minute (10-40 s), and again in each later run that lasts past a look. The job
+    lasts about 50 s on any machine, waiting rather than computing (`custom_controller.Patient`:
+    `patient(0.25)`): past the first signal by 10 s, with no core kept busy meanwhile."""
     sweep_dir = tmp_path / "sweep"
+    n_gen = 170
     overrides = [
         *SMALL,
         NO_PLOT,
-        "ea.n_gen=1500",
+        *patient(0.25),
+        f"ea.n_gen={n_gen}",
         "seed=0",
         *recipe(sweep_dir, timeout_min=1),
-        "hydra.launcher.signal_delay_s=40",
+        "hydra.launcher.signal_delay_s=50",
         "hydra.launcher.max_num_timeout=10",
     ]
-    proc = start_main("-m", *overrides)
-    folder = sweep_dir / "worm-even-sensing" / "seed0"
+    proc = start_main("-m", *overrides, env=dict(os.environ, **PATIENT_ENV))
+    folder = sweep_dir / "worm-even-patient" / "seed0"
     t0 = time.monotonic()
     while proc.poll() is None and time.monotonic() - t0 < 400:
         for job, state, reason in (line[:3] for line in _squeue("--format=%i %T %r") if len(line) >= 3):
@@ -182,4 +199,4 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
     assert proc.returncode == 0, err[-3000:]
     assert records.Result.read(folder / records.RESULT).status == "complete"
     generations = [int(h["generation"]) for h in records.read_history(folder / records.HISTORY)]
-    assert generations == list(range(1501)) and not (sweep_dir / sweep.FAILED_JOBS).exists()  # each once, in order
+    assert generations == list(range(n_gen + 1)) and not (sweep_dir / sweep.FAILED_JOBS).exists()  # each once, in order
