@@ -8,44 +8,21 @@ Slurm recipe ("On a Slurm cluster") with this cluster's partition and a small bu
 
 from __future__ import annotations
 
-import functools
 import os
 import shlex
-import shutil
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from conftest import NO_PLOT, ROOT, SMALL, cli, start_main, wait_for_generation
+from conftest import NO_PLOT, ROOT, SMALL, cli, slurm_problem, start_main, wait_for_generation
 
 from vsr_mj.config import compose
 from vsr_mj.runs import launcher as launcher_
 from vsr_mj.runs import sweep
 from vsr_mj.system import records
 
-
-@functools.cache
-def _slurm_problem() -> str | None:
-    """Why no Slurm test can run here, or None (asked once: where Slurm is installed but down, sinfo takes 9 s to say so)."""
-    if shutil.which("sinfo") is None:
-        return "no Slurm here (bash .ci/slurm start installs and starts one)"
-    try:
-        res = subprocess.run(["sinfo", "--noheader", "--format=%P %T"], capture_output=True, text=True, timeout=20)
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return f"sinfo does not answer ({e})"
-    if res.returncode != 0 or "idle" not in res.stdout and "mix" not in res.stdout and "alloc" not in res.stdout:
-        return f"no Slurm node up (sinfo: {(res.stdout + res.stderr).strip()[:200]!r}; bash .ci/slurm start)"
-    try:
-        import hydra_plugins.vsr_mj_launcher as plugin
-    except ImportError as e:
-        return f"vsr_mj's launchers are not installed ({e})"
-    if not hasattr(plugin, "SlurmLauncher"):
-        return "submitit is not installed (pip install -e '.[sweep]')"
-    return None
-
-
-pytestmark = [pytest.mark.slurm, pytest.mark.skipif(bool(_slurm_problem()), reason=str(_slurm_problem()))]
+pytestmark = [pytest.mark.slurm, pytest.mark.skipif(bool(slurm_problem()), reason=str(slurm_problem()))]
 
 
 def _partition() -> str:
@@ -163,8 +140,10 @@ def test_scancel_of_a_running_job_fails_it_alone_even_where_sacct_cannot_answer_
 
 def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generation(tmp_path):
     """Slurm signals the job `signal_delay_s` before its limit; submitit requeues it, with
-    resume=true, and it continues its run folder. (Slurm holds a requeued job back for a while
-    before it may start again: the test lets it start at once.)
+    resume=true, and it continues its run folder. (Slurm holds a requeued job back for
+    `AuthInfo=cred_expire` seconds before it may start again: 5 on the cluster of .ci/slurm, 120 by
+    default. Started sooner, by `scontrol update StartTime=now`, slurmd kills it: "Job credential
+    revoked".)
 
     Slurm looks at time limits every 30 s, so the job is signalled at the first look after it has
     run 10 s of its minute (10-40 s), and again in each later run that lasts past a look. The job
@@ -184,13 +163,7 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
     ]
     proc = start_main("-m", *overrides, env=dict(os.environ, **PATIENT_ENV))
     folder = sweep_dir / "worm-even-patient" / "seed0"
-    t0 = time.monotonic()
-    while proc.poll() is None and time.monotonic() - t0 < 400:
-        for job, state, reason in (line[:3] for line in _squeue("--format=%i %T %r") if len(line) >= 3):
-            if state == "PENDING" and reason == "BeginTime":  # requeued
-                subprocess.run(["scontrol", "update", f"jobid={job}", "StartTime=now"], timeout=20)
-        time.sleep(1)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=600)
     assert (folder / "main.log").exists(), f"exit {proc.returncode}: {err[-3000:]}"
     log = (folder / "main.log").read_text()
     resumed = [line for line in log.splitlines() if "resuming after generation" in line]
