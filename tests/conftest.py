@@ -36,6 +36,39 @@ def pytest_configure(config):
                 raise pytest.UsageError(f"python -m vsr_mj.evaluation.warm --part {part} failed (exit {w.returncode})")
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto`: a worker per usable core, and one more where the Slurm tests run. The worker that
+    runs them (first, `pytest_collection_modifyitems`) spends a minute or two waiting on the
+    cluster, whose jobs wait rather than compute (tests/test_slurm.py): the others keep every core
+    busy meanwhile."""
+    from vsr_mj.system.cores import usable_cores
+
+    return usable_cores() + (slurm_problem() is None)
+
+
+@functools.cache
+def slurm_problem() -> str | None:
+    """Why no Slurm test can run here, or None (asked once a process: where Slurm is installed but down, sinfo takes 9 s to say so)."""
+    import shutil
+    import subprocess
+
+    if shutil.which("sinfo") is None:
+        return "no Slurm here (bash .ci/slurm start installs and starts one)"
+    try:
+        res = subprocess.run(["sinfo", "--noheader", "--format=%P %T"], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"sinfo does not answer ({e})"
+    if res.returncode != 0 or "idle" not in res.stdout and "mix" not in res.stdout and "alloc" not in res.stdout:
+        return f"no Slurm node up (sinfo: {(res.stdout + res.stderr).strip()[:200]!r}; bash .ci/slurm start)"
+    try:
+        import hydra_plugins.vsr_mj_launcher as plugin
+    except ImportError as e:
+        return f"vsr_mj's launchers are not installed ({e})"
+    if not hasattr(plugin, "SlurmLauncher"):
+        return "submitit is not installed (pip install -e '.[sweep]')"
+    return None
+
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILTINS = ("worm", "biped", "tripod")
 
