@@ -12,12 +12,33 @@ import pytest
 import vsr_mj  # noqa: F401  (chooses the GL backend before any test module imports mujoco)
 
 
+@pytest.hookimpl(trylast=True)  # after -m and -k have deselected theirs
 def pytest_collection_modifyitems(config, items):
-    """The long tests first: those marked `slurm` (they wait on the cluster), then those marked `slow`,
-    then the rest, each group in its own order. With `--dist worksteal` (pyproject.toml) the workers
-    start on the long tests and share the short ones out at the end, so none is left running a long
-    test alone."""
-    items.sort(key=lambda item: 0 if item.get_closest_marker("slurm") else 1 if item.get_closest_marker("slow") else 2)
+    """The long tests first: those marked `slurm` (they wait on the cluster), then those marked
+    `slow`, then the rest, each group in its own order.
+
+    With workers (`-n`, `--dist worksteal` in pyproject.toml), xdist hands worker k the k-th of
+    `workercount` contiguous chunks of this order and later moves tests from the end of the
+    longest queue to a worker that ran out. So the order is built chunk by chunk: the first chunk
+    is the Slurm tests and quick ones (its worker waits on the cluster for a minute or two), the
+    others start with the slow tests dealt out in turn, and the quick tests fill every chunk up.
+    Each worker starts on its long tests, and none is left running one alone at the end."""
+    rank = lambda item: 0 if item.get_closest_marker("slurm") else 1 if item.get_closest_marker("slow") else 2
+    items.sort(key=rank)
+    n = int(getattr(config, "workerinput", {}).get("workercount", 1))
+    if n < 2:
+        return
+    slurm, slow, quick = ([i for i in items if rank(i) == r] for r in (0, 1, 2))
+    sizes, left = [], len(items)
+    for k in range(n):  # xdist's split: pending // workers left, in turn
+        sizes.append(left // (n - k))
+        left -= sizes[-1]
+    chunks = [slurm] + [slow[k :: n - 1] for k in range(n - 1)]
+    for chunk, size in zip(chunks, sizes):
+        while len(chunk) < size and quick:
+            chunk.append(quick.pop(0))
+    chunks[-1].extend(quick)  # where the long tests overfill their chunks: the order is kept, the split is not
+    items[:] = [i for chunk in chunks for i in chunk]
 
 
 def pytest_configure(config):
