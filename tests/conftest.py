@@ -20,9 +20,10 @@ def pytest_collection_modifyitems(config, items):
     With workers (`-n`, `--dist worksteal` in pyproject.toml), xdist hands worker k the k-th of
     `workercount` contiguous chunks of this order and later moves tests from the end of the
     longest queue to a worker that ran out. So the order is built chunk by chunk: the first chunk
-    is the Slurm tests and quick ones (its worker waits on the cluster for a minute or two), the
-    others start with the slow tests dealt out in turn, and the quick tests fill every chunk up.
-    Each worker starts on its long tests, and none is left running one alone at the end."""
+    is the Slurm tests and quick ones (its worker waits on the cluster for a minute or two; where
+    no cluster answers they skip, and it is dealt slow tests too), the others start with the slow
+    tests dealt out in turn, and the quick tests fill every chunk up. Each worker starts on its
+    long tests, and none is left running one alone at the end."""
     rank = lambda item: 0 if item.get_closest_marker("slurm") else 1 if item.get_closest_marker("slow") else 2
     items.sort(key=rank)
     n = int(getattr(config, "workerinput", {}).get("workercount", 1))
@@ -33,11 +34,16 @@ def pytest_collection_modifyitems(config, items):
     for k in range(n):  # xdist's split: pending // workers left, in turn
         sizes.append(left // (n - k))
         left -= sizes[-1]
-    chunks = [slurm] + [slow[k :: n - 1] for k in range(n - 1)]
+    if slurm and slurm_problem() is None:  # the Slurm tests will wait on the cluster: their worker gets no slow test
+        chunks = [slurm] + [slow[k :: n - 1] for k in range(n - 1)]
+    else:
+        chunks = [(slurm + slow)[k::n] for k in range(n)]
+    taken = 0
     for chunk, size in zip(chunks, sizes):
-        while len(chunk) < size and quick:
-            chunk.append(quick.pop(0))
-    chunks[-1].extend(quick)  # where the long tests overfill their chunks: the order is kept, the split is not
+        fill = max(0, size - len(chunk))
+        chunk.extend(quick[taken : taken + fill])
+        taken += fill
+    chunks[-1].extend(quick[taken:])  # where the long tests overfill their chunks: the order is kept, the split is not
     items[:] = [i for chunk in chunks for i in chunk]
 
 
