@@ -320,3 +320,22 @@ def test_sweeps_run_under_processes_unless_told_otherwise():
     assert hc.launcher._target_.endswith("ProcessLauncher")
     hc = config.compose(["experiment=smoke", "hydra/launcher=joblib"], return_hydra_config=True).hydra
     assert "joblib" in hc.launcher._target_.lower()
+
+
+def test_a_composition_again_is_a_config_of_its_own_and_a_users_folder_is_read_anew(tmp_path, monkeypatch):
+    calls = []
+    real = config._compose
+    monkeypatch.setattr(config, "_compose", lambda *a: calls.append(a) or real(*a))
+    config._composed.cache_clear()
+    overrides = ["experiment=smoke", "seed=71"]
+    first = config.compose(overrides)
+    first.seed = 5
+    again = config.compose(overrides)
+    assert again.seed == 71 and len(calls) == 1  # composed once, each call its own copy
+    assert config.compose([*overrides, "ea.n_gen=4"]).ea.n_gen == 4 and len(calls) == 2
+    mine = tmp_path / "conf" / "controller"
+    mine.mkdir(parents=True)
+    path = [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "controller=mine"]
+    for spread in (0.5, 0.25):  # the user's file changes between two compositions
+        (mine / "mine.yaml").write_text(f"name: mine\ncls: custom_controller.Constant\nparams:\n  spread: {spread}\n")
+        assert config.compose(path).controller.params.spread == spread

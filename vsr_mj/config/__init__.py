@@ -8,7 +8,9 @@ Every public name of the three is importable from `vsr_mj.config`.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import re
 from typing import Any
 
@@ -249,8 +251,24 @@ def compose(overrides=(), config_name: str = "config", return_hydra_config: bool
     """Compose a shipped primary config (`config`, `export`) with overrides, as the CLI would.
 
     The one compose helper of tests, benchmarks and library users; user config folders come in
-    as on the command line (`hydra.searchpath=[file:///my/conf]`).
+    as on the command line (`hydra.searchpath=[file:///my/conf]`). Each call returns a config of
+    its own; the shipped configs are composed once a process for each list of overrides.
     """
+    overrides = tuple(str(o) for o in overrides)
+    if return_hydra_config or any(o.lstrip("+~").startswith("hydra.searchpath") for o in overrides):
+        # Hydra's node holds this moment's working folder; a user's folder holds files that may change
+        return _compose(config_name, overrides, return_hydra_config)
+    return copy.deepcopy(_composed(config_name, overrides))
+
+
+@functools.lru_cache(maxsize=128)
+def _composed(config_name: str, overrides: tuple[str, ...]):
+    """`_compose`, once a process: the shipped configs do not change while it runs (each
+    composition costs about 0.1 s; `compose` hands out copies, 4 ms). One that fails is not kept."""
+    return _compose(config_name, overrides, False)
+
+
+def _compose(config_name: str, overrides: tuple[str, ...], return_hydra_config: bool):
     register()
     with initialize_config_module(config_module="vsr_mj.conf", version_base="1.3"):
         return hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config)
