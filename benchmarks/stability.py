@@ -83,6 +83,12 @@ def _timed(f, *args) -> tuple[float, float]:
     return time.perf_counter() - w, time.process_time() - c
 
 
+def _check_afresh(robot) -> tuple[float, float]:
+    """`_timed` of the start-of-run check itself, not of its memo (a process analyses a model once)."""
+    stability.forget()
+    return _timed(stability.warn_if_unstable, robot)
+
+
 def check_cost(morphs: list[str], repeat: int) -> None:
     """The start-of-run check's cost at one BLAS thread and at one per core, idle and busy (module docstring)."""
     from threadpoolctl import threadpool_limits
@@ -98,7 +104,7 @@ def check_cost(morphs: list[str], repeat: int) -> None:
             try:
                 for n in sorted({1, cores}):
                     with threadpool_limits(n, user_api="blas"):
-                        wall, cpu = min(_timed(stability.warn_if_unstable, robot) for _ in range(repeat))
+                        wall, cpu = min(_check_afresh(robot) for _ in range(repeat))
                     machine = f"beside {cores} busy processes" if busy else "idle"
                     print(
                         f"| {morph} | {robot.tendon_form().model.nv} | {machine} | {n} | {wall * 1e3:.3g} | {cpu * 1e3:.3g} |", flush=True

@@ -134,7 +134,7 @@ def test_a_body_built_again_is_analysed_once_and_any_change_to_its_model_is_anal
     monkeypatch.setattr(stability, "_RADII", {})
     first = stability.spectral_radius(built("biped"), 1.3e-3)
     assert stability.spectral_radius(built.__wrapped__("biped"), 1.3e-3) == first and len(calls) == 1  # a Robot built again
-    stability._RADII.clear()
+    stability.forget()
     assert stability.spectral_radius(built("biped"), 1.3e-3) == first and len(calls) == 2  # the memo gives what an analysis gives
     assert stability.spectral_radius(built("biped"), 1.4e-3) != first and len(calls) == 3  # another timestep
     assert stability.spectral_radius(built("biped"), 1.3e-3, damped=False) != first and len(calls) == 4  # no damping

@@ -73,6 +73,11 @@ def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = Tr
     return _RADII[key]
 
 
+def forget() -> None:
+    """Drop the radii this process has computed: each model is analysed anew (a benchmark timing the check)."""
+    _RADII.clear()
+
+
 def is_stable(robot, timestep_s: float | None = None, *, damped: bool = True) -> bool:
     """Whether no mode of the linearised step grows (spectral radius <= 1)."""
     return spectral_radius(robot, timestep_s, damped=damped) <= 1.0 + _TOLERANCE
