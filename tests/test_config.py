@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 from conftest import cli, compose_main, group_options
+from omegaconf import OmegaConf
 
 from vsr_mj import config
 from vsr_mj.config import ConfigError, PhysicsConfig, SimConfig
@@ -332,10 +333,55 @@ def test_a_composition_again_is_a_config_of_its_own_and_a_users_folder_is_read_a
     first.seed = 5
     again = config.compose(overrides)
     assert again.seed == 71 and len(calls) == 1  # composed once, each call its own copy
-    assert config.compose([*overrides, "ea.n_gen=4"]).ea.n_gen == 4 and len(calls) == 2
+    # settings of values share the composition of the groups they come with
+    assert config.compose(["ea.n_gen=4", "experiment=smoke", "seed=3"]).ea.n_gen == 4 and len(calls) == 1
+    assert config.compose(["experiment=smoke", "morph=biped"]).morph.name == "biped" and len(calls) == 2
     mine = tmp_path / "conf" / "controller"
     mine.mkdir(parents=True)
     path = [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "controller=mine"]
     for spread in (0.5, 0.25):  # the user's file changes between two compositions
         (mine / "mine.yaml").write_text(f"name: mine\ncls: custom_controller.Constant\nparams:\n  spread: {spread}\n")
         assert config.compose(path).controller.params.spread == spread
+
+
+def _hydras_own(overrides, config_name="config"):
+    """What Hydra's compose gives, uncached, or the error it raises (type and message)."""
+    try:
+        cfg = config._compose(config_name, tuple(overrides), False)
+    except Exception as e:  # noqa: BLE001 - the error is the result compared
+        return type(e), str(e)
+    return OmegaConf.to_yaml(cfg), OmegaConf.is_struct(cfg), [type(cfg._get_node(k)).__name__ for k in cfg]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["morph=biped", "ea.n_gen=3", "seed=4"],
+        ["ea.n_gen=3", "morph=biped"],  # a group after a setting: still composed first
+        ["seed=3", "seed=5"],  # the last setting wins
+        ["+extra.key=[1,2]", "seed=2"],
+        ["render={width: 320}", "render.width=200"],  # a dict, then a setting in it: 200
+        ["render.width=200", "render={width: 320}"],  # and the other way round: 320
+        ["morph={name: worm}", "morph.name=x"],  # a dict for a group is a setting of its node
+        ["morph.name=x", "morph={name: worm}"],
+        ["seed=3", "hydra.job.chdir=true", "seed=5", "experiment=smoke"],
+        ["seed@x=1"],
+        ["~hydra"],
+        ["morph@x=biped"],
+        ["~record_trajectories", "seed=1"],
+        ["ea.generations=3"],  # not a key: Hydra's error, word for word
+        ["+seed=3"],
+        ["seed=oops"],
+        ["morph=nosuch", "seed=1"],
+        ["seed=1,2"],
+        ["seed=[1"],
+    ],
+)
+def test_a_composition_is_hydras_own_bit_for_bit_or_its_error_word_for_word(overrides):
+    want = _hydras_own(overrides)
+    try:
+        cfg = config.compose(overrides)
+    except Exception as e:  # noqa: BLE001
+        assert (type(e), str(e)) == want
+        return
+    assert (OmegaConf.to_yaml(cfg), OmegaConf.is_struct(cfg), [type(cfg._get_node(k)).__name__ for k in cfg]) == want

@@ -16,6 +16,10 @@ from typing import Any
 
 from hydra import compose as hydra_compose
 from hydra import initialize_config_module
+from hydra._internal.config_loader_impl import ConfigLoaderImpl
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override
 
 from vsr_mj.config.checks import (
     BOND_DAMPERS,
@@ -252,13 +256,57 @@ def compose(overrides=(), config_name: str = "config", return_hydra_config: bool
 
     The one compose helper of tests, benchmarks and library users; user config folders come in
     as on the command line (`hydra.searchpath=[file:///my/conf]`). Each call returns a config of
-    its own; the shipped configs are composed once a process for each list of overrides.
+    its own. The shipped configs are composed once a process for each choice of their groups;
+    the values a command line sets are then set on a copy, by Hydra's own code, as Hydra sets
+    them after it composes (`_split`).
     """
     overrides = tuple(str(o) for o in overrides)
     if return_hydra_config or any(o.lstrip("+~").startswith("hydra.searchpath") for o in overrides):
         # Hydra's node holds this moment's working folder; a user's folder holds files that may change
         return _compose(config_name, overrides, return_hydra_config)
-    return copy.deepcopy(_composed(config_name, overrides))
+    choices, settings = _split(overrides)
+    cfg = copy.deepcopy(_composed(config_name, choices))
+    ConfigLoaderImpl._apply_overrides_to_config(settings, cfg)
+    return cfg
+
+
+def _split(overrides: tuple[str, ...]) -> tuple[tuple[str, ...], list[Override]]:
+    """The overrides to compose with, and the settings (parsed) to set on a copy of the result.
+
+    Hydra composes the configs that the groups choose, then sets every other override's value
+    in command-line order (`ConfigLoaderImpl._load_configuration_impl`): those may be set on a
+    copy afterwards, in the same order, by the same code. Kept in the composition: the groups'
+    choices (a dict for a group is a setting of its node, as Hydra tells them), the settings of
+    Hydra's node, which `compose` removes, and sweeps, which Hydra refuses before anything."""
+    groups = _groups()
+    choices: list[str] = []
+    settings: list[Override] = []
+    for line, override in zip(overrides, OverridesParser.create().parse_overrides(list(overrides))):
+        key = override.key_or_group
+        if key in groups and not isinstance(override.value(), dict):
+            choices.append(line)
+        elif key == "hydra" or override.is_hydra_override() or override.is_sweep_override():
+            choices.append(line)
+        else:
+            settings.append(override)
+    return tuple(choices), settings
+
+
+@functools.cache
+def _groups() -> frozenset[str]:
+    """Every config group of the shipped configs (`morph`, `hydra/launcher`, ...), once a process."""
+    with initialize_config_module(config_module="vsr_mj.conf", version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+        assert hydra is not None  # initialised by the block
+        found: set[str] = set()
+        todo = [""]
+        while todo:
+            parent = todo.pop()
+            for name in hydra.config_loader.list_groups(parent):
+                group = f"{parent}/{name}" if parent else name
+                found.add(group)
+                todo.append(group)
+    return frozenset(found)
 
 
 @functools.lru_cache(maxsize=128)
