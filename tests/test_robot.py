@@ -1,5 +1,7 @@
 """The robot model, tested on the simulation itself: structure, rest, scaling, robustness, sensing."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -233,3 +235,34 @@ def test_controls_map_sides_to_bond_rest_lengths():
     np.testing.assert_allclose(r.rest_lengths(), d.ten_length, rtol=1e-5)
     out = np.empty((1, r.model.ntendon))
     assert r.controls(sides, out=out) is out and np.array_equal(out[0], ctrl.ravel())
+
+
+def test_a_body_built_again_is_the_same_model_and_any_change_of_its_inputs_a_new_one(monkeypatch):
+    """`Robot._xml`: the text MuJoCo writes is kept once a process for each body, config, gravity and
+    ground; what differs in any of them is written anew."""
+    from vsr_mj.body import robot as robot_module
+    from vsr_mj.physics import terrain
+
+    writes = []
+    real = mujoco.MjSpec.to_xml
+    monkeypatch.setattr(mujoco.MjSpec, "to_xml", lambda spec: writes.append(1) or real(spec))
+    monkeypatch.setattr(robot_module, "_XML", {})
+    worm = morphology.builtin("worm")
+    first = Robot(worm)
+    assert len(writes) == 1
+    again = Robot(worm)
+    assert again.xml == first.xml and len(writes) == 1  # the same text, not written again
+    assert np.array_equal(again.model.body_pos, first.model.body_pos) and again.model is not first.model
+    hills = terrain.build({"type": "hilly", "height": 1.0, "wavelength": 8, "seed": 0, "start": 2, "length": 20}, 0.01, 10)
+    assert hills is not None
+    bumpier = dataclasses.replace(hills, heights=hills.heights * 2)
+    others = [
+        Robot(morphology.builtin("biped")),
+        Robot(worm, PhysicsConfig(friction=0.5)),
+        Robot(worm, gravity=(0.0, 0.0, -9.0)),
+        Robot(worm, terrain=hills),
+        Robot(worm, terrain=bumpier),  # the same config, other heights
+    ]
+    assert len(writes) == 6 and len({r.xml for r in [first, *others]}) == 6
+    Robot(worm, terrain=bumpier)
+    assert len(writes) == 6

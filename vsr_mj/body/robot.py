@@ -23,7 +23,9 @@ the floor.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
+import threading
 from pathlib import Path
 
 import mujoco
@@ -36,6 +38,10 @@ from vsr_mj.physics.arena import DEFAULT_GRAVITY
 from vsr_mj.physics.bonds import BondTendon, beam_coefficients, bond_layout, constants, site_offsets
 from vsr_mj.physics.group import Tables
 from vsr_mj.system import records
+
+_XML: dict[bytes, str] = {}  # `Robot._xml`: the MJCF text of the bodies built, least recently used first
+_XML_KEPT = 64  # a terrain's text is about 1 MB
+_XML_LOCK = threading.Lock()
 
 
 def voxel_name(coord) -> str:
@@ -141,7 +147,7 @@ class Robot:
         self.bonds = morph.bonds()  # (n_bond, 3): i, j, axis
         # Compile what the MJCF export writes (MuJoCo saves 6 significant digits), so that the
         # in-memory model and an exported file simulate bit for bit alike.
-        self.xml = self._build_spec(gravity).to_xml()
+        self.xml = self._xml(gravity)
         self.spec = mujoco.MjSpec.from_string(self.xml)
         self.model = self.spec.compile()
         self.index = VoxelIndex.of(self)
@@ -165,6 +171,28 @@ class Robot:
         return self._tendon_form
 
     # ------------------------------------------------------------------ building
+    def _xml(self, gravity) -> str:
+        """The MJCF text of `_build_spec(gravity)`, written once a process for each body, config,
+        gravity and ground: MuJoCo compiles a spec to write it (5 ms on the flat floor, 50 ms with
+        a terrain's height field), and a run, a replay or a test builds the same robot many times.
+        The key holds everything the spec is made of (`_build_spec` reads nothing else)."""
+        t = self.terrain
+        key = hashlib.sha256(
+            repr((self.morph.name, self.morph.voxels.shape, self.morph.voxels.dtype.str, self.physics, self.sim)).encode()
+            + repr((tuple(float(g) for g in gravity), t)).encode()
+            + self.morph.voxels.tobytes()
+            + (b"" if t is None else repr((t.heights.shape, t.heights.dtype.str)).encode() + t.heights.tobytes())
+        ).digest()
+        with _XML_LOCK:
+            xml = _XML.pop(key, None)
+        if xml is None:
+            xml = self._build_spec(gravity).to_xml()
+        with _XML_LOCK:
+            while len(_XML) >= _XML_KEPT:
+                del _XML[next(iter(_XML))]  # the least recently used
+            _XML[key] = xml
+        return xml
+
     def _build_spec(self, gravity) -> mujoco.MjSpec:
         s0, p = self.s0, self.constants
         spec = arena.spec(f"vsr_{self.morph.name}", self.sim, self.physics, p, gravity, self.terrain)
