@@ -385,3 +385,17 @@ def test_a_composition_is_hydras_own_bit_for_bit_or_its_error_word_for_word(over
         assert (type(e), str(e)) == want
         return
     assert (OmegaConf.to_yaml(cfg), OmegaConf.is_struct(cfg), [type(cfg._get_node(k)).__name__ for k in cfg]) == want
+
+
+def test_the_schemas_are_stored_again_where_hydras_store_lost_them():
+    """`config.register` is a look where the schemas are in the store, and stores them again
+    where they are not (a joblib or submitit job re-creates Hydra's plugins without them)."""
+    from hydra.core.config_store import ConfigStore
+
+    launchers = ConfigStore.instance().repo["hydra"]["launcher"]
+    config.register()
+    del launchers["processes.yaml"]
+    config.register()
+    assert "processes.yaml" in launchers
+    hc = config.compose(["experiment=smoke", "hydra/launcher=processes"], return_hydra_config=True).hydra
+    assert hc.launcher._target_.endswith("ProcessLauncher")

@@ -269,8 +269,10 @@ class ProcessesConf:
 
 
 def register() -> None:
-    """Put the schemas in Hydra's ConfigStore (idempotent)."""
+    """Put the schemas in Hydra's ConfigStore (idempotent; 4 ms where they are missing, a look where not)."""
     cs = ConfigStore.instance()
+    if {"export_schema.yaml", "main_schema.yaml"} <= cs.repo.keys() and "processes.yaml" in cs.repo.get("hydra", {}).get("launcher", {}):
+        return
     # Only whole-app schemas: a schema stored inside a group would show up in `group=glob(*)`.
     cs.store(name="export_schema", node=ExportConfig)
     cs.store(name="main_schema", node=MainConfig)
