@@ -1,19 +1,21 @@
 """ea=cmaes (vsr_mj/search/cmaes.py): AFPO's budget and records, resume bit for bit, a search that works."""
 
+import importlib.util
 import json
 
 import numpy as np
 import pytest
 from conftest import SMALL, cli, compose_main, interrupted_run
 
-pytest.importorskip("cma")
-
-from vsr_mj import main  # noqa: E402
-from vsr_mj.config import ConfigError  # noqa: E402
-from vsr_mj.controllers import SearchSpace  # noqa: E402
+from vsr_mj import main
+from vsr_mj.config import ConfigError
+from vsr_mj.controllers import SearchSpace
 from vsr_mj.runs import checkpoint
-from vsr_mj.search.cmaes import CMAES  # noqa: E402
+from vsr_mj.search.cmaes import CMAES
 from vsr_mj.system import records
+
+# a look, not an import: cma imports scipy.stats and matplotlib (1.4 s), in every worker that collects this file
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("cma") is None, reason="cma is not installed (pip install 'vsr_mj[cmaes]')")
 
 TINY = [*SMALL, "ea=cmaes", "ea.n_pop=5", "ea.n_gen=8", "sim.n_sim=300", "render.plot=false"]
 

@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from vsr_mj.report.runs import CONTROLLERS, MORPHS, SCENARIOS, flatten, kept_and_diverged, measured, order
 from vsr_mj.system import records
@@ -33,7 +32,9 @@ def u_test(a, b) -> float:
     b = [x for x in b if np.isfinite(x)]
     if len(a) < 2 or len(b) < 2:
         return math.nan
-    return float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+    from scipy.stats import mannwhitneyu  # lazy: scipy.stats costs ~1 s to import, and only the tables' tests need it
+
+    return float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
 
 
 def fmt(x: float | None, digits: int = 1) -> str:
