@@ -11,6 +11,7 @@ from vsr_mj.body import morphology
 from vsr_mj.body.robot import Robot, voxel_name
 from vsr_mj.config import PhysicsConfig
 from vsr_mj.physics.simulation import Simulation
+from vsr_mj.system.memo import Memo
 
 S0 = 0.01
 DELTA_S = 0.001
@@ -246,7 +247,7 @@ def test_a_body_built_again_is_the_same_model_and_any_change_of_its_inputs_a_new
     writes = []
     real = mujoco.MjSpec.to_xml
     monkeypatch.setattr(mujoco.MjSpec, "to_xml", lambda spec: writes.append(1) or real(spec))
-    monkeypatch.setattr(robot_module, "_XML", {})
+    monkeypatch.setattr(robot_module, "_XML", Memo(64))
     worm = morphology.builtin("worm")
     first = Robot(worm)
     assert len(writes) == 1

@@ -13,6 +13,7 @@ from conftest import built, compose_main
 
 from vsr_mj.evaluation.build import build
 from vsr_mj.physics import stability
+from vsr_mj.system.memo import Memo
 
 
 def _floating_growth(robot, timestep_s: float, seconds: float = 0.8) -> float:
@@ -131,7 +132,7 @@ def test_a_body_built_again_is_analysed_once_and_any_change_to_its_model_is_anal
     calls = []
     fd = mujoco.mjd_transitionFD
     monkeypatch.setattr(mujoco, "mjd_transitionFD", lambda *a: calls.append(1) or fd(*a))
-    monkeypatch.setattr(stability, "_RADII", {})
+    monkeypatch.setattr(stability, "_RADII", Memo(256))
     first = stability.spectral_radius(built("biped"), 1.3e-3)
     assert stability.spectral_radius(built.__wrapped__("biped"), 1.3e-3) == first and len(calls) == 1  # a Robot built again
     stability.forget()

@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import threading
 from pathlib import Path
 
 import mujoco
@@ -38,10 +37,9 @@ from vsr_mj.physics.arena import DEFAULT_GRAVITY
 from vsr_mj.physics.bonds import BondTendon, beam_coefficients, bond_layout, constants, site_offsets
 from vsr_mj.physics.group import Tables
 from vsr_mj.system import records
+from vsr_mj.system.memo import Memo
 
-_XML: dict[bytes, str] = {}  # `Robot._xml`: the MJCF text of the bodies built, least recently used first
-_XML_KEPT = 64  # a terrain's text is about 1 MB
-_XML_LOCK = threading.Lock()
+_XML: Memo[str] = Memo(64)  # `Robot._xml`: the MJCF text of the bodies built (a terrain's is about 1 MB)
 
 
 def voxel_name(coord) -> str:
@@ -183,15 +181,7 @@ class Robot:
             + self.morph.voxels.tobytes()
             + (b"" if t is None else repr((t.heights.shape, t.heights.dtype.str)).encode() + t.heights.tobytes())
         ).digest()
-        with _XML_LOCK:
-            xml = _XML.pop(key, None)
-        if xml is None:
-            xml = self._build_spec(gravity).to_xml()
-        with _XML_LOCK:
-            while len(_XML) >= _XML_KEPT:
-                del _XML[next(iter(_XML))]  # the least recently used
-            _XML[key] = xml
-        return xml
+        return _XML.get(key, lambda: self._build_spec(gravity).to_xml())
 
     def _build_spec(self, gravity) -> mujoco.MjSpec:
         s0, p = self.s0, self.constants

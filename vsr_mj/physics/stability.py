@@ -19,6 +19,8 @@ import logging
 import mujoco
 import numpy as np
 
+from vsr_mj.system.memo import Memo
+
 log = logging.getLogger(__name__)
 
 # Tolerance on the spectral radius: the rigid-body modes' eigenvalue 1 is defective (a Jordan
@@ -31,8 +33,7 @@ MAX_CHECKED_DOFS = 600
 # the bonds, masses, timestep, keyframes) and its rest keyframe. The same body built again (under
 # another controller or gravity, a benchmark's repeats, a gym environment's resets) costs a hash of
 # the model (about 1 ms), not a second Jacobian and eigen-decomposition (0.5 s for a 4x4x4 block).
-_RADII: dict[tuple[bytes, int], float] = {}
-_RADII_MAX = 256  # entries, the oldest dropped first
+_RADII: Memo[float] = Memo(256)
 # Integrators explicit in position, whose limit the linearised step shows. `discrete` is implicit
 # in position (and its finite-difference linearisation through the solver is too noisy to judge);
 # MuJoCo cannot linearise `rk4`.
@@ -60,17 +61,17 @@ def spectral_radius(robot, timestep_s: float | None = None, *, damped: bool = Tr
         m.tendon_damping[:] = 0.0
     buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
     mujoco.mj_saveModel(m, None, buf)
-    key = (hashlib.sha256(buf.data).digest(), int(robot.rest_key))
-    if key not in _RADII:
-        d = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, d, robot.rest_key)
-        mujoco.mj_forward(m, d)
-        A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
-        mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
-        if len(_RADII) >= _RADII_MAX:
-            _RADII.pop(next(iter(_RADII)))
-        _RADII[key] = float(np.abs(np.linalg.eigvals(A)).max())
-    return _RADII[key]
+    return _RADII.get((hashlib.sha256(buf.data).digest(), int(robot.rest_key)), lambda: _radius(m, robot.rest_key))
+
+
+def _radius(m: mujoco.MjModel, rest_key: int) -> float:
+    """Largest |eigenvalue| of the finite-difference step map of `m` at keyframe `rest_key`."""
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, rest_key)
+    mujoco.mj_forward(m, d)
+    A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
+    mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
+    return float(np.abs(np.linalg.eigvals(A)).max())
 
 
 def forget() -> None:

@@ -1,1 +1,1 @@
-"""Files and records (atomic writes, bounded reads, the folder lock), cores and memory, the GL back-end."""
+"""Files and records (atomic writes, bounded reads, the folder lock), cores and memory, the GL back-end, a memo."""
