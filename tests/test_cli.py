@@ -8,7 +8,7 @@ import os
 import subprocess
 
 import pytest
-from conftest import NO_PLOT, SMALL, snapshot
+from conftest import NO_PLOT, ROOT, SMALL, snapshot
 from conftest import cli as run_module
 
 from vsr_mj.config import ConfigError
@@ -230,3 +230,40 @@ def test_a_log_line_the_disk_cannot_take_is_one_warning_not_a_traceback(tmp_path
         h.stream = None
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "main.log: No space left on device; the disk is full" in err and "Traceback" not in err
+
+
+COMMAND_LINES = [
+    ["experiment=smoke"],  # no config sets hydra.mode: Hydra appends hydra.mode=RUN
+    ["experiment=smoke", "hydra.mode=RUN", "seed=3"],  # a processes job's command line
+    ["morph=biped", "controller=nonsensing", "ea.n_gen=1", "physics.static_friction=0.5"],
+    ["--config-dir", str(ROOT / "tests" / "conf"), "controller=constant"],
+    ["hydra.mode=MULTIRUN", "seed=5", "hydra/launcher=basic"],  # a mode from the composition: a sweep
+    ["-m", "seed=0,1", "hydra/launcher=basic"],  # does not compose as a run: Hydra's get_mode answers
+    ["morph=nope"],  # composition errors, word for word
+    ["ea.n_gen=abc"],
+    ["+foo=1"],  # composes; the run's callback refuses it (exit 2)
+]
+
+
+@pytest.mark.parametrize("line", COMMAND_LINES, ids=lambda line: " ".join("tests/conf" if "/" in x else x for x in line))
+def test_a_command_line_composes_its_run_once_into_the_config_hydra_composes(line, tmp_path, monkeypatch):
+    import hydra_probe
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    composing = ConfigLoaderImpl.load_configuration
+    compositions = []
+    monkeypatch.setattr(ConfigLoaderImpl, "load_configuration", lambda self, *a, **k: compositions.append(1) or composing(self, *a, **k))
+    seen = {}
+    for once in (False, True):
+        monkeypatch.setattr(hydra_probe, "ONCE", once)
+        hydra_probe.calls.clear()
+        compositions.clear()
+        res = run_module("hydra_probe", *line, f"hydra.run.dir={tmp_path / 'run'}", f"hydra.sweep.dir={tmp_path / 'sweep'}", cwd=tmp_path)
+        seen[once] = (res.returncode, res.stderr, list(hydra_probe.calls), len(compositions))
+    (code, err, calls, hydras), (code1, err1, calls1, ours) = seen[False], seen[True]
+    assert (code1, err1) == (code, err)
+    assert calls1 == calls  # the config and Hydra's node, as YAML, of every run and job
+    if line[0] in ("experiment=smoke", "morph=biped", "--config-dir", "+foo=1"):  # runs: once, not twice
+        assert len(calls) == (code == 0) and (hydras, ours) == (2, 1)
+    else:  # sweeps and mistakes compose as before, a mistake once more (the run's try)
+        assert ours - hydras in (0, 1)

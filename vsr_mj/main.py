@@ -32,6 +32,7 @@ from vsr_mj.runs.cli import (
     Progress,
     RunDiverged,
     broken_yaml,
+    composed_once,
     duration,
     os_error,
     remove_if_made_and_empty,
@@ -313,7 +314,8 @@ def main() -> None:
         raise SystemExit(EXIT_CONFIG)
     config.register()  # again: a joblib or submitit job in this process re-creates Hydra's plugins without it
     launcher.register()
-    app()
+    with composed_once():
+        app()
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vsr_mj.conf", config_name="config")

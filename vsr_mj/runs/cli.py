@@ -282,3 +282,54 @@ def _with_searchpath(overrides: list[str], path: str) -> list[str]:
             rest = [str(p) for p in cast(list, parsed.value())]  # a list: checked just above
             return [*overrides[:i], f"hydra.searchpath=[{','.join(map(quoted, [path, *rest]))}]", *overrides[i + 1 :]]
     return [*overrides, f"hydra.searchpath=[{quoted(path)}]"]
+
+
+@contextlib.contextmanager
+def composed_once():
+    """Within this block, Hydra's command line composes a run's config once, not twice.
+
+    Hydra composes it first to read `hydra.mode` (`Hydra.get_mode`, as a sweep would: 0.1 to
+    0.25 s of CPU, a job process's largest cost after its imports), then again to run it. Here
+    `get_mode` composes it as the run will (`load_configuration` in run mode, sweep overrides
+    checked) and hands that config to the run's own `load_configuration` call, which is the same
+    call. Where no config sets `hydra.mode`, Hydra runs with `hydra.mode=RUN` appended: that
+    override is set on the config as Hydra sets what follows a composition, by Hydra's code.
+    Where the run's composition fails (a sweep's `seed=0,1`, a mistake), Hydra's `get_mode`
+    answers, and anything else (a sweep, a failed run) composes as Hydra would. The run's config
+    is the one Hydra composes (tests/test_cli.py compares them).
+    """
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.hydra import Hydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.types import RunMode
+
+    hydras_get_mode = Hydra.get_mode
+
+    def get_mode(self, config_name, overrides):
+        loader = self.config_loader
+        try:
+            cfg = loader.load_configuration(config_name=config_name, overrides=list(overrides), run_mode=RunMode.RUN)
+        except Exception:
+            return hydras_get_mode(self, config_name, overrides)
+        mode, expected = cfg.hydra.mode, list(overrides)
+        if mode is None:  # what `_run_app` appends for a run
+            expected.append("hydra.mode=RUN")
+            ConfigLoaderImpl._apply_overrides_to_config(OverridesParser.create().parse_overrides(expected[-1:]), cfg)
+            cfg.hydra.overrides.hydra.append(expected[-1])
+
+        the_runs = (config_name, expected, RunMode.RUN, True, True)  # Hydra.run's call
+
+        def load_configuration(config_name, overrides, run_mode, from_shell=True, validate_sweep_overrides=True):
+            del loader.load_configuration  # once: the loader's own method is back
+            if (config_name, list(overrides), run_mode, from_shell, validate_sweep_overrides) == the_runs:
+                return cfg
+            return loader.load_configuration(config_name, overrides, run_mode, from_shell, validate_sweep_overrides)
+
+        loader.load_configuration = load_configuration
+        return mode
+
+    Hydra.get_mode = get_mode  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        Hydra.get_mode = hydras_get_mode  # type: ignore[method-assign]
