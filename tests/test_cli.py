@@ -232,21 +232,23 @@ def test_a_log_line_the_disk_cannot_take_is_one_warning_not_a_traceback(tmp_path
     assert err.count("\n") == 1 and "main.log: No space left on device; the disk is full" in err and "Traceback" not in err
 
 
-COMMAND_LINES = [
-    ["experiment=smoke"],  # no config sets hydra.mode: Hydra appends hydra.mode=RUN
-    ["experiment=smoke", "hydra.mode=RUN", "seed=3"],  # a processes job's command line
-    ["morph=biped", "controller=nonsensing", "ea.n_gen=1", "physics.static_friction=0.5"],
-    ["--config-dir", str(ROOT / "tests" / "conf"), "controller=constant"],
-    ["hydra.mode=MULTIRUN", "seed=5", "hydra/launcher=basic"],  # a mode from the composition: a sweep
-    ["-m", "seed=0,1", "hydra/launcher=basic"],  # does not compose as a run: Hydra's get_mode answers
-    ["morph=nope"],  # composition errors, word for word
-    ["ea.n_gen=abc"],
-    ["+foo=1"],  # composes; the run's callback refuses it (exit 2)
+COMMAND_LINES = [  # a command line, and the compositions it saves (Hydra's count less ours)
+    (["experiment=smoke"], 1),  # no config sets hydra.mode: Hydra appends hydra.mode=RUN
+    (["experiment=smoke", "hydra.mode=RUN", "seed=3"], 1),  # a processes job's command line
+    (["morph=biped", "controller=nonsensing", "ea.n_gen=1", "physics.static_friction=0.5"], 1),
+    (["--config-dir", str(ROOT / "tests" / "conf"), "controller=constant"], 1),
+    (["+foo=1"], 1),  # composes; the run's callback refuses it (exit 2)
+    (["hydra.mode=MULTIRUN", "seed=5", "hydra/launcher=basic"], 1),  # a mode from the composition: a sweep of one job
+    (["-m", "seed=0,1,2", "hydra/launcher=basic"], 2),  # each job once (3), less the run's try (1)
+    (["morph=nope"], -1),  # composition errors, word for word, after the run's try
+    (["ea.n_gen=abc"], -1),
 ]
 
 
-@pytest.mark.parametrize("line", COMMAND_LINES, ids=lambda line: " ".join("tests/conf" if "/" in x else x for x in line))
-def test_a_command_line_composes_its_run_once_into_the_config_hydra_composes(line, tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "line, saved", COMMAND_LINES, ids=lambda x: " ".join("tests/conf" if "/" in a else a for a in x) if isinstance(x, list) else None
+)
+def test_a_command_line_composes_each_config_once_into_the_config_hydra_composes(line, saved, tmp_path, monkeypatch):
     import hydra_probe
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
@@ -263,7 +265,5 @@ def test_a_command_line_composes_its_run_once_into_the_config_hydra_composes(lin
     (code, err, calls, hydras), (code1, err1, calls1, ours) = seen[False], seen[True]
     assert (code1, err1) == (code, err)
     assert calls1 == calls  # the config and Hydra's node, as YAML, of every run and job
-    if line[0] in ("experiment=smoke", "morph=biped", "--config-dir", "+foo=1"):  # runs: once, not twice
-        assert len(calls) == (code == 0) and (hydras, ours) == (2, 1)
-    else:  # sweeps and mistakes compose as before, a mistake once more (the run's try)
-        assert ours - hydras in (0, 1)
+    assert len(calls) == (0 if code else 3 if "seed=0,1,2" in line else 1)
+    assert hydras - ours == saved

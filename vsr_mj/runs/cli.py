@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import copy
 import errno
 import logging
 import os
@@ -286,24 +287,29 @@ def _with_searchpath(overrides: list[str], path: str) -> list[str]:
 
 @contextlib.contextmanager
 def composed_once():
-    """Within this block, Hydra's command line composes a run's config once, not twice.
+    """Within this block, Hydra's command line composes each config once: a run's, and in a sweep
+    each job's (by config, the largest cost of a job process after its imports, 0.1 to 0.25 s).
 
-    Hydra composes it first to read `hydra.mode` (`Hydra.get_mode`, as a sweep would: 0.1 to
-    0.25 s of CPU, a job process's largest cost after its imports), then again to run it. Here
-    `get_mode` composes it as the run will (`load_configuration` in run mode, sweep overrides
-    checked) and hands that config to the run's own `load_configuration` call, which is the same
-    call. Where no config sets `hydra.mode`, Hydra runs with `hydra.mode=RUN` appended: that
-    override is set on the config as Hydra sets what follows a composition, by Hydra's code.
-    Where the run's composition fails (a sweep's `seed=0,1`, a mistake), Hydra's `get_mode`
-    answers, and anything else (a sweep, a failed run) composes as Hydra would. The run's config
-    is the one Hydra composes (tests/test_cli.py compares them).
+    - A run: Hydra composes its config first to read `hydra.mode` (`Hydra.get_mode`, as a sweep
+      would), then again to run it. Here `get_mode` composes it as the run will
+      (`load_configuration` in run mode, sweep overrides checked) and hands that config to the
+      run's own `load_configuration` call, which is the same call. Where no config sets
+      `hydra.mode`, Hydra runs with `hydra.mode=RUN` appended: that override is set on the config
+      as Hydra sets what follows a composition, by Hydra's code. Where the run's composition fails
+      (a sweep's `seed=0,1`, a mistake), Hydra's `get_mode` answers.
+    - A sweep: Hydra's sweeper composes every job to check it (`load_sweep_config`), then the
+      launcher composes it again for its folder. Here the second is a copy of the first, the same
+      call with the same arguments (the sweep's config and the job's overrides).
+
+    Anything else composes as Hydra would. The configs are the ones Hydra composes
+    (tests/test_cli.py compares them).
     """
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from hydra._internal.hydra import Hydra
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.types import RunMode
 
-    hydras_get_mode = Hydra.get_mode
+    hydras_get_mode, hydras_load_sweep_config = Hydra.get_mode, ConfigLoaderImpl.load_sweep_config
 
     def get_mode(self, config_name, overrides):
         loader = self.config_loader
@@ -328,8 +334,20 @@ def composed_once():
         loader.load_configuration = load_configuration
         return mode
 
+    composed: dict[tuple[int, tuple[str, ...]], tuple[Any, Any]] = {}  # (the sweep's config, a job's overrides) -> (it, a copy)
+
+    def load_sweep_config(self, master_config, sweep_overrides):
+        key = (id(master_config), tuple(sweep_overrides))
+        if key in composed:
+            return copy.deepcopy(composed[key][1])
+        cfg = hydras_load_sweep_config(self, master_config, sweep_overrides)
+        composed[key] = (master_config, copy.deepcopy(cfg))  # the sweep's config kept: its id stays its own
+        return cfg
+
     Hydra.get_mode = get_mode  # type: ignore[method-assign]
+    ConfigLoaderImpl.load_sweep_config = load_sweep_config  # type: ignore[method-assign]
     try:
         yield
     finally:
         Hydra.get_mode = hydras_get_mode  # type: ignore[method-assign]
+        ConfigLoaderImpl.load_sweep_config = hydras_load_sweep_config  # type: ignore[method-assign]
