@@ -238,8 +238,8 @@ COMMAND_LINES = [  # a command line, and the compositions it saves (Hydra's coun
     (["morph=biped", "controller=nonsensing", "ea.n_gen=1", "physics.static_friction=0.5"], 1),
     (["--config-dir", str(ROOT / "tests" / "conf"), "controller=constant"], 1),
     (["+foo=1"], 1),  # composes; the run's callback refuses it (exit 2)
-    (["hydra.mode=MULTIRUN", "seed=5", "hydra/launcher=basic"], 1),  # a mode from the composition: a sweep of one job
-    (["-m", "seed=0,1,2", "hydra/launcher=basic"], 2),  # each job once (3), less the run's try (1)
+    (["hydra.mode=MULTIRUN", "seed=5", "hydra/launcher=basic"], 2),  # a mode from the composition: a sweep of one job
+    (["-m", "seed=0,1,2", "hydra/launcher=basic"], 3),  # checked, then launched: each job once (4 saved), less the run's try
     (["morph=nope"], -1),  # composition errors, word for word, after the run's try
     (["ea.n_gen=abc"], -1),
 ]

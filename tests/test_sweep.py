@@ -74,16 +74,21 @@ def test_a_sweep_with_a_job_that_does_not_compose_is_refused_before_any_job_runs
 
 @pytest.mark.slow
 @pytest.mark.robustness
-def test_jobs_that_differ_only_in_numbers_are_composed_once_before_the_sweep(tmp_path, monkeypatch):
-    import hydra
+def test_each_job_is_composed_once_and_those_that_differ_only_in_numbers_once_before_the_sweep(tmp_path, monkeypatch):
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
     calls = []
-    real = hydra.compose
-    monkeypatch.setattr(hydra, "compose", lambda *a, **kw: calls.append(kw["overrides"]) or real(*a, **kw))
+    real = ConfigLoaderImpl.load_sweep_config
+    monkeypatch.setattr(
+        ConfigLoaderImpl,
+        "load_sweep_config",
+        lambda self, master_config, sweep_overrides: calls.append(sweep_overrides) or real(self, master_config, sweep_overrides),
+    )
     res = main("-m", *SMALL, "ea.n_gen=0", "seed=0,1", "controller=sensing,nonsensing", f"hydra.sweep.dir={tmp_path / 's'}")
     assert res.returncode == 0, res.stderr
     assert len(list((tmp_path / "s").rglob(records.RESULT))) == 4
-    assert sorted(c[-1] for c in calls) == ["controller=nonsensing", "controller=sensing"]  # seeds: one each
+    assert sorted(c[-1] for c in calls[:2]) == ["controller=nonsensing", "controller=sensing"]  # before the sweep: the seeds compose alike
+    assert len(calls) == len({tuple(c) for c in calls}) == 4  # checked, then launched: each job composed once in the sweep's process
 
 
 def test_a_sweep_over_the_options_of_a_users_config_folder_composes_them_from_it(tmp_path):

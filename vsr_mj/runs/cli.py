@@ -297,9 +297,11 @@ def composed_once():
       `hydra.mode`, Hydra runs with `hydra.mode=RUN` appended: that override is set on the config
       as Hydra sets what follows a composition, by Hydra's code. Where the run's composition fails
       (a sweep's `seed=0,1`, a mistake), Hydra's `get_mode` answers.
-    - A sweep: Hydra's sweeper composes every job to check it (`load_sweep_config`), then the
-      launcher composes it again for its folder. Here the second is a copy of the first, the same
-      call with the same arguments (the sweep's config and the job's overrides).
+    - A sweep: vsr_mj's sweep callback composes one job of each shape before the sweep starts
+      (`sweep._first_that_does_not_compose`), Hydra's sweeper every job to check it, and the
+      launcher every job again for its folder, each with `load_sweep_config`. Here a job's first
+      composition is kept and the others are copies of it: the same call with the same arguments
+      (the sweep's config and the job's overrides).
 
     Anything else composes as Hydra would. The configs are the ones Hydra composes
     (tests/test_cli.py compares them).

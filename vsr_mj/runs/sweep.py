@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
+from omegaconf import OmegaConf
 
 from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known, check_launcher
 from vsr_mj.runs.cli import EXIT_CONFIG, EXIT_FAILED
@@ -94,14 +95,15 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | N
     """
     if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
         return None, 0
-    from hydra import compose
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.global_hydra import GlobalHydra
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     params = config.hydra.sweeper.get("params") or {}  # an experiment's sweep, as BasicSweeper reads it
     arguments = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
-    # the config folders a command line adds (`hydra.searchpath=[file:///my/conf]`): its options' own
-    searchpath = [o for o in config.hydra.overrides.hydra if str(o).startswith("hydra.searchpath=")]
+    # Each job as the sweeper composes it to check it (with the sweep's own Hydra overrides, such as
+    # the config folders of `hydra.searchpath=[file:///my/conf]`): `cli.composed_once` keeps it
+    loader = GlobalHydra.instance().config_loader()
     parsed = OverridesParser.create().parse_overrides(arguments)
     jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
     seen = set()
@@ -111,11 +113,13 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | N
             continue
         seen.add(shape)
         try:
-            cfg = compose(config_name=config_name, overrides=[*searchpath, *job])
+            cfg = loader.load_sweep_config(master_config=config, sweep_overrides=list(job))
         except Exception as e:
             return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}", EXIT_FAILED
         try:  # a key no schema declares fails every job
-            check_known(cfg, ExportConfig if config_name == "export" else MainConfig)
+            check_known(
+                OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), ExportConfig if config_name == "export" else MainConfig
+            )
         except ConfigError as e:
             return f"job {i} ({' '.join(job)}): {e}", EXIT_CONFIG
     return None, 0
