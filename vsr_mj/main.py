@@ -21,9 +21,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from vsr_mj import config, render
+from vsr_mj import config
 from vsr_mj.config import ConfigError
-from vsr_mj.physics.simulation import MUJOCO_WARNINGS
 from vsr_mj.runs import checkpoint, launcher, sweep
 from vsr_mj.runs.cli import (
     EXIT_CONFIG,
@@ -39,8 +38,6 @@ from vsr_mj.runs.cli import (
     shown_config_problem,
     user_errors,
 )
-from vsr_mj.search.optimisers import optimiser
-from vsr_mj.search.problems import search
 from vsr_mj.system import gl, records
 from vsr_mj.system.cores import job_threads
 from vsr_mj.system.records import fingerprint
@@ -78,6 +75,12 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
 
 def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> records.Result:
     """`run` with `out` locked: refuse or resume by what the folder holds, evolve, checkpoint, record."""
+    # Imported here, not above: numba and MuJoCo (0.6 s of CPU) are for runs, and a sweep's own
+    # process, --help or a refused command line never simulates.
+    from vsr_mj.physics.simulation import MUJOCO_WARNINGS
+    from vsr_mj.search.optimisers import optimiser
+    from vsr_mj.search.problems import search
+
     cfg = checked.cfg
     fp = fingerprint(cfg)
     label = f"{cfg.morph.name}-{cfg.env.name}-{cfg.controller.name} seed {cfg.seed}"
@@ -266,6 +269,8 @@ def _complete_plot(cfg, out: Path) -> None:
 
 def _render(cfg, out: Path, parts, replay) -> None:
     """The end-of-run plot and (with render.video=true) video and strip; failures only warn."""
+    from vsr_mj import render
+
     try:
         if cfg.render.video:  # replays the best: video, strip and plot
             done = render.render_run(out, width=cfg.render.width, height=cfg.render.height, fps=cfg.render.fps)

@@ -8,6 +8,7 @@ import errno
 import logging
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
 
@@ -286,7 +287,7 @@ def _with_searchpath(overrides: list[str], path: str) -> list[str]:
 
 
 @contextlib.contextmanager
-def composed_once():
+def composed_once() -> Iterator[None]:
     """Within this block, Hydra's command line composes each config once: a run's, and in a sweep
     each job's (by config, the largest cost of a job process after its imports, 0.1 to 0.25 s).
 

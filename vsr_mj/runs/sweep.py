@@ -118,7 +118,7 @@ def _first_that_does_not_compose(config: Any, config_name: str) -> tuple[str | N
             return f"job {i} ({' '.join(job)}) does not compose: {str(e).splitlines()[0]}", EXIT_FAILED
         try:  # a key no schema declares fails every job
             check_known(
-                OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), ExportConfig if config_name == "export" else MainConfig
+                OmegaConf.masked_copy(cfg, [str(k) for k in cfg if k != "hydra"]), ExportConfig if config_name == "export" else MainConfig
             )
         except ConfigError as e:
             return f"job {i} ({' '.join(job)}): {e}", EXIT_CONFIG
