@@ -75,7 +75,7 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
 
 def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> records.Result:
     """`run` with `out` locked: refuse or resume by what the folder holds, evolve, checkpoint, record."""
-    # Imported here, not above: numba and MuJoCo (0.6 s of CPU) are for runs, and a sweep's own
+    # Imported here, not above: numba and MuJoCo (about 0.25 s of CPU) are for runs, and a sweep's own
     # process, --help or a refused command line never simulates.
     from vsr_mj.physics.simulation import MUJOCO_WARNINGS
     from vsr_mj.search.optimisers import optimiser
