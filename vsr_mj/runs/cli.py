@@ -289,7 +289,7 @@ def _with_searchpath(overrides: list[str], path: str) -> list[str]:
 @contextlib.contextmanager
 def composed_once() -> Iterator[None]:
     """Within this block, Hydra's command line composes each config once: a run's, and in a sweep
-    each job's (by config, the largest cost of a job process after its imports, 0.1 to 0.25 s).
+    each job's (a composition, 0.1 to 0.25 s of CPU, is a job process's largest cost after its imports).
 
     - A run: Hydra composes its config first to read `hydra.mode` (`Hydra.get_mode`, as a sweep
       would), then again to run it. Here `get_mode` composes it as the run will
