@@ -54,6 +54,17 @@ def test_progress_off_a_terminal_prints_every_twentieth_generation_and_the_last(
     assert err.getvalue() == ""
 
 
+def test_progress_off_a_terminal_is_never_silent_for_more_than_a_minute(monkeypatch):
+    err, clock = io.StringIO(), [0.0]
+    monkeypatch.setattr("sys.stderr", err)
+    monkeypatch.setattr(cli.time, "monotonic", lambda: clock[0])
+    p = cli.Progress(10**6, quiet=False, label="x")  # a twentieth: 50,000 generations
+    for gen in range(1, 301):
+        clock[0] += 1.0  # a generation a second
+        p.update(gen, best=1.0, evals_per_s=1.0, left_s=1.0)
+    assert [line.split("gen ")[1].split("/")[0] for line in err.getvalue().splitlines()] == ["60", "120", "180", "240", "300"]
+
+
 # ---------------------------------------------------------------------------- operating-system errors
 @pytest.mark.parametrize(
     "error, hint",

@@ -120,6 +120,9 @@ BAD_VALUES = [
     ("physics.side_m=1e-9", "physics.side_m = 1e-09 and physics.density_kg_m3 = 1000000.0 make a voxel of 1e-21 kg"),
     ("physics.density_kg_m3=1e300", "make a voxel of 1e+294 kg"),
     ("sim.n_sim=100000000", "sim.n_sim: must be <= 1e+07, got 100000000"),
+    ("sim.timestep_s=1e300", "sim.timestep_s: must be <= 1, got 1e+300"),
+    ("physics.side_m=1e300", "make a voxel of inf kg"),  # its cube overflowed before the range was checked
+    ("ea.n_gen=100000000000000000000", "ea.n_gen: must be <= 1e+06, got 100000000000000000000"),
     ("ea.n_pop=100000000", "100,000,001 simulations (ea.n_pop + 1, or num_envs) of this 4-voxel robot"),
     (
         ("env=hilly", "env.terrain.length=10000", "+env.terrain.resolution=16"),
@@ -136,6 +139,22 @@ def test_every_bad_value_is_refused_before_anything_is_written(tmp_path, overrid
         run(cfg, tmp_path / "run")
     assert message in str(e.value)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.robustness
+def test_a_bug_before_the_first_write_leaves_no_folder_either(tmp_path, monkeypatch):
+    from vsr_mj.physics import stability
+
+    def broken(robot):
+        raise RuntimeError("a bug in the start-of-run check")
+
+    monkeypatch.setattr(stability, "warn_if_unstable", broken)  # reached with the folder made and locked
+    with pytest.raises(RuntimeError):
+        run(compose_main(SMALL), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    res = main(*SMALL, f"hydra.run.dir={tmp_path / 'deep' / 'run'}")
+    assert res.returncode == 1 and "RuntimeError: a bug in the start-of-run check" in res.stderr, res.stderr
+    assert not (tmp_path / "deep").exists()  # nor the parents Hydra made for it
 
 
 @pytest.mark.robustness

@@ -148,6 +148,15 @@ def test_a_crafted_best_record_is_a_clear_error(finished_run, tmp_path, change, 
     assert snapshot(run) == before
 
 
+@pytest.mark.robustness
+def test_a_finished_run_without_its_best_record_is_one_line_not_an_empty_sweep(finished_run, tmp_path, capsys):
+    run = crafted(finished_run, tmp_path)
+    (run / records.BEST).unlink()
+    assert render.main([str(run), "--no-video"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"{run / records.BEST}: no such file" in err, err
+
+
 BAD_RENDER = [
     (["--width", "0"], "--width: must be an even number of pixels"),
     (["--width", "641"], "--width: must be an even number of pixels"),

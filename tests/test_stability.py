@@ -53,6 +53,12 @@ def test_the_explicit_damping_is_what_limits_the_timestep():
     assert undamped > 2.5 * damped
 
 
+def test_a_step_that_overflows_is_unstable_not_an_error():
+    robot = built("worm")
+    assert stability.spectral_radius(robot, 1e200) == np.inf  # numpy's eigvals refuses the infs of such a step map
+    assert not stability.is_stable(robot, 1e200)
+
+
 def test_analysis_does_not_alter_the_robot():
     robot = built("biped")
     before = (robot.model.opt.timestep, robot.model.opt.disableflags, robot.model.tendon_damping.copy())

@@ -65,11 +65,14 @@ def test_a_bad_job_fails_alone_and_the_sweep_says_which(tmp_path, launcher):
 
 @pytest.mark.robustness
 def test_a_sweep_with_a_job_that_does_not_compose_is_refused_before_any_job_runs(tmp_path):
-    sweep_dir = tmp_path / "sweep"
+    sweep_dir = tmp_path / "deep" / "sweep"
     res = cli("vsr_mj.main", "-m", *SMALL, "morph=worm,snake", "seed=0,1", f"hydra.sweep.dir={sweep_dir}")  # no job runs
     assert res.returncode == 1
     assert "job 2 (experiment=smoke morph=snake seed=0) does not compose: In 'config': Could not find 'morph/snake'" in res.stderr
-    assert "no job was run" in res.stderr and list(sweep_dir.rglob("*")) == []
+    assert "no job was run" in res.stderr and not (tmp_path / "deep").exists()  # nor the folders made for it
+    (tmp_path / "mine").mkdir()  # a folder of the user's stays, empty as it was
+    res = cli("vsr_mj.main", "-m", *SMALL, "morph=worm,snake", f"hydra.sweep.dir={tmp_path / 'mine'}")
+    assert res.returncode == 1 and (tmp_path / "mine").is_dir() and not any((tmp_path / "mine").iterdir())
 
 
 @pytest.mark.slow
@@ -172,8 +175,7 @@ def test_jobs_that_would_write_one_folder_are_refused_before_any_starts(tmp_path
     sweep_dir = tmp_path / "sweep"
     res = main("-m", *SMALL, "seed=0,1", "hydra/launcher=processes", "hydra.sweep.subdir=same", f"hydra.sweep.dir={sweep_dir}")
     assert res.returncode == 2 and "would both write" in res.stderr and "no job was run" in res.stderr
-    assert not (sweep_dir / "same").exists()
-    assert not (sweep_dir / records.LOCK).exists()  # refused: no stale lock left behind
+    assert not sweep_dir.exists()  # refused: no folder, no stale lock left behind
 
 
 @pytest.mark.slow

@@ -67,9 +67,9 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
             if lock.stale:
                 log.warning("%s: took over the lock left by a process that no longer runs (%s)", out, lock.stale)
             return _run_locked(checked, out, extra or {})
-    except (ConfigError, records.RecordError):
+    except BaseException:  # a refusal, a bug, Ctrl-C
         if created and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()  # refused before the first write: leave no empty folder either
+            out.rmdir()  # stopped before the first write: leave no empty folder either
         raise
 
 
@@ -87,7 +87,9 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
     ck_path = out / records.CHECKPOINT
     if (out / records.RESULT).exists():
         if not cfg.resume:
-            raise ConfigError(f"{out} already holds a finished run; choose another hydra.run.dir (or resume=true to report it)")
+            raise ConfigError(
+                f"{out} already holds a finished run; choose another hydra.run.dir (a sweep: hydra.sweep.dir), or resume=true to report it"
+            )
         checkpoint.read(ck_path, fp)
         result = records.Result.read(out / records.RESULT)
         log.info("%s: already finished: %s", label, result.summary)
@@ -97,12 +99,14 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         return result
     has_checkpoint = ck_path.exists()
     if has_checkpoint and not cfg.resume:
-        raise ConfigError(f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir")
+        raise ConfigError(
+            f"{out} holds a checkpoint of an unfinished run; add resume=true to continue it, or choose another hydra.run.dir (a sweep: hydra.sweep.dir)"
+        )
     ck = checkpoint.read(ck_path, fp) if has_checkpoint else None
     if ck is None and (foreign := records.not_ours(out)):
         raise ConfigError(
             f"{out} holds {', '.join(foreign)}, which vsr_mj did not write and a new run would replace; "
-            "move them, or choose another hydra.run.dir"
+            "move them, or choose another hydra.run.dir (a sweep: hydra.sweep.dir)"
         )
     nthread = job_threads(cfg)
     problem = search(checked, capacity=cfg.ea.n_pop + 1, nthread=nthread)  # a controller, or a body and its controller
@@ -119,11 +123,10 @@ def _run_locked(checked: config.Checked, out: Path, extra: dict[str, str]) -> re
         if cfg.resume:
             log.warning("%s: resume=true, but %s holds no checkpoint to resume: starting a new run there", label, out)
         log.info(
-            "%s: %s, %s, |theta| = %d, %d Batch threads, into %s",
+            "%s: %s, %s, %d Batch threads, into %s",  # describe() gives |theta|
             label,
             cfg.ea.name,
             problem.describe(),
-            problem.n_params,
             problem.nthread,
             out,
         )
@@ -335,8 +338,8 @@ def app(cfg: DictConfig) -> None:
             except RunDiverged as e:
                 print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
                 raise SystemExit(EXIT_DIVERGED) from None
-            except (ConfigError, records.RecordError, OSError):
-                remove_if_made_and_empty(out)  # refused before its first write: no empty folder left
+            except BaseException:  # a refusal, a bug, Ctrl-C
+                remove_if_made_and_empty(out)  # stopped before its first write: no empty folder left
                 raise
         return
     # A sweep job: any failure fails this job alone; the sweep reports it at its end.

@@ -350,7 +350,7 @@ def main(argv=None) -> int:
             check_name("--scenario", a.scenario)
         if not a.path.is_dir():
             raise records.RecordError(f"{a.path}: no such folder")
-        if (a.path / records.BEST).exists():
+        if (a.path / records.BEST).exists() or (a.path / records.RESULT).exists():  # a run (its best.json read or refused)
             if not (a.path / records.RESULT).exists():
                 log.warning("%s: the run is not finished; rendering its current best", a.path)
             done = render_run(a.path, out=a.out, **kw)

@@ -8,6 +8,7 @@ clear error naming the key before anything is built or simulated.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Dict, List, Optional, cast
 
 from hydra.core.config_store import ConfigStore
@@ -121,8 +122,11 @@ class PhysicsConfig:
 
     def __post_init__(self):
         validate(self, PhysicsConfig, "physics.")
-        mass = self.density_kg_m3 * self.side_m**3
-        inertia = mass * self.side_m**2 / 6.0
+        try:
+            mass = self.density_kg_m3 * self.side_m**3
+            inertia = mass * self.side_m**2 / 6.0
+        except OverflowError:  # a float's power past 1e308 raises rather than giving inf
+            mass = inertia = math.inf
         if not (MIN_VOXEL_MASS_KG <= mass <= MAX_VOXEL_MASS_KG and inertia >= MIN_VOXEL_INERTIA):
             raise ConfigError(
                 f"physics.side_m = {self.side_m!r} and physics.density_kg_m3 = {self.density_kg_m3!r} make a voxel of "
@@ -138,7 +142,7 @@ class SimConfig:
     An instance is checked when it is made, like `PhysicsConfig`.
     """
 
-    timestep_s: float = num(1.4e-4, gt=0)  # MuJoCo timestep (the paper's dt)
+    timestep_s: float = num(1.4e-4, gt=0, le=1.0)  # MuJoCo timestep (the paper's dt; no body here is stable near 1 s)
     n_sim: int = num(10_000, ge=1, le=10**7)  # control steps per evaluation (1e7: 23 min of simulated time at dt)
     substeps: int = num(1, ge=1)  # MuJoCo steps per control step
     integrator: str = choice("euler", INTEGRATORS)
@@ -200,7 +204,7 @@ class EAConfig:
 
     name: str = choice("afpo", EA_NAMES)
     n_pop: int = num(30, ge=1)
-    n_gen: int = num(200, ge=0)
+    n_gen: int = num(200, ge=0, le=10**6)  # 1e6: 5,000 times the paper's 200 generations
     p_mut: Optional[float] = num(None, ge=0, le=1)  # afpo: per-parameter mutation probability; null: 1 / |theta|
     sigma_mut: float = num(1.0, ge=0)  # afpo: standard deviation of the Gaussian perturbation
     sigma0: Optional[float] = num(None, gt=0, le=1e6)  # cmaes: initial step size, in units of each parameter's scale

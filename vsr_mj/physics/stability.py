@@ -71,6 +71,8 @@ def _radius(m: mujoco.MjModel, rest_key: int) -> float:
     mujoco.mj_forward(m, d)
     A = np.zeros((2 * m.nv + m.na, 2 * m.nv + m.na))
     mujoco.mjd_transitionFD(m, d, 1e-8, True, A, None, None, None)
+    if not np.isfinite(A).all():  # a step so long that one step overflows: unstable beyond measure
+        return float("inf")
     return float(np.abs(np.linalg.eigvals(A)).max())
 
 

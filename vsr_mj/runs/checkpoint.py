@@ -195,7 +195,7 @@ def read(path: Path, fingerprint: dict) -> Checkpoint:
         diffs = _differences(ck["fingerprint"], fingerprint) if isinstance(ck["fingerprint"], dict) else ["fingerprint (not a config)"]
         raise ConfigError(
             f"{path} was written by another config; it differs in: {'; '.join(diffs[:5])}"
-            f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir"
+            f"{' ...' if len(diffs) > 5 else ''}. Use the same overrides, or another hydra.run.dir (a sweep: hydra.sweep.dir)"
         )
     return Checkpoint(**{k: ck[k] for k in FIELDS if k in ck})
 

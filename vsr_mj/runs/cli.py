@@ -8,6 +8,7 @@ import errno
 import logging
 import os
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
@@ -120,17 +121,24 @@ def _caused_by_interrupt(e: BaseException | None) -> bool:
 
 
 class Progress:
-    """One status line per generation on stderr: generation, best, evaluations/s, time left."""
+    """One status line per generation on stderr: generation, best, evaluations/s, time left.
+
+    Off a terminal (a log), a line every twentieth of the run, and at least one every `SILENCE_S`."""
+
+    SILENCE_S = 60.0
 
     def __init__(self, total: int, quiet: bool, label: str):
         self.total, self.quiet, self.label = total, quiet, label
         self.tty = sys.stderr.isatty()
         self.every = 1 if self.tty else max(1, total // 20)
+        self.shown = time.monotonic()
 
     def update(self, gen: int, best: float, evals_per_s: float, left_s: float) -> None:
         """Show generation `gen` of the total: the best fitness (mm), the rate and the time left (s)."""
-        if self.quiet or not (self.tty or gen % self.every == 0 or gen == self.total):
+        now = time.monotonic()
+        if self.quiet or not (self.tty or gen % self.every == 0 or gen == self.total or now - self.shown >= self.SILENCE_S):
             return
+        self.shown = now
         width = 24
         done = int(width * gen / max(self.total, 1))
         bar = "#" * done + "." * (width - done)
@@ -174,15 +182,12 @@ class RunCallback(Callback):
             raise SystemExit(EXIT_CONFIG) from None
         run_dir = Path(str(config.hydra.run.dir))
         try:
-            existed = run_dir.exists() or run_dir.is_symlink()
-            top = run_dir.absolute()  # the highest folder this makes: a refused run removes up to it
-            while not top.parent.exists() and top.parent != top:
-                top = top.parent
+            top = highest_to_make(run_dir)  # a refused run removes up to it
             run_dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             print(f"vsr_mj.main: error: {os_error(e)}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
-        made_run_dir = None if existed else (run_dir.resolve(), top.resolve())
+        made_run_dir = None if top is None else (run_dir.resolve(), top.resolve())
 
 
 made_run_dir: tuple[Path, Path] | None = None  # (the run folder, the highest folder made for it) if `RunCallback` made it
@@ -190,10 +195,23 @@ made_run_dir: tuple[Path, Path] | None = None  # (the run folder, the highest fo
 
 def remove_if_made_and_empty(folder: Path) -> None:
     """Remove `folder`, and the parents made for it, if `RunCallback` made them and nothing was written (a refused run)."""
-    folder = Path(folder)
-    if made_run_dir is None or folder.resolve() != made_run_dir[0]:
-        return
-    top, here = made_run_dir[1], made_run_dir[0]
+    if made_run_dir is not None and Path(folder).resolve() == made_run_dir[0]:
+        remove_empty(*made_run_dir)
+
+
+def highest_to_make(folder: Path) -> Path | None:
+    """The highest folder that making `folder` with its parents creates; None where `folder` exists."""
+    top = Path(folder).absolute()
+    if top.exists() or top.is_symlink():
+        return None
+    while not top.parent.exists() and top.parent != top:
+        top = top.parent
+    return top
+
+
+def remove_empty(folder: Path, top: Path) -> None:
+    """Remove `folder`, then each parent up to `top`, while it is an empty folder."""
+    here, top = Path(folder).resolve(), Path(top).resolve()
     while here.is_dir() and not any(here.iterdir()):
         here.rmdir()
         if here == top or top not in here.parents:

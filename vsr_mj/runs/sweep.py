@@ -24,13 +24,14 @@ from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
 from vsr_mj.config import ConfigError, ExportConfig, MainConfig, check_known, check_launcher
-from vsr_mj.runs.cli import EXIT_CONFIG, EXIT_FAILED
+from vsr_mj.runs.cli import EXIT_CONFIG, EXIT_FAILED, highest_to_make, remove_empty
 from vsr_mj.system import records
 
 FAILURES = ".vsr_mj-failures"  # one JSON per failed job, while the sweep runs
 FAILED_JOBS = "failed_jobs.json"  # the list of failed jobs, at the end of a sweep with failures
 
 _lock: records.FolderLock | None = None  # module-level: the callback itself is pickled to workers
+_made: tuple[Path, Path] | None = None  # (the sweep folder, the highest folder made for it) where the callback made it
 
 
 def job_failed(hc: Any, code: int, message: str) -> None:
@@ -53,17 +54,23 @@ def sweep_status(failed: list[dict]) -> int:
 
 
 def release() -> None:
-    """The sweep folder's lock released (a launcher that refuses the sweep before any job)."""
-    global _lock
+    """A sweep refused before any job (by the callback or a launcher): the sweep folder's lock
+    released, and the folders made for it removed where they are still empty."""
+    global _lock, _made
     if _lock is not None:
         _lock.release()
         _lock = None
+    if _made is not None:
+        (_made[0] / "multirun.yaml").unlink(missing_ok=True)  # the sweeper's copy of the config, in a folder made for it
+        remove_empty(*_made)
+        _made = None
 
 
 def write_failures(sweep_dir: Path) -> list[dict]:
     """At a sweep's end: `failed_jobs.json` from the jobs' failure records (or none, if none
     failed), the failures said on stderr, the records and the sweep's lock removed; the failures."""
-    global _lock
+    global _lock, _made
+    _made = None  # the sweep ran: its folder stays
     sweep_dir = Path(sweep_dir)
     failed = failures(sweep_dir)
     try:
@@ -214,13 +221,15 @@ def failures(sweep_dir: Path) -> list[dict]:
 
 class SweepCallback(Callback):
     def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
-        global _lock
+        global _lock, _made
         sweep_dir = Path(config.hydra.sweep.dir)
+        top = highest_to_make(sweep_dir)  # a sweep refused before its jobs removes up to it
         try:
             _lock = records.FolderLock(sweep_dir).acquire()
         except records.FolderRefused as e:
             print(f"vsr_mj.main: error: {e}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
+        _made = None if top is None else (sweep_dir, top)
         shutil.rmtree(sweep_dir / FAILURES, ignore_errors=True)
         problem, status = _first_that_does_not_compose(config, kwargs.get("config_name") or "config")
         launcher = config.hydra.launcher
@@ -231,8 +240,7 @@ class SweepCallback(Callback):
                 problem, status = str(e), EXIT_CONFIG
         if problem:
             print(f"vsr_mj.main: error: {problem}; no job was run", file=sys.stderr, flush=True)
-            _lock.release()
-            _lock = None
+            release()
             raise SystemExit(status)
         if "vsr_mj" not in str(config.hydra.launcher.get("_target_", "")):  # `processes` handles its own
             signal.signal(signal.SIGTERM, _stop_workers)

@@ -24,9 +24,10 @@ header: |
     body and brain:    python -m vsr_mj.main morph=direct controller=nonsensing sim=fast
     a sweep's report:  python -m vsr_mj.report multirun/DATE_TIME
 
-  Exit status: 0 done; 1 a sweep with a failed job, Hydra's own errors (a typo'd key), a bug;
-  2 a config or input mistake (one line naming the key) or an operating-system error (full disk);
-  3 every evaluation diverged (records written, no result); 130 Ctrl-C, 143 SIGTERM to a sweep.
+  Exit status: 0 done; 1 a sweep with a failed job (2 if each was a config mistake), Hydra's own
+  errors (a typo'd key), a bug; 2 a config or input mistake (one line naming the key) or an
+  operating-system error (full disk); 3 every evaluation diverged (records written, no result);
+  130 Ctrl-C, 143 SIGTERM to a sweep.
 
   Reference: README.md (Quick start, Running experiments, Config reference, Sweeps) and docs/
   (records.md: run records and resume; design.md: the model; reproduction.md: the paper's runs).
