@@ -122,6 +122,24 @@ def test_a_run_card_is_cached_beside_the_records_and_reused(finished_run, tmp_pa
     assert text[0].split(",") == robustness.COLUMNS and len(text) == 2
 
 
+def test_a_users_controller_is_carded_only_where_allowed_and_the_report_takes_the_same_flag(finished_run, tmp_path, monkeypatch):
+    import sys
+
+    from conftest import crafted
+
+    cls = "users_card_ctrl.Mine"
+    (tmp_path / "users_card_ctrl.py").write_text("from vsr_mj.controllers.nonsensing import NonSensing as Mine\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    run = crafted(finished_run, tmp_path / "sweep", **{"config.controller.cls": cls, "cls": cls})
+    res = cli("vsr_mj.views.robustness", str(run))
+    assert res.returncode == 2 and f"--allow-controller {cls} (render, report, views.robustness)" in res.stderr, res.stderr
+    assert "users_card_ctrl" not in sys.modules and not (run / robustness.CACHE).exists()  # not imported, nothing written
+    res = cli("vsr_mj.report", str(tmp_path / "sweep"), "--jobs", "1", "--allow-controller", cls)
+    assert res.returncode == 0 and "no robustness card" not in res.stderr, res.stderr
+    assert records.read_json(run / robustness.CACHE)["card"]["nominal_mm"] == records.read_json(run / records.BEST)["fitness_mm"]
+    assert (tmp_path / "sweep" / "report" / "robustness.csv").is_file()
+
+
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "cards.csv"
     res = cli("vsr_mj.views.robustness", "--data", str(tmp_path / "none.csv"), "--out", str(out))

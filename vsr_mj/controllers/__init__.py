@@ -224,7 +224,7 @@ def resolve(path: str, allowed: Collection[str] | None = None) -> type[Controlle
     elif allowed is not None and path not in allowed:
         raise ConfigError(
             f"controller.cls: the record names {path!r}, which is not a built-in controller; importing it would run "
-            f"code from outside vsr_mj. If you trust it, allow it: --allow-controller {path} (render), "
+            f"code from outside vsr_mj. If you trust it, allow it: --allow-controller {path} (render, report, views.robustness), "
             f"allowed_controllers=[{path!r}] (the library)"
         )
     try:

@@ -10,6 +10,7 @@ import shutil
 import sys
 import tempfile
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 from vsr_mj.report import runs as rules
@@ -83,22 +84,25 @@ class GroupTables:
     behaviour: list  # dicts: env, morph, scenario, measure and a panel's spread
 
 
-def write_report(sweep_dir: Path, out: Path | None = None, cards: bool = False, jobs: int = 1) -> dict[str, Path]:
+def write_report(
+    sweep_dir: Path, out: Path | None = None, cards: bool = False, jobs: int = 1, allowed_controllers: Sequence[str] = ()
+) -> dict[str, Path]:
     """Write the report of the runs under `sweep_dir` into `out` (default sweep_dir/report).
 
     Returns:
         {file name: path} of every file written, report.md last.
 
     With `cards`, each finished best gets its robustness card first (`jobs` at a time, cached beside
-    its records): a robustness column in the tables, robustness.csv and the figure.
+    its records): a robustness column in the tables, robustness.csv and the figure; a run's controller
+    class outside vsr_mj is imported for it only if in `allowed_controllers`.
 
     Raises:
         records.RecordError: no run folders, or a default `out` that links out of the sweep folder.
     """
-    return _write_report(sweep_dir, out, cards, jobs)[0]
+    return _write_report(sweep_dir, out, cards, jobs, allowed_controllers)[0]
 
 
-def _card_runs(sweep: Sweep, jobs: int) -> None:
+def _card_runs(sweep: Sweep, jobs: int, allowed_controllers: Sequence[str]) -> None:
     """Each finished best's robustness card into `run.card`; a run whose card fails goes into `sweep.problems`."""
     import time
 
@@ -112,12 +116,15 @@ def _card_runs(sweep: Sweep, jobs: int) -> None:
         print(f"vsr_mj.report: robustness cards {done}/{total}, ETA {left:.0f} s", file=sys.stderr, flush=True)
 
     errors: list = []
-    for r, c in zip(todo, robustness.run_cards([r.path for r in todo], jobs, progress if len(todo) > 1 else None, errors)):
+    cards = robustness.run_cards([r.path for r in todo], jobs, progress if len(todo) > 1 else None, errors, allowed_controllers)
+    for r, c in zip(todo, cards):
         r.card = c
     sweep.problems += [(str(path), f"no robustness card: {why}") for path, why in errors]
 
 
-def _write_report(sweep_dir: Path, out: Path | None, cards: bool = False, jobs: int = 1) -> tuple[dict[str, Path], Sweep]:
+def _write_report(
+    sweep_dir: Path, out: Path | None, cards: bool = False, jobs: int = 1, allowed_controllers: Sequence[str] = ()
+) -> tuple[dict[str, Path], Sweep]:
     """`write_report`, and the sweep it loaded (once)."""
     sweep_dir = Path(sweep_dir)
     if out is None:
@@ -129,7 +136,7 @@ def _write_report(sweep_dir: Path, out: Path | None, cards: bool = False, jobs: 
     if not sweep.runs and not sweep.problems:
         raise records.RecordError(f"{sweep_dir}: no run folders under it")
     if cards:
-        _card_runs(sweep, jobs)
+        _card_runs(sweep, jobs, allowed_controllers)
     # Every file is written into a staging folder beside `out`, then renamed into `out`,
     # report.md last: a full disk or any failure leaves `out` as it was, never tables without
     # their report.md (renames need no space).
@@ -363,6 +370,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="output folder (default SWEEP/report)")
     ap.add_argument("--no-cards", action="store_true", help="no robustness cards (each costs about a second of CPU per best, once)")
     ap.add_argument("--jobs", type=int, default=None, help="robustness cards in parallel (default: the usable cores)")
+    ap.add_argument(
+        "--allow-controller", action="append", default=[], metavar="CLS", help="card a run of this controller class (not vsr_mj's)"
+    )
     a = ap.parse_args(argv)
     try:
         if not a.sweep.is_dir():
@@ -371,7 +381,7 @@ def main(argv=None) -> int:
             raise records.RecordError(f"--jobs {a.jobs}: at least 1")
         from vsr_mj.system import cores
 
-        files, sweep = _write_report(a.sweep, a.out, cards=not a.no_cards, jobs=a.jobs or cores.usable_cores())
+        files, sweep = _write_report(a.sweep, a.out, not a.no_cards, a.jobs or cores.usable_cores(), a.allow_controller)
     except records.RecordError as e:
         print(f"vsr_mj.report: error: {e}", file=sys.stderr)
         return EXIT_CONFIG

@@ -238,9 +238,9 @@ def cards(bests: Sequence[tuple], jobs: int = 1, progress=None) -> list[dict]:
     return out
 
 
-def run_card(run_dir: Path) -> dict:
+def run_card(run_dir: Path, allowed_controllers: Sequence[str] = ()) -> dict:
     """A run folder's card, cached beside its records as robustness.json (reused while its θ and
-    perturbations are the same)."""
+    perturbations are the same). A controller class outside vsr_mj is imported only if in `allowed_controllers`."""
     run_dir = Path(run_dir)
     cfg, meta, theta = from_run(run_dir)
     path = run_dir / CACHE
@@ -253,7 +253,7 @@ def run_card(run_dir: Path) -> dict:
         if isinstance(old, dict) and old.get("theta") == theta and old.get("overrides") == want and isinstance(old.get("card"), dict):
             return _from_json(old["card"])
     try:
-        got = {**meta, **card_many(cfg, [theta])[0]}
+        got = {**meta, **card_many(cfg, [theta], allowed_controllers=allowed_controllers)[0]}
     except (ConfigError, InvalidParameters) as e:
         raise ConfigError(f"{run_dir / records.BEST}: {e}") from None
     try:
@@ -263,14 +263,17 @@ def run_card(run_dir: Path) -> dict:
     return got
 
 
-def _card_or_why(run_dir: Path) -> dict | str:
+def _card_or_why(job: tuple[Path, tuple[str, ...]]) -> dict | str:
+    run_dir, allowed = job
     try:
-        return run_card(run_dir)
+        return run_card(run_dir, allowed)
     except (ConfigError, InvalidParameters, records.RecordError, OSError) as e:
         return str(e).splitlines()[0]
 
 
-def run_cards(run_dirs: Sequence[Path], jobs: int = 1, progress=None, errors: list | None = None) -> list:
+def run_cards(
+    run_dirs: Sequence[Path], jobs: int = 1, progress=None, errors: list | None = None, allowed_controllers: Sequence[str] = ()
+) -> list:
     """`run_card` of each folder, `jobs` folders at a time in spawned processes; `progress(done, total)` after each.
 
     With `errors` (a list), a folder whose card fails gets None and (folder, why) goes into it; without, the first failure raises.
@@ -288,7 +291,7 @@ def run_cards(run_dirs: Sequence[Path], jobs: int = 1, progress=None, errors: li
         if progress is not None:
             progress(k + 1, len(run_dirs))
 
-    for k, got in enumerate(_mapped(_card_or_why, run_dirs, jobs)):
+    for k, got in enumerate(_mapped(_card_or_why, [(d, tuple(allowed_controllers)) for d in run_dirs], jobs)):
         put(k, got)
     return out
 
@@ -336,6 +339,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seeds", help="only these seeds of --data: FIRST-LAST")
     ap.add_argument("--out", type=Path, help="write the cards as CSV here")
     ap.add_argument("--jobs", type=int, default=1, help="cells in parallel processes")
+    ap.add_argument(
+        "--allow-controller", action="append", default=[], metavar="CLS", help="import this controller class of a run (not vsr_mj's)"
+    )
     a = ap.parse_args(argv)
     try:
         if bool(a.runs) == bool(a.data):
@@ -355,7 +361,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             got = cards(from_rows(a.data, seeds, a.set), a.jobs, _eta(time.monotonic()))
         else:
             folders = run_folders(a.runs)
-            got = run_cards(folders, a.jobs, _eta(time.monotonic(), "runs") if len(folders) > 1 else None)
+            got = run_cards(folders, a.jobs, _eta(time.monotonic(), "runs") if len(folders) > 1 else None, None, a.allow_controller)
     except (ConfigError, InvalidParameters, records.RecordError, OSError) as e:
         print(f"error: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
