@@ -13,7 +13,7 @@ one episode on a fresh copy, with the observation statistics frozen: its return 
 Writes `curve.csv` (steps, distance mm, seconds), `curve.png` and the policy (`policy.zip`,
 `vecnormalize.json`: SB3's own zip and the statistics as JSON, nothing pickled).
 
-Patience: PPO looks like failure for its first 50k steps (a policy that stands still); on the
+Patience: PPO looks like failure for its first 100k steps (a policy that stands still); on the
 worm it walks from about 125k on. The measured curve is in docs/results.md ("Learning curves: PPO and CEM").
 """
 
