@@ -145,10 +145,14 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
     default. Started sooner, by `scontrol update StartTime=now`, slurmd kills it: "Job credential
     revoked".)
 
-    Slurm looks at time limits every 30 s, so the job is signalled at the first look after it has
-    run 10 s of its minute (10-40 s), and again in each later run that lasts past a look. The job
-    lasts about 50 s on any machine, waiting rather than computing (`custom_controller.Patient`:
-    `patient(0.25)`): past the first signal by 10 s, with no core kept busy meanwhile."""
+    Slurm looks at time limits every 30 s and signals a job whose time left is within
+    `signal_delay_s` + 30 s (measured on .ci/slurm's cluster: `--signal=USR2@20` on a 1-minute job
+    came 26 s after its start). So at 20 the job is signalled at the first look after it has run
+    10 s of its minute (10-40 s), and again in each later run that lasts past a look. (At 50, the
+    first look after the start, however soon: one came 0.4 s after it, before submitit's handler
+    was in place, and USR2's default action ended the job.) The job lasts about 50 s on any
+    machine, waiting rather than computing (`custom_controller.Patient`: `patient(0.25)`): past the
+    first signal by 10 s, with no core kept busy meanwhile."""
     sweep_dir = tmp_path / "sweep"
     n_gen = 170
     overrides = [
@@ -158,7 +162,7 @@ def test_a_job_at_its_time_limit_is_requeued_and_resumes_from_its_last_generatio
         f"ea.n_gen={n_gen}",
         "seed=0",
         *recipe(sweep_dir, timeout_min=1),
-        "hydra.launcher.signal_delay_s=50",
+        "hydra.launcher.signal_delay_s=20",
         "hydra.launcher.max_num_timeout=10",
     ]
     proc = start_main("-m", *overrides, env=dict(os.environ, **PATIENT_ENV))
