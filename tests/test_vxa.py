@@ -227,7 +227,7 @@ def test_a_vxd_without_a_simulator_is_read(tmp_path):
 
 # ------------------------------------------------------------------------------------------ commands
 def test_export_and_import_in_process(tmp_path):
-    out = tmp_path / "t.vxa"
+    out = tmp_path / "worm.vxa"  # a tripod, in a file named after another shipped body
     res = cli("vsr_mj.voxelyze", "export", "morph=tripod", "--out", str(out))
     assert res.returncode == 0, res.stderr
     res = cli("vsr_mj.voxelyze", "import", str(out))
@@ -236,7 +236,8 @@ def test_export_and_import_in_process(tmp_path):
     assert info["morph"]["voxels"] == BODIES["tripod"].tolist() and len(info["theta"]) == 16
     folder = tmp_path / "imported"
     assert cli("vsr_mj.voxelyze", "import", str(out), "--out", str(folder)).returncode == 0
-    assert (folder / "morph" / "t.yaml").is_file() and json.loads((folder / "theta.json").read_text())["theta"] == info["theta"]
+    assert info["morph"]["name"] == "worm_vxa" and "morph.name=worm_vxa" in info["overrides"]  # not shadowed by the shipped worm
+    assert (folder / "morph" / "worm_vxa.yaml").is_file() and json.loads((folder / "theta.json").read_text())["theta"] == info["theta"]
     again = tmp_path / "again.vxa"
     res = cli(
         "vsr_mj.voxelyze",
@@ -244,13 +245,13 @@ def test_export_and_import_in_process(tmp_path):
         "--theta",
         str(folder / "theta.json"),
         f"hydra.searchpath=[file://{folder}]",
-        "morph=t",
+        "morph=worm_vxa",
         "--out",
         str(again),
     )
     assert res.returncode == 0, res.stderr
     assert (_bits(vxa.read(again).theta()) == _bits(vxa.read(out).theta())).all()
-    assert again.read_text().split("<Structure")[0].replace("again.result", "t.result") == out.read_text().split("<Structure")[0]
+    assert again.read_text().split("<Structure")[0].replace("again.result", "worm.result") == out.read_text().split("<Structure")[0]
 
 
 @pytest.mark.parametrize(

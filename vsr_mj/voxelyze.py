@@ -51,6 +51,7 @@ import numpy as np
 
 from vsr_mj import config
 from vsr_mj.body import vxa
+from vsr_mj.body.morphology import is_builtin
 from vsr_mj.runs.cli import EXIT_FAILED, user_errors
 from vsr_mj.system import records
 
@@ -239,6 +240,8 @@ def imported(path: Path) -> dict:
         over.append(f"env.gravity_norm={body.gravity_m_s2!r}")
     voxels = body.voxels.tolist()
     name = config.check_name("morph.name", "".join(c if c.isalnum() or c in "-_" else "_" for c in path.stem) or "imported")
+    if is_builtin(name):  # worm.vxa: morph=worm would be the shipped body, whatever the search path
+        name += "_vxa"
     return {
         "morph": {"name": name, "voxels": voxels},
         "controller": "nonsensing",

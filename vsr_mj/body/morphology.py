@@ -227,6 +227,11 @@ def from_config(cfg) -> Morphology:
     return from_voxels([list(v) for v in voxels], name=name)
 
 
+def is_builtin(name: str) -> bool:
+    """Whether `name` is a shipped body's (`conf/morph/NAME.yaml`): a config folder's body of that name is not used."""
+    return (_CONF_MORPH / f"{name}.yaml").is_file()
+
+
 def builtin(name: str) -> Morphology:
     """Load a built-in morphology (`worm`, `biped`, `tripod`, ...) from `conf/morph/NAME.yaml`."""
     path = _CONF_MORPH / f"{name}.yaml"
