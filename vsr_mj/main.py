@@ -34,6 +34,7 @@ from vsr_mj.runs.cli import (
     composed_once,
     duration,
     os_error,
+    remove_empty,
     remove_if_made_and_empty,
     shown_config_problem,
     user_errors,
@@ -68,8 +69,8 @@ def run(cfg: DictConfig, out: Path, extra: dict[str, str] | None = None) -> reco
                 log.warning("%s: took over the lock left by a process that no longer runs (%s)", out, lock.stale)
             return _run_locked(checked, out, extra or {})
     except BaseException:  # a refusal, a bug, Ctrl-C
-        if created and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()  # stopped before the first write: leave no empty folder either
+        if created:
+            remove_empty(out, out)  # stopped before the first write: leave no empty folder either
         raise
 
 

@@ -234,11 +234,10 @@ def is_builtin(name: str) -> bool:
 
 def builtin(name: str) -> Morphology:
     """Load a built-in morphology (`worm`, `biped`, `tripod`, ...) from `conf/morph/NAME.yaml`."""
-    path = _CONF_MORPH / f"{name}.yaml"
-    if not path.is_file():
+    if not is_builtin(name):
         known = sorted(p.stem for p in _CONF_MORPH.glob("*.yaml"))
         raise MorphologyError(f"morph: unknown morphology {name!r}; built-ins are {', '.join(known)}")
-    return from_config(OmegaConf.load(path))
+    return from_config(OmegaConf.load(_CONF_MORPH / f"{name}.yaml"))
 
 
 def _components(arr: np.ndarray) -> list[list[int]]:
